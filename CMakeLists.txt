@@ -1,0 +1,114 @@
+cmake_minimum_required(VERSION 3.16)
+project(mfm VERSION 0.1.0
+        DESCRIPTION "Indoor positioning by magnetic field matching with consumer-grade IMUs"
+        LANGUAGES CXX)
+
+if(CMAKE_SOURCE_DIR STREQUAL PROJECT_SOURCE_DIR)
+  set(MFM_TOP_LEVEL ON)
+else()
+  set(MFM_TOP_LEVEL OFF)
+endif()
+
+option(MFM_BUILD_LIBRARY "Build the compiled library mfm::mfm (needs zlib, GeographicLib, nlohmann-json)" ON)
+option(MFM_BUILD_APPS    "Build the command-line tools (mfm_import, ...)" ${MFM_TOP_LEVEL})
+option(MFM_BUILD_TESTS   "Build the GoogleTest suite" ${MFM_TOP_LEVEL})
+option(MFM_BUILD_BENCH   "Build the Google Benchmark programs in bench/" ${MFM_TOP_LEVEL})
+option(MFM_INSTALL       "Generate install rules" ${MFM_TOP_LEVEL})
+option(MFM_SANITIZE      "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+set(MFM_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH
+    "Folder holding the real data sets (ipin2023_track3/, aalto_magnetic/); tests may use it")
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+list(APPEND CMAKE_MODULE_PATH "${PROJECT_SOURCE_DIR}/cmake")
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+if(MFM_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+
+# ---------------------------------------------------------------------------------------------
+# mfm::core: header-only, Eigen only, templated on the scalar. No files, streams or threads.
+add_library(mfm_core INTERFACE)
+add_library(mfm::core ALIAS mfm_core)
+set_target_properties(mfm_core PROPERTIES EXPORT_NAME core)
+target_compile_features(mfm_core INTERFACE cxx_std_17)
+configure_file(cmake/version.hpp.in ${PROJECT_BINARY_DIR}/include/mfm/version.hpp @ONLY)
+target_include_directories(mfm_core INTERFACE
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(mfm_core INTERFACE Eigen3::Eigen)
+# An unset matrix shows up as NaN at once in debug builds.
+target_compile_definitions(mfm_core INTERFACE $<$<CONFIG:Debug>:EIGEN_INITIALIZE_MATRICES_BY_NAN>)
+
+set(MFM_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)
+
+# ---------------------------------------------------------------------------------------------
+# mfm::mfm: the compiled library (file I/O, importers, later Ceres problems and threads).
+if(MFM_BUILD_LIBRARY)
+  find_package(ZLIB REQUIRED)
+  find_package(GeographicLib REQUIRED)
+  find_package(nlohmann_json 3.2 REQUIRED)
+  find_package(Threads REQUIRED)
+
+  add_library(mfm_mfm
+    src/io/csv.cpp
+    src/io/error.cpp
+    src/io/text_file.cpp
+    src/io/recording.cpp
+    src/io/getsensordata.cpp)
+  add_library(mfm::mfm ALIAS mfm_mfm)
+  set_target_properties(mfm_mfm PROPERTIES EXPORT_NAME mfm OUTPUT_NAME mfm
+                        VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+  target_compile_options(mfm_mfm PRIVATE ${MFM_WARNINGS})
+  target_link_libraries(mfm_mfm
+    PUBLIC mfm::core
+    PRIVATE ZLIB::ZLIB GeographicLib::GeographicLib Threads::Threads
+            $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
+endif()
+
+if(MFM_BUILD_APPS AND MFM_BUILD_LIBRARY)
+  find_package(CLI11 REQUIRED)
+  add_subdirectory(apps)
+endif()
+
+if(MFM_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+if(MFM_BUILD_BENCH AND MFM_BUILD_LIBRARY)
+  add_subdirectory(bench)
+endif()
+
+# ---------------------------------------------------------------------------------------------
+if(MFM_INSTALL)
+  set(MFM_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/mfm)
+  install(DIRECTORY include/mfm DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  install(FILES ${PROJECT_BINARY_DIR}/include/mfm/version.hpp DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/mfm)
+  set(_targets mfm_core)
+  if(MFM_BUILD_LIBRARY)
+    list(APPEND _targets mfm_mfm)
+  endif()
+  install(TARGETS ${_targets} EXPORT mfmTargets
+          ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+          LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+          RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
+          INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  install(EXPORT mfmTargets NAMESPACE mfm:: DESTINATION ${MFM_CMAKE_DIR})
+  set(MFM_CONFIG_HAS_LIBRARY ${MFM_BUILD_LIBRARY})
+  configure_package_config_file(cmake/mfmConfig.cmake.in
+    ${PROJECT_BINARY_DIR}/mfmConfig.cmake INSTALL_DESTINATION ${MFM_CMAKE_DIR})
+  write_basic_package_version_file(${PROJECT_BINARY_DIR}/mfmConfigVersion.cmake
+    COMPATIBILITY SameMinorVersion)
+  install(FILES ${PROJECT_BINARY_DIR}/mfmConfig.cmake ${PROJECT_BINARY_DIR}/mfmConfigVersion.cmake
+                cmake/FindGeographicLib.cmake
+          DESTINATION ${MFM_CMAKE_DIR})
+endif()

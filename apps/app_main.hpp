@@ -1,0 +1,35 @@
+#pragma once
+// Shared entry point of the mfm_* tools: one-line errors on stderr and a non-zero exit code.
+//   0  success
+//   1  bad input or a failure while running (the message names file, line and field)
+//   2  command-line usage error (CLI11 prints the reason and the --help hint)
+
+#include <CLI/CLI.hpp>
+#include <exception>
+#include <iostream>
+#include <string>
+
+#include "mfm/io/error.hpp"
+
+namespace mfm::app {
+
+template <class Run>
+int guarded_main(const char* tool, CLI::App& cli, int argc, char** argv, Run&& run) {
+  try {
+    cli.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = cli.exit(e);
+    return code == 0 ? 0 : 2;
+  }
+  try {
+    run();
+    return 0;
+  } catch (const mfm::io::InputError& e) {
+    std::cerr << tool << ": error: " << e.what() << '\n';
+  } catch (const std::exception& e) {
+    std::cerr << tool << ": error: " << e.what() << '\n';
+  }
+  return 1;
+}
+
+}  // namespace mfm::app

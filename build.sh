@@ -1,0 +1,105 @@
+#!/usr/bin/env bash
+# mfm build driver. Every command first installs what is missing (Debian 12 packages).
+#
+#   ./build.sh demo        build, then run the demo on the default data
+#   ./build.sh test        build and run the whole test suite (ctest)
+#   ./build.sh sanitize    build with ASan + UBSan in build-asan/ and run the test suite there
+#   ./build.sh bench       build and run the Google Benchmark programs in bench/
+#   ./build.sh import-ipin import all 36 IPIN 2023 logs into build/ipin/ and time it
+#   ./build.sh deps        only install the dependencies
+#   ./build.sh build       only configure and build (build/)
+#
+# Environment: MFM_SKIP_DEPS=1 skips the package check (dependencies installed another way);
+# MFM_DATA_DIR overrides the real-data folder (default ../shared/data); JOBS sets parallelism.
+set -euo pipefail
+cd "$(dirname "$0")"
+ROOT=$(pwd)
+JOBS=${JOBS:-$(nproc 2>/dev/null || echo 2)}
+DATA_DIR=${MFM_DATA_DIR:-$ROOT/../shared/data}
+
+PACKAGES=(g++ cmake ninja-build pkg-config libeigen3-dev libceres-dev libgtest-dev libgmock-dev
+          libbenchmark-dev libcli11-dev libgeographiclib-dev nlohmann-json3-dev libstb-dev zlib1g-dev)
+
+say() { printf '[build.sh] %s\n' "$*" >&2; }
+
+deps() {
+  [ "${MFM_SKIP_DEPS:-0}" = 1 ] && return 0
+  if ! command -v dpkg-query >/dev/null 2>&1 || ! command -v apt-get >/dev/null 2>&1; then
+    say "this is not a Debian-like system (no dpkg-query/apt-get)."
+    say "install the equivalents of: ${PACKAGES[*]}"
+    say "then run again with MFM_SKIP_DEPS=1."
+    exit 1
+  fi
+  local missing=()
+  for p in "${PACKAGES[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  done
+  [ ${#missing[@]} -eq 0 ] && return 0
+  if [ "$(id -u)" -ne 0 ]; then
+    say "missing Debian packages: ${missing[*]}"
+    say "not root, so not installing them. Run:  sudo apt-get install -y ${missing[*]}"
+    exit 1
+  fi
+  say "installing missing Debian packages: ${missing[*]}"
+  export DEBIAN_FRONTEND=noninteractive
+  apt-get update -q >/dev/null
+  apt-get install -y -q --no-install-recommends "${missing[@]}" >/dev/null
+}
+
+configure_and_build() {  # $1 = build dir, rest = extra cmake args
+  local dir=$1; shift
+  cmake -S "$ROOT" -B "$dir" -G Ninja -DMFM_DATA_DIR="$DATA_DIR" "$@" >/dev/null
+  cmake --build "$dir" -j "$JOBS"
+}
+
+run_tests() {  # $1 = build dir
+  ctest --test-dir "$1" -j "$JOBS" --output-on-failure --timeout 1200
+}
+
+# The demo runs what exists of the pipeline. Today: import two real walks of the same route by two
+# phones and summarise them. (Simulation, map building and locating join as they land.)
+demo() {
+  local logs=$DATA_DIR/ipin2023_track3/logs out=build/demo
+  if [ ! -d "$logs" ]; then
+    say "the demo needs the IPIN 2023 logs at $logs (set MFM_DATA_DIR)"; exit 1
+  fi
+  rm -rf "$out" && mkdir -p "$out"
+  for rep in 01 03; do
+    build/apps/mfm_import getsensordata --origin 49.46115181,11.11114911 \
+      "$logs/IPIN2023_T3_TrainingTrial01_repetition$rep.txt.gz" "$out/trial01_rep$rep"
+  done
+  echo
+  echo "Recordings written to $out/ (format: docs/formats.md). Landmarks of trial01_rep01, local ENU [m]:"
+  column -t -s, "$out/trial01_rep01/landmarks.csv" 2>/dev/null || cat "$out/trial01_rep01/landmarks.csv"
+}
+
+cmd=${1:-test}
+case "$cmd" in
+  deps) deps ;;
+  build) deps; configure_and_build build ;;
+  test) deps; configure_and_build build; run_tests build ;;
+  sanitize)
+    deps
+    configure_and_build build-asan -DCMAKE_BUILD_TYPE=Debug -DMFM_SANITIZE=ON -DMFM_BUILD_BENCH=OFF
+    ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 run_tests build-asan ;;
+  bench)
+    deps; configure_and_build build
+    for b in build/bench/mfm_bench_*; do "$b" --benchmark_counters_tabular=true; done ;;
+  import-ipin)
+    deps; configure_and_build build
+    logs=("$DATA_DIR"/ipin2023_track3/logs/*.txt.gz)
+    [ -e "${logs[0]}" ] || { say "no IPIN logs in $DATA_DIR/ipin2023_track3/logs"; exit 1; }
+    rm -rf build/ipin && mkdir -p build/ipin
+    start=$(date +%s%N)
+    for f in "${logs[@]}"; do
+      name=$(basename "$f" .txt.gz)
+      build/apps/mfm_import getsensordata --origin 49.46115181,11.11114911 "$f" "build/ipin/$name"
+    done
+    end=$(date +%s%N)
+    ms=$(( (end - start) / 1000000 ))
+    printf 'imported %d logs in %d.%03d s\n' "${#logs[@]}" $((ms / 1000)) $((ms % 1000)) ;;
+  demo)
+    deps; configure_and_build build
+    demo ;;
+  *) sed -n '2,16p' "$0"; exit 2 ;;
+esac

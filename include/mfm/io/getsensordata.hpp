@@ -1,0 +1,37 @@
+#pragma once
+/// @file io/getsensordata.hpp
+/// Importer of GetSensorData (LOPSI, CAR-CSIC) Android logfiles, v2.x, as used by the IPIN
+/// competition's smartphone tracks.
+
+#include <cstddef>
+#include <filesystem>
+#include <map>
+#include <string>
+
+#include "mfm/io/recording.hpp"
+
+namespace mfm::io {
+
+struct GetSensorDataOptions {
+  GeodeticOrigin origin;  ///< origin of the local ENU frame (required by the format's users)
+};
+
+/// What the importer did, for the user's summary and the recording's provenance.
+struct GetSensorDataReport {
+  std::size_t lines = 0;
+  std::map<std::string, std::size_t> skipped_records;  ///< record type -> count (WIFI, BLE4, ...)
+  std::map<std::string, double> clock_offset_s;        ///< stream -> AppTimestamp - SensorTimestamp
+  std::map<std::string, double> max_gap_s;              ///< stream -> largest sample spacing
+};
+
+/// Imports a GetSensorData logfile (plain or gzip). ACCE, GYRO, MAGN and AHRS samples are put on
+/// the common AppTimestamp clock through their accurate SensorTimestamp: t = SensorTimestamp +
+/// offset, with the per-stream offset = min(AppTimestamp - SensorTimestamp) (delivery latency is
+/// never negative). POSI landmarks keep their AppTimestamp and are converted from WGS-84 to the
+/// local ENU frame about `options.origin` (GeographicLib::LocalCartesian); their floor is kept.
+/// Other record types are skipped and counted. Throws InputError naming file, line and field.
+Recording import_getsensordata(const std::filesystem::path& logfile,
+                               const GetSensorDataOptions& options,
+                               GetSensorDataReport* report = nullptr);
+
+}  // namespace mfm::io

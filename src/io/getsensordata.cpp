@@ -1,0 +1,238 @@
+#include "mfm/io/getsensordata.hpp"
+
+#include <GeographicLib/LocalCartesian.hpp>
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <limits>
+#include <nlohmann/json.hpp>
+#include <string_view>
+#include <vector>
+
+#include "mfm/frames.hpp"
+#include "mfm/io/error.hpp"
+#include "mfm/io/text_file.hpp"
+#include "mfm/version.hpp"
+
+namespace mfm::io {
+
+namespace {
+
+// Field names as GetSensorData's own header names them, for error messages.
+constexpr std::string_view kAcceFields[] = {"AppTimestamp", "SensorTimestamp", "Acc_X", "Acc_Y", "Acc_Z"};
+constexpr std::string_view kGyroFields[] = {"AppTimestamp", "SensorTimestamp", "Gyr_X", "Gyr_Y", "Gyr_Z"};
+constexpr std::string_view kMagnFields[] = {"AppTimestamp", "SensorTimestamp", "Mag_X", "Mag_Y", "Mag_Z"};
+constexpr std::string_view kAhrsFields[] = {"AppTimestamp", "SensorTimestamp", "PitchX", "RollY", "YawZ",
+                                            "Quat(2)",      "Quat(3)",         "Quat(4)"};
+constexpr std::string_view kPosiFields[] = {"Timestamp", "Counter", "Latitude", "Longitude", "floor ID", "Building ID"};
+
+std::string_view trim(std::string_view s) {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) s.remove_suffix(1);
+  return s;
+}
+
+// A timed 3-vector (or 6 values for AHRS) on the sensor clock, with its App time.
+struct RawSample {
+  double app_s;
+  double sensor_s;
+  double v[6];
+};
+
+struct RawStream {
+  std::string name;
+  std::vector<RawSample> s;
+  std::size_t last_line = 0;
+};
+
+class Parser {
+ public:
+  Parser(std::string label) : label_(std::move(label)) {}
+
+  // Splits a record at ';' (dropping the record type) into fields_.
+  void split(std::string_view line) {
+    fields_.clear();
+    std::size_t start = line.find(';');
+    while (start != std::string_view::npos) {
+      const std::size_t next = line.find(';', start + 1);
+      fields_.push_back(trim(line.substr(start + 1, next == std::string_view::npos ? next : next - start - 1)));
+      start = next;
+    }
+  }
+
+  template <std::size_t N>
+  double number(std::size_t i, const std::string_view (&names)[N]) const {
+    if (i >= fields_.size())
+      throw InputError(label_, line_, std::string(names[i]),
+                       "missing field (record has " + std::to_string(fields_.size()) + " fields)");
+    const std::string_view s = fields_[i];
+    double v = 0;
+    const auto [ptr, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
+    if (s.empty() || ec != std::errc() || ptr != s.data() + s.size())
+      throw InputError(label_, line_, std::string(names[i]), "expected a number, got '" + std::string(s) + "'");
+    if (!std::isfinite(v))
+      throw InputError(label_, line_, std::string(names[i]), "expected a finite number, got '" + std::string(s) + "'");
+    return v;
+  }
+
+  template <std::size_t N>
+  void sample(RawStream& st, const std::string_view (&names)[N]) {
+    RawSample r{number(0, names), number(1, names), {0, 0, 0, 0, 0, 0}};
+    for (std::size_t k = 2; k < N; ++k) r.v[k - 2] = number(k, names);
+    if (!st.s.empty() && !(r.sensor_s > st.s.back().sensor_s))
+      throw InputError(label_, line_, "SensorTimestamp",
+                       std::string(st.name) + " sensor time " + std::string(fields_[1]) +
+                           (r.sensor_s == st.s.back().sensor_s ? " repeats" : " goes backwards") +
+                           " (previous " + st.name + " record at line " + std::to_string(st.last_line) + ")");
+    st.s.push_back(r);
+    st.last_line = line_;
+  }
+
+  std::string label_;
+  std::size_t line_ = 0;
+  std::vector<std::string_view> fields_;
+};
+
+std::string header_value(std::string_view line, std::string_view key) {
+  const std::size_t k = line.find(key);
+  if (k == std::string_view::npos) return {};
+  return std::string(trim(line.substr(k + key.size())));
+}
+
+}  // namespace
+
+Recording import_getsensordata(const std::filesystem::path& logfile, const GetSensorDataOptions& options,
+                               GetSensorDataReport* report) {
+  const std::string label = logfile.string();
+  const std::string text = read_text_file(logfile);
+  if (text.empty()) throw InputError(label, 0, "", "empty file");
+  GetSensorDataReport rep;
+  Recording rec;
+  nlohmann::json prov;
+  prov["source_format"] = "GetSensorData";
+  prov["source_file"] = logfile.filename().string();
+  prov["importer"] = std::string("mfm_import getsensordata ") + kVersionString;
+
+  Parser p(label);
+  RawStream acce{"ACCE", {}, 0}, gyro{"GYRO", {}, 0}, magn{"MAGN", {}, 0}, ahrs{"AHRS", {}, 0};
+  struct Posi {
+    double t, lat, lon;
+    int floor;
+    std::string building;
+    std::size_t line;
+  };
+  std::vector<Posi> posi;
+
+  std::size_t start = 0;
+  while (start < text.size()) {
+    std::size_t end = text.find('\n', start);
+    if (end == std::string::npos) end = text.size();
+    const std::string_view line = trim(std::string_view(text).substr(start, end - start));
+    start = end + 1;
+    ++p.line_;
+    if (line.empty()) continue;
+    if (line.front() == '%') {
+      if (auto v = header_value(line, "Manufacturer:"); !v.empty()) rec.meta.device.manufacturer = v;
+      else if (auto m = header_value(line, "Model:"); !m.empty()) rec.meta.device.model = m;
+      else if (auto a = header_value(line, "API Android version:"); !a.empty()) {
+        int api = 0;
+        const auto r = std::from_chars(a.data(), a.data() + a.size(), api);
+        if (r.ec == std::errc()) rec.meta.device.android_api = api;
+      } else if (auto rel = header_value(line, "Android version Release:"); !rel.empty())
+        prov["android_release"] = rel;
+      else if (auto d = header_value(line, "Date of creation:"); !d.empty())
+        prov["source_created"] = d;
+      else if (line.rfind("% Version ", 0) == 0)
+        prov["source_version"] = std::string(trim(line.substr(10)));
+      continue;
+    }
+    const std::string_view type = line.substr(0, line.find(';'));
+    if (type == "ACCE" || type == "GYRO" || type == "MAGN" || type == "AHRS" || type == "POSI") {
+      p.split(line);
+      if (type == "ACCE") p.sample(acce, kAcceFields);
+      else if (type == "GYRO") p.sample(gyro, kGyroFields);
+      else if (type == "MAGN") p.sample(magn, kMagnFields);
+      else if (type == "AHRS") p.sample(ahrs, kAhrsFields);
+      else {
+        Posi x{p.number(0, kPosiFields), p.number(2, kPosiFields), p.number(3, kPosiFields), 0, "", p.line_};
+        const double fl = p.number(4, kPosiFields);
+        if (fl != std::round(fl))
+          throw InputError(label, p.line_, "floor ID", "expected an integer, got '" + std::string(p.fields_[4]) + "'");
+        x.floor = static_cast<int>(fl);
+        if (std::abs(x.lat) > 90) throw InputError(label, p.line_, "Latitude", "outside [-90, 90] degrees");
+        if (std::abs(x.lon) > 180) throw InputError(label, p.line_, "Longitude", "outside [-180, 180] degrees");
+        if (p.fields_.size() > 5) x.building = std::string(p.fields_[5]);
+        if (!posi.empty() && !(x.t > posi.back().t))
+          throw InputError(label, p.line_, "Timestamp",
+                           "landmark time does not increase (previous POSI at line " + std::to_string(posi.back().line) + ")");
+        posi.push_back(x);
+      }
+    } else {
+      // Record types this importer does not use (WIFI, BLE4, GNSS, PRES, SOUN, ...).
+      const bool plausible = !type.empty() && type.size() <= 8 &&
+                             std::all_of(type.begin(), type.end(), [](char c) { return (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9'); });
+      if (!plausible)
+        throw InputError(label, p.line_, "", "not a GetSensorData record: '" + std::string(line.substr(0, 40)) + "'");
+      ++rep.skipped_records[std::string(type)];
+    }
+  }
+  rep.lines = p.line_;
+  if (text.back() != '\n' && rep.lines > 0) {
+    // GetSensorData ends every record with a newline: a last line without one was cut off. The
+    // record parsed above if it was complete, but a cut number could still look like a number.
+    throw InputError(label, rep.lines, "", "truncated last line (no newline at end of file)");
+  }
+
+  // Map the accurate sensor clocks onto the common App clock.
+  auto to_app_clock = [&](const RawStream& st) -> double {
+    if (st.s.empty()) return 0;
+    double off = std::numeric_limits<double>::infinity();
+    for (const auto& r : st.s) off = std::min(off, r.app_s - r.sensor_s);
+    double gap = 0;
+    for (std::size_t i = 1; i < st.s.size(); ++i) gap = std::max(gap, st.s[i].sensor_s - st.s[i - 1].sensor_s);
+    rep.clock_offset_s[st.name] = off;
+    rep.max_gap_s[st.name] = gap;
+    return off;
+  };
+  for (const RawStream* st : {&acce, &gyro, &magn})
+    if (st->s.empty()) throw InputError(label, 0, st->name, "no " + st->name + " records (required stream)");
+  auto vec3 = [&](const RawStream& st, std::vector<Vec3Sample>& out) {
+    const double off = to_app_clock(st);
+    out.resize(st.s.size());
+    for (std::size_t i = 0; i < st.s.size(); ++i)
+      out[i] = {st.s[i].sensor_s + off, {st.s[i].v[0], st.s[i].v[1], st.s[i].v[2]}};
+  };
+  vec3(acce, rec.acc_mps2);
+  vec3(gyro, rec.gyro_radps);
+  vec3(magn, rec.mag_uT);
+  if (!ahrs.s.empty()) {
+    const double off = to_app_clock(ahrs);
+    rec.orientation.resize(ahrs.s.size());
+    for (std::size_t i = 0; i < ahrs.s.size(); ++i) {
+      const auto& r = ahrs.s[i];
+      rec.orientation[i] = {r.sensor_s + off, q_b_n_from_android_rotation_vector(r.v[3], r.v[4], r.v[5])};
+    }
+  }
+
+  GeographicLib::LocalCartesian enu(options.origin.lat_deg, options.origin.lon_deg, options.origin.height_m);
+  std::vector<std::string> buildings;
+  for (const auto& x : posi) {
+    double e = 0, n = 0, u = 0;
+    enu.Forward(x.lat, x.lon, options.origin.height_m, e, n, u);
+    rec.landmarks.push_back({x.t, {e, n}, x.floor});
+    if (std::find(buildings.begin(), buildings.end(), x.building) == buildings.end()) buildings.push_back(x.building);
+  }
+  if (buildings.size() == 1) rec.meta.building = buildings.front();
+  else if (buildings.size() > 1) prov["buildings"] = buildings;
+
+  rec.meta.origin = options.origin;
+  prov["clock"] =
+      "AppTimestamp; sensor samples at SensorTimestamp + per-stream offset min(AppTimestamp - SensorTimestamp)";
+  prov["clock_offset_s"] = rep.clock_offset_s;
+  prov["skipped_records"] = rep.skipped_records;
+  rec.meta.provenance_json = prov.dump();
+  if (report) *report = rep;
+  return rec;
+}
+
+}  // namespace mfm::io

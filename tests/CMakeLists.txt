@@ -1,0 +1,53 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# Core: header-only and templated; float and double are both instantiated by typed tests.
+add_executable(mfm_core_tests test_frames.cpp)
+target_link_libraries(mfm_core_tests PRIVATE mfm::core GTest::gtest_main)
+target_compile_options(mfm_core_tests PRIVATE ${MFM_WARNINGS})
+gtest_discover_tests(mfm_core_tests DISCOVERY_TIMEOUT 60)
+
+# Every core header compiles on its own with Eigen only and without exceptions.
+file(GLOB MFM_CORE_HEADERS RELATIVE ${PROJECT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/include/mfm/*.hpp)
+set(_standalone_sources)
+foreach(h ${MFM_CORE_HEADERS})
+  string(MAKE_C_IDENTIFIER ${h} id)
+  set(src ${CMAKE_CURRENT_BINARY_DIR}/standalone/${id}.cpp)
+  file(WRITE ${src}.in "#include \"${h}\"\n#include \"${h}\"\nint ${id}_anchor() { return 0; }\n")
+  configure_file(${src}.in ${src} COPYONLY)
+  list(APPEND _standalone_sources ${src})
+endforeach()
+add_library(mfm_core_standalone OBJECT ${_standalone_sources})
+target_link_libraries(mfm_core_standalone PRIVATE mfm::core)
+target_compile_options(mfm_core_standalone PRIVATE -fno-exceptions ${MFM_WARNINGS})
+
+add_test(NAME core_headers_have_no_io
+         COMMAND ${CMAKE_COMMAND} -DINCLUDE_DIR=${PROJECT_SOURCE_DIR}/include/mfm
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/check_core_headers.cmake)
+
+if(MFM_BUILD_LIBRARY)
+  add_executable(mfm_io_tests test_csv.cpp test_recording.cpp test_text_file.cpp test_getsensordata.cpp)
+  target_link_libraries(mfm_io_tests PRIVATE mfm::mfm GTest::gtest_main ZLIB::ZLIB)
+  target_compile_options(mfm_io_tests PRIVATE ${MFM_WARNINGS})
+  target_compile_definitions(mfm_io_tests PRIVATE MFM_TEST_DATA_DIR="${MFM_DATA_DIR}")
+  gtest_discover_tests(mfm_io_tests DISCOVERY_TIMEOUT 60
+                       PROPERTIES ENVIRONMENT "MFM_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp")
+endif()
+
+if(MFM_BUILD_APPS AND MFM_BUILD_LIBRARY)
+  add_test(NAME cli_mfm_import
+           COMMAND ${CMAKE_COMMAND} -DTOOL=$<TARGET_FILE:mfm_import> -DWORK=${CMAKE_CURRENT_BINARY_DIR}/cli_import
+                   -DDATA_DIR=${MFM_DATA_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_mfm_import.cmake)
+endif()
+
+# An outside project finds the installed package and links mfm::core and mfm::mfm.
+# (Not in sanitizer builds: the consumer would have to repeat the sanitizer flags.)
+if(MFM_INSTALL AND MFM_BUILD_LIBRARY AND NOT MFM_SANITIZE)
+  add_test(NAME install_and_consume
+           COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR}
+                   -DCONSUMER_SRC=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+                   -DWORK=${CMAKE_CURRENT_BINARY_DIR}/install_consumer
+                   -DCONFIG=$<CONFIG>
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer.cmake)
+  set_tests_properties(install_and_consume PROPERTIES TIMEOUT 600)
+endif()

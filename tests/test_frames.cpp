@@ -1,0 +1,92 @@
+// Frame conventions with worked geometric examples, for float and double.
+#include <gtest/gtest.h>
+
+#include "mfm/frames.hpp"
+
+namespace {
+
+template <class T>
+class Frames : public ::testing::Test {
+ protected:
+  static T tol() { return std::is_same<T, float>::value ? T(2e-6) : T(1e-12); }
+};
+using Scalars = ::testing::Types<float, double>;
+TYPED_TEST_SUITE(Frames, Scalars);
+
+TYPED_TEST(Frames, SkewIsCrossProduct) {
+  using T = TypeParam;
+  const mfm::Vec3<T> a(T(0.3), T(-1.2), T(2.0)), b(T(-0.7), T(0.4), T(1.1));
+  EXPECT_LT((mfm::skew(a) * b - a.cross(b)).norm(), 10 * this->tol());
+  EXPECT_LT((mfm::skew(a) + mfm::skew(a).transpose()).norm(), this->tol());
+}
+
+TYPED_TEST(Frames, So3ExpMatchesAngleAxisAtRandomNearIdentityAndIdentity) {
+  using T = TypeParam;
+  const mfm::Vec3<T> cases[] = {mfm::Vec3<T>(T(0.3), T(-1.2), T(2.0)), mfm::Vec3<T>(T(1e-5), T(-2e-5), T(3e-6)),
+                                mfm::Vec3<T>::Zero(), mfm::Vec3<T>(T(3.1), T(0), T(0))};
+  for (const auto& phi : cases) {
+    const mfm::Mat3<T> R = mfm::so3_exp(phi);
+    const T angle = phi.norm();
+    const mfm::Mat3<T> R_ref =
+        angle > T(0) ? Eigen::AngleAxis<T>(angle, phi / angle).toRotationMatrix() : mfm::Mat3<T>::Identity();
+    EXPECT_LT((R - R_ref).norm(), 10 * this->tol()) << phi.transpose();
+    EXPECT_LT((R.transpose() * R - mfm::Mat3<T>::Identity()).norm(), 10 * this->tol());
+    EXPECT_NEAR(R.determinant(), T(1), 10 * this->tol());
+  }
+}
+
+TYPED_TEST(Frames, WrapPi) {
+  using T = TypeParam;
+  const T pi = mfm::kPi<T>;
+  EXPECT_NEAR(mfm::wrap_pi(T(3) * pi / T(2)), -pi / T(2), 10 * this->tol());
+  EXPECT_NEAR(mfm::wrap_pi(-T(3) * pi / T(2)), pi / T(2), 10 * this->tol());
+  EXPECT_NEAR(mfm::wrap_pi(T(0.25)), T(0.25), this->tol());
+  EXPECT_NEAR(mfm::wrap_pi(pi), pi, 10 * this->tol());  // (-pi, pi]: +pi stays
+  EXPECT_GT(mfm::wrap_pi(-pi), T(0));
+}
+
+TYPED_TEST(Frames, CompassHeadingOfEnuYaw) {
+  using T = TypeParam;
+  const T d = mfm::kDegToRad<T>;
+  // Facing east: ENU yaw 0, compass 90 deg. Facing north: yaw 90, compass 0. West: yaw 180, compass -90.
+  EXPECT_NEAR(mfm::compass_from_enu_yaw(T(0)), T(90) * d, 10 * this->tol());
+  EXPECT_NEAR(mfm::compass_from_enu_yaw(T(90) * d), T(0), 10 * this->tol());
+  EXPECT_NEAR(mfm::compass_from_enu_yaw(T(180) * d), T(-90) * d, 10 * this->tol());
+  EXPECT_NEAR(mfm::compass_from_enu_yaw(mfm::compass_from_enu_yaw(T(0.7))), T(0.7), 10 * this->tol());
+}
+
+// Android: a phone lying flat, screen up, top edge pointing north has the identity rotation
+// vector; device y (top edge) is north, x (right edge) east, z (out of the screen) up.
+TYPED_TEST(Frames, AndroidFlatNorthIsIdentity) {
+  using T = TypeParam;
+  const mfm::Quat<T> q = mfm::q_b_n_from_android_rotation_vector(T(0), T(0), T(0));
+  EXPECT_LT((q.toRotationMatrix() - mfm::Mat3<T>::Identity()).norm(), this->tol());
+}
+
+// Top edge pointing east: the device is turned clockwise (seen from above) by 90 deg, i.e. a
+// rotation of -90 deg about up; the rotation vector's z = sin(-45 deg).
+TYPED_TEST(Frames, AndroidFlatEastMapsTopEdgeToEast) {
+  using T = TypeParam;
+  const T s = std::sin(T(-45) * mfm::kDegToRad<T>);
+  const mfm::Mat3<T> C_b_n = mfm::q_b_n_from_android_rotation_vector(T(0), T(0), s).toRotationMatrix();
+  EXPECT_LT((C_b_n * mfm::Vec3<T>::UnitY() - mfm::Vec3<T>::UnitX()).norm(), 10 * this->tol());  // top -> east
+  EXPECT_LT((C_b_n * mfm::Vec3<T>::UnitX() + mfm::Vec3<T>::UnitY()).norm(), 10 * this->tol());  // right -> south
+}
+
+// Reading pose, as in the IPIN logs: facing north, screen tilted up by 50 deg about the device
+// x axis. GetSensorData's first AHRS record of trial 01 reads pitch 49.98 deg and Quat(2) = 0.429
+// = sin(25.4 deg). The top edge then points north and 50 deg up.
+TYPED_TEST(Frames, AndroidReadingPosePitchesTopEdgeUp) {
+  using T = TypeParam;
+  const T half = T(25) * mfm::kDegToRad<T>;
+  const mfm::Mat3<T> C_b_n = mfm::q_b_n_from_android_rotation_vector(std::sin(half), T(0), T(0)).toRotationMatrix();
+  const mfm::Vec3<T> top_n = C_b_n * mfm::Vec3<T>::UnitY();
+  const T c50 = std::cos(T(50) * mfm::kDegToRad<T>), s50 = std::sin(T(50) * mfm::kDegToRad<T>);
+  EXPECT_LT((top_n - mfm::Vec3<T>(T(0), c50, s50)).norm(), 10 * this->tol());
+  // Gravity reaction measured by the accelerometer at rest, f_b = C_n_b * [0, 0, g]: mostly +y and +z.
+  const mfm::Vec3<T> f_b = C_b_n.transpose() * mfm::Vec3<T>(T(0), T(0), mfm::kStandardGravity_mps2<T>);
+  EXPECT_GT(f_b.y(), T(7));
+  EXPECT_GT(f_b.z(), T(6));
+}
+
+}  // namespace
