@@ -58,12 +58,9 @@ if(MFM_BUILD_LIBRARY)
   find_package(nlohmann_json 3.2 REQUIRED)
   find_package(Threads REQUIRED)
 
-  add_library(mfm_mfm
-    src/io/csv.cpp
-    src/io/error.cpp
-    src/io/text_file.cpp
-    src/io/recording.cpp
-    src/io/getsensordata.cpp)
+  # One folder per area under src/ (io/, sim/, eval/, plot/, ...); every .cpp there belongs here.
+  file(GLOB_RECURSE MFM_LIBRARY_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/*.cpp)
+  add_library(mfm_mfm ${MFM_LIBRARY_SOURCES})
   add_library(mfm::mfm ALIAS mfm_mfm)
   set_target_properties(mfm_mfm PROPERTIES EXPORT_NAME mfm OUTPUT_NAME mfm
                         VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})

@@ -2,7 +2,10 @@ find_package(GTest REQUIRED)
 include(GoogleTest)
 
 # Core: header-only and templated; float and double are both instantiated by typed tests.
-add_executable(mfm_core_tests test_frames.cpp)
+# tests/core/: tests of mfm::core alone; tests/lib/: tests of mfm::mfm. Every test_*.cpp is picked up.
+file(GLOB MFM_CORE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/test_*.cpp)
+add_executable(mfm_core_tests ${MFM_CORE_TEST_SOURCES})
+target_include_directories(mfm_core_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(mfm_core_tests PRIVATE mfm::core GTest::gtest_main)
 target_compile_options(mfm_core_tests PRIVATE ${MFM_WARNINGS})
 gtest_discover_tests(mfm_core_tests DISCOVERY_TIMEOUT 60)
@@ -26,11 +29,13 @@ add_test(NAME core_headers_have_no_io
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/check_core_headers.cmake)
 
 if(MFM_BUILD_LIBRARY)
-  add_executable(mfm_io_tests test_csv.cpp test_recording.cpp test_text_file.cpp test_getsensordata.cpp)
-  target_link_libraries(mfm_io_tests PRIVATE mfm::mfm GTest::gtest_main ZLIB::ZLIB)
-  target_compile_options(mfm_io_tests PRIVATE ${MFM_WARNINGS})
-  target_compile_definitions(mfm_io_tests PRIVATE MFM_TEST_DATA_DIR="${MFM_DATA_DIR}")
-  gtest_discover_tests(mfm_io_tests DISCOVERY_TIMEOUT 60
+  file(GLOB MFM_LIB_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/lib/test_*.cpp)
+  add_executable(mfm_tests ${MFM_LIB_TEST_SOURCES})
+  target_include_directories(mfm_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(mfm_tests PRIVATE mfm::mfm GTest::gtest_main ZLIB::ZLIB nlohmann_json::nlohmann_json)
+  target_compile_options(mfm_tests PRIVATE ${MFM_WARNINGS})
+  target_compile_definitions(mfm_tests PRIVATE MFM_TEST_DATA_DIR="${MFM_DATA_DIR}")
+  gtest_discover_tests(mfm_tests DISCOVERY_TIMEOUT 60
                        PROPERTIES ENVIRONMENT "MFM_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp")
 endif()
 
