@@ -108,7 +108,7 @@ std::string header_token(const ColumnSpec& c) {
 }
 
 Table parse_csv(std::string_view text, const std::vector<ColumnSpec>& schema,
-                const std::string& file_label) {
+                const std::string& file_label, const CsvOptions& options) {
   const std::size_t ncol = schema.size();
   if (text.empty())
     throw InputError(file_label, 1, "", "empty file, expected header '" + expected_header(schema) + "'");
@@ -139,6 +139,7 @@ Table parse_csv(std::string_view text, const std::vector<ColumnSpec>& schema,
         unit = tok.substr(schema[c].name.size() + 1);
       }
     }
+    if (!match && options.ignore_unknown_columns) continue;
     if (!match) {
       // A dimensionless column given a unit, e.g. "qw_rad", is an unknown unit, not a stray column.
       for (std::size_t c = 0; c < ncol; ++c)
@@ -214,8 +215,9 @@ Table parse_csv(std::string_view text, const std::vector<ColumnSpec>& schema,
   return table;
 }
 
-Table read_csv(const std::filesystem::path& path, const std::vector<ColumnSpec>& schema) {
-  return parse_csv(read_text_file(path), schema, path.string());
+Table read_csv(const std::filesystem::path& path, const std::vector<ColumnSpec>& schema,
+               const CsvOptions& options) {
+  return parse_csv(read_text_file(path), schema, path.string(), options);
 }
 
 std::string format_csv(const Table& table, const std::vector<ColumnSpec>& schema) {

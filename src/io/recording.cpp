@@ -34,6 +34,8 @@ const std::vector<ColumnSpec> kPoseSchema{{"t", Q::Time},          {"x", Q::Leng
                                           {"z", Q::Length},        {"qw", Q::Dimensionless}, {"qx", Q::Dimensionless},
                                           {"qy", Q::Dimensionless}, {"qz", Q::Dimensionless}};
 
+const std::vector<ColumnSpec> kFieldSchema{{"t", Q::Time}, {"bx", Q::MagneticField}, {"by", Q::MagneticField}, {"bz", Q::MagneticField}};
+
 // One stream of a recording: its key in meta.json, its file, its schema, required or not.
 struct StreamDef {
   const char* key;
@@ -50,6 +52,7 @@ const StreamDef kStreams[] = {
     {"landmarks", "landmarks.csv", &kLandmarkSchema, false},
     {"reference_poses", "reference_poses.csv", &kPoseSchema, false},
     {"truth", "truth.csv", &kPoseSchema, false},
+    {"truth_field", "truth_field.csv", &kFieldSchema, false},
 };
 
 // --- stream <-> table ----------------------------------------------------------------------
@@ -290,6 +293,7 @@ Recording read_recording(const fs::path& dir) {
     else if (key == "landmarks") rec.landmarks = landmarks_from(t, file.string());
     else if (key == "reference_poses") rec.reference_poses = poses_from(t, file.string());
     else if (key == "truth") rec.truth = poses_from(t, file.string());
+    else if (key == "truth_field") rec.truth_field_n_uT = vec3_from(t);
   }
   return rec;
 }
@@ -316,6 +320,7 @@ void write_recording(const Recording& rec, const fs::path& dir, bool overwrite) 
   add("landmarks", landmark_table(rec.landmarks), times_of(rec.landmarks));
   add("reference_poses", pose_table(rec.reference_poses), times_of(rec.reference_poses));
   add("truth", pose_table(rec.truth), times_of(rec.truth));
+  add("truth_field", vec3_table(rec.truth_field_n_uT), times_of(rec.truth_field_n_uT));
 
   json j;
   j["format"] = kFormatName;

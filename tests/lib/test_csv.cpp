@@ -68,6 +68,16 @@ TEST(Csv, WriteReadRoundTripIsExact) {
   for (std::size_t i = 0; i < t.values.size(); ++i) EXPECT_EQ(back.values[i], t.values[i]) << i;
 }
 
+TEST(Csv, CanIgnoreUnknownColumns) {
+  mfm::io::CsvOptions opt;
+  opt.ignore_unknown_columns = true;
+  const auto t = mfm::io::parse_csv("t_s,mode,mx_uT,my_uT,mz_uT\n1,matched,2,3,4\n2,coasting,5,6,7\n", kMag, "m.csv", opt);
+  ASSERT_EQ(t.rows(), 2u);
+  EXPECT_EQ(t.at(1, 1), 5.0);
+  // Still one field per header column.
+  EXPECT_THROW(mfm::io::parse_csv("t_s,mode,mx_uT,my_uT,mz_uT\n1,2,3,4\n", kMag, "m.csv", opt), InputError);
+}
+
 TEST(CsvBadInput, MissingColumn) { expect_error("t_s,mx_uT,my_uT\n1,2,3\n", 1, "mz_uT", "missing column"); }
 TEST(CsvBadInput, ExtraColumn) { expect_error("t_s,mx_uT,my_uT,mz_uT,temp_C\n1,2,3,4,5\n", 1, "temp_C", "unexpected column"); }
 TEST(CsvBadInput, DuplicateColumn) { expect_error("t_s,mx_uT,mx_uT,mz_uT\n1,2,3,4\n", 1, "mx_uT", "duplicate column"); }

@@ -29,6 +29,7 @@ mfm::io::Recording sample_recording() {
     r.orientation.push_back({t, Eigen::Quaterniond(Eigen::AngleAxisd(0.1 * i, Eigen::Vector3d::UnitZ()))});
     r.reference_poses.push_back({t, {1.0 * i, 2.0, 1.4}, Eigen::Quaterniond(0.5, 0.5, 0.5, 0.5)});
     r.truth.push_back({t, {1.0 * i, 2.0, 1.4}, Eigen::Quaterniond(0.5, -0.5, 0.5, 0.5)});
+    r.truth_field_n_uT.push_back({t, {1.5, 20.25 + i, -43.0}});
   }
   r.landmarks.push_back({0.15, {-13.387, 18.309}, -2});
   return r;
@@ -56,6 +57,8 @@ TEST(Recording, WriteReadRoundTripIsExact) {
   expect_same_times(r.gyro_radps, b.gyro_radps);
   expect_same_times(r.foot_imu, b.foot_imu);
   expect_same_times(r.truth, b.truth);
+  expect_same_times(r.truth_field_n_uT, b.truth_field_n_uT);
+  for (std::size_t i = 0; i < r.truth_field_n_uT.size(); ++i) EXPECT_EQ(r.truth_field_n_uT[i].v, b.truth_field_n_uT[i].v);
   for (std::size_t i = 0; i < r.acc_mps2.size(); ++i) EXPECT_EQ(r.acc_mps2[i].v, b.acc_mps2[i].v);
   for (std::size_t i = 0; i < r.mag_uT.size(); ++i) EXPECT_EQ(r.mag_uT[i].v, b.mag_uT[i].v);
   for (std::size_t i = 0; i < r.foot_imu.size(); ++i) EXPECT_EQ(r.foot_imu[i].gyro_radps, b.foot_imu[i].gyro_radps);
@@ -80,6 +83,7 @@ TEST(Recording, OptionalStreamsMayBeAbsent) {
   r.landmarks.clear();
   r.reference_poses.clear();
   r.truth.clear();
+  r.truth_field_n_uT.clear();
   r.meta.origin.reset();
   mfm::io::write_recording(r, dir, false);
   EXPECT_FALSE(fs::exists(dir / "truth.csv"));

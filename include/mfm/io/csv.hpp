@@ -40,13 +40,21 @@ struct Table {
   double at(std::size_t row, std::size_t col) const { return values[row * cols + col]; }
 };
 
+struct CsvOptions {
+  /// Accept header columns that are not in the schema and skip their values unparsed (for files
+  /// such as trajectories that carry extra, possibly textual, columns). The row must still have
+  /// as many fields as the header.
+  bool ignore_unknown_columns = false;
+};
+
 /// Parses CSV text (the contents of `file_label`, used in error messages) against `schema`.
 /// Header columns may come in any order; the table has schema order. Throws InputError.
 Table parse_csv(std::string_view text, const std::vector<ColumnSpec>& schema,
-                const std::string& file_label);
+                const std::string& file_label, const CsvOptions& options = {});
 
 /// Reads and parses a stream file. Throws InputError.
-Table read_csv(const std::filesystem::path& path, const std::vector<ColumnSpec>& schema);
+Table read_csv(const std::filesystem::path& path, const std::vector<ColumnSpec>& schema,
+               const CsvOptions& options = {});
 
 /// Formats a table as CSV in canonical units. Numbers are written in the shortest form that reads
 /// back to the same double, so a write/read round trip changes nothing.
