@@ -1,0 +1,59 @@
+#include "mfm/map/map_diff.hpp"
+
+#include <stdexcept>
+#include <string>
+
+namespace mfm::map {
+
+namespace {
+constexpr int kEast = 0, kNorth = 1, kUp = 2;  // field components of a cell (ENU)
+}  // namespace
+
+MapDiff compare_maps(const GridMapView<double>& a, const GridMapView<double>& b) {
+  MapDiff d;
+  const GridGeometry<double>& ga = a.geometry();
+  for (int iy = 0; iy < ga.ny; ++iy) {
+    for (int ix = 0; ix < ga.nx; ++ix) {
+      if (!a.cell_valid(ix, iy)) continue;
+      ++d.reference_valid_cells;
+      const Eigen::Vector2d p = ga.cell_centre_m(ix, iy);
+      Eigen::Vector3d B_b;
+      if (b.lookup(p, &B_b) != MapLookupStatus::Ok) continue;
+      const Eigen::Vector3d B_a = a.cell_field_n_uT(ix, iy);
+      const Eigen::Vector3d diff = B_b - B_a;
+      d.p_xy_m.push_back(p);
+      d.d_north_uT.push_back(diff[kNorth]);
+      d.d_east_uT.push_back(diff[kEast]);
+      d.d_up_uT.push_back(diff[kUp]);
+      d.d_magnitude_uT.push_back(B_b.norm() - B_a.norm());
+    }
+  }
+  d.common_cells = d.p_xy_m.size();
+  d.north = eval::error_stats(d.d_north_uT);
+  d.east = eval::error_stats(d.d_east_uT);
+  d.up = eval::error_stats(d.d_up_uT);
+  d.magnitude = eval::error_stats(d.d_magnitude_uT);
+  return d;
+}
+
+MapDiff compare_maps(const MagneticMap& a, const MagneticMap& b) {
+  if (a.meta.floor != b.meta.floor)
+    throw std::invalid_argument("compare_maps: maps of different floors (" + std::to_string(a.meta.floor) + " and " +
+                                std::to_string(b.meta.floor) + ")");
+  if (a.meta.origin && b.meta.origin) {
+    const io::GeodeticOrigin& oa = *a.meta.origin;
+    const io::GeodeticOrigin& ob = *b.meta.origin;
+    if (oa.lat_deg != ob.lat_deg || oa.lon_deg != ob.lon_deg || oa.height_m != ob.height_m)
+      throw std::invalid_argument("compare_maps: maps in different local frames (different geodetic origins)");
+  }
+  return compare_maps(a.view(), b.view());
+}
+
+MapDiff compare_map_to_field(const MagneticMap& map, const FieldFunction& true_field_n_uT) {
+  MagneticMap truth = sample_map_from_field(map.geometry(), true_field_n_uT);
+  truth.meta.floor = map.meta.floor;
+  truth.meta.origin = map.meta.origin;
+  return compare_maps(truth, map);
+}
+
+}  // namespace mfm::map
