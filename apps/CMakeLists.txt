@@ -9,3 +9,4 @@ function(mfm_app name)
 endfunction()
 
 mfm_app(mfm_import)
+mfm_app(mfm_sim)

@@ -53,6 +53,7 @@ const StreamDef kStreams[] = {
     {"reference_poses", "reference_poses.csv", &kPoseSchema, false},
     {"truth", "truth.csv", &kPoseSchema, false},
     {"truth_field", "truth_field.csv", &kFieldSchema, false},
+    {"truth_foot", "truth_foot.csv", &kPoseSchema, false},
 };
 
 // --- stream <-> table ----------------------------------------------------------------------
@@ -294,6 +295,7 @@ Recording read_recording(const fs::path& dir) {
     else if (key == "reference_poses") rec.reference_poses = poses_from(t, file.string());
     else if (key == "truth") rec.truth = poses_from(t, file.string());
     else if (key == "truth_field") rec.truth_field_n_uT = vec3_from(t);
+    else if (key == "truth_foot") rec.truth_foot = poses_from(t, file.string());
   }
   return rec;
 }
@@ -321,6 +323,7 @@ void write_recording(const Recording& rec, const fs::path& dir, bool overwrite) 
   add("reference_poses", pose_table(rec.reference_poses), times_of(rec.reference_poses));
   add("truth", pose_table(rec.truth), times_of(rec.truth));
   add("truth_field", vec3_table(rec.truth_field_n_uT), times_of(rec.truth_field_n_uT));
+  add("truth_foot", pose_table(rec.truth_foot), times_of(rec.truth_foot));
 
   json j;
   j["format"] = kFormatName;

@@ -30,6 +30,7 @@ mfm::io::Recording sample_recording() {
     r.reference_poses.push_back({t, {1.0 * i, 2.0, 1.4}, Eigen::Quaterniond(0.5, 0.5, 0.5, 0.5)});
     r.truth.push_back({t, {1.0 * i, 2.0, 1.4}, Eigen::Quaterniond(0.5, -0.5, 0.5, 0.5)});
     r.truth_field_n_uT.push_back({t, {1.5, 20.25 + i, -43.0}});
+    r.truth_foot.push_back({t, {0.5 * i, 2.1, 0.06}, Eigen::Quaterniond::Identity()});
   }
   r.landmarks.push_back({0.15, {-13.387, 18.309}, -2});
   return r;
@@ -58,6 +59,7 @@ TEST(Recording, WriteReadRoundTripIsExact) {
   expect_same_times(r.foot_imu, b.foot_imu);
   expect_same_times(r.truth, b.truth);
   expect_same_times(r.truth_field_n_uT, b.truth_field_n_uT);
+  expect_same_times(r.truth_foot, b.truth_foot);
   for (std::size_t i = 0; i < r.truth_field_n_uT.size(); ++i) EXPECT_EQ(r.truth_field_n_uT[i].v, b.truth_field_n_uT[i].v);
   for (std::size_t i = 0; i < r.acc_mps2.size(); ++i) EXPECT_EQ(r.acc_mps2[i].v, b.acc_mps2[i].v);
   for (std::size_t i = 0; i < r.mag_uT.size(); ++i) EXPECT_EQ(r.mag_uT[i].v, b.mag_uT[i].v);
@@ -84,6 +86,7 @@ TEST(Recording, OptionalStreamsMayBeAbsent) {
   r.reference_poses.clear();
   r.truth.clear();
   r.truth_field_n_uT.clear();
+  r.truth_foot.clear();
   r.meta.origin.reset();
   mfm::io::write_recording(r, dir, false);
   EXPECT_FALSE(fs::exists(dir / "truth.csv"));

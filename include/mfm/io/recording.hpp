@@ -4,7 +4,7 @@
 ///
 /// On disk a recording is a directory of CSV streams and a `meta.json`. Required: acc.csv,
 /// gyro.csv, mag.csv, meta.json. Optional: foot_imu.csv, orientation.csv, landmarks.csv,
-/// reference_poses.csv, truth.csv, truth_field.csv. All times are seconds on one common clock; all positions are
+/// reference_poses.csv, truth.csv, truth_field.csv, truth_foot.csv. All times are seconds on one common clock; all positions are
 /// local ENU metres about `meta.origin`; all quaternions are q_b_n (body to navigation).
 
 #include <Eigen/Core>
@@ -82,6 +82,7 @@ struct Recording {
   std::vector<PoseSample> reference_poses;        ///< optional, external pose source
   std::vector<PoseSample> truth;                  ///< optional, simulation ground truth
   std::vector<Vec3Sample> truth_field_n_uT;       ///< optional, true field in n at the phone (simulation)
+  std::vector<PoseSample> truth_foot;             ///< optional, true pose of the foot IMU (simulation)
 };
 
 /// Current version of the on-disk format written by write_recording().

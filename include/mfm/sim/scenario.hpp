@@ -1,0 +1,70 @@
+#pragma once
+/// @file sim/scenario.hpp
+/// Simulated recordings: routes over the floor, sensor sampling, and the default scenario
+/// (one survey walk and 8 phones x 2 test walks, as the paper's tests).
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "mfm/io/recording.hpp"
+#include "mfm/sim/field_model.hpp"
+#include "mfm/sim/floor.hpp"
+#include "mfm/sim/sensors.hpp"
+#include "mfm/sim/walker.hpp"
+
+namespace mfm::sim {
+
+/// A floor and its field.
+struct World {
+  FloorPlan floor;
+  FieldModel field;
+  io::GeodeticOrigin origin;  ///< where the simulated floor's local frame is placed on the globe
+};
+
+/// The default world for a seed: the default floor, the Earth's field at the origin (49 uT,
+/// inclination 65 deg, declination 3 deg: the IPIN building's), and anomalies drawn from `anomalies`.
+World default_world(std::uint64_t seed, const AnomalyParams& anomalies = {}, const FieldParams& field = {});
+
+/// The survey route: along the corridor, into every room, S-shaped lanes at most `lane_spacing_m`
+/// apart, and the control points (one at each room's door, the corridor's ends and the start).
+struct SurveyRoute {
+  WalkPlan plan;
+  std::vector<Eigen::Vector2d> control_points_m;
+};
+SurveyRoute survey_route(const FloorPlan& floor, double lane_spacing_m = 1.8);
+
+/// A test route: straight corridor walking and irregular curves in two rooms.
+WalkPlan test_route(const FloorPlan& floor, Rng& rng);
+
+/// What to record.
+struct RecordingSpec {
+  std::string kind;  ///< "survey" or "test"
+  const PhoneProfile* phone = nullptr;
+  bool foot_imu = false;
+  std::vector<Eigen::Vector2d> landmarks_m;  ///< points whose passing is recorded as landmarks
+  double landmark_time_sigma_s = 0.05;       ///< the walker's button-press timing error
+};
+
+/// Simulates one recording of a walk: phone IMU and magnetometer with the phone's errors, the
+/// foot IMU if asked, landmarks at the body's true position when passing the given points,
+/// truth (phone pose at the IMU rate, foot pose, true field at the magnetometer times), and the
+/// drawn errors in the provenance.
+io::Recording simulate_recording(const World& world, const Walk& walk, const RecordingSpec& spec, Rng& rng);
+
+struct ScenarioOptions {
+  std::uint64_t seed = 1;
+  std::vector<std::string> test_phones{"pixel2", "pixel3", "mi8", "mate20", "oneplus6t", "galaxy_s6", "galaxy_s10", "honor_v10"};
+  int tests_per_phone = 2;
+  std::string survey_phone = "pixel2";
+  double lane_spacing_m = 1.8;
+};
+
+/// Writes the default scenario under `out_dir`: survey/, tests/<phone>_walk<k>/ and scenario.json.
+/// `progress` (may be empty) is told each recording's name as it is written.
+void write_scenario(const ScenarioOptions& options, const std::filesystem::path& out_dir, bool overwrite,
+                    const std::function<void(const std::string&)>& progress);
+
+}  // namespace mfm::sim
