@@ -10,3 +10,4 @@ endfunction()
 
 mfm_app(mfm_import)
 mfm_app(mfm_sim)
+mfm_app(mfm_eval)

@@ -1,5 +1,6 @@
 // mfm_import: converts other formats to mfm recordings (docs/formats.md).
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <string>
@@ -17,14 +18,19 @@ int main(int argc, char** argv) {
 
   auto* gsd = cli.add_subcommand("getsensordata",
                                  "Import a GetSensorData logfile (.txt or .txt.gz; IPIN smartphone tracks)");
-  std::vector<double> origin;
+  std::string origin;
   double height_m = 0;
   std::string logfile, outdir;
   bool force = false;
   gsd->add_option("--origin", origin, "Geodetic origin of the local ENU frame: LAT,LON in degrees (WGS-84)")
       ->required()
-      ->delimiter(',')
-      ->expected(2);
+      ->check([](const std::string& v) {
+        double lat = 0, lon = 0;
+        char extra = 0;
+        if (std::sscanf(v.c_str(), "%lf,%lf%c", &lat, &lon, &extra) != 2) return std::string("expected LAT,LON in degrees");
+        if (std::abs(lat) > 90 || std::abs(lon) > 180) return std::string("latitude must be in [-90, 90], longitude in [-180, 180]");
+        return std::string();
+      });
   gsd->add_option("--height", height_m, "Ellipsoidal height of the origin [m]")->capture_default_str();
   gsd->add_flag("--force", force, "Replace OUTDIR if it exists");
   gsd->add_option("logfile", logfile, "GetSensorData logfile")->required();
@@ -34,9 +40,8 @@ int main(int argc, char** argv) {
     if (*gsd) {
       const auto t0 = std::chrono::steady_clock::now();
       mfm::io::GetSensorDataOptions opt;
-      opt.origin = {origin[0], origin[1], height_m};
-      if (std::abs(opt.origin.lat_deg) > 90 || std::abs(opt.origin.lon_deg) > 180)
-        throw std::runtime_error("--origin: latitude must be in [-90, 90] and longitude in [-180, 180] degrees");
+      std::sscanf(origin.c_str(), "%lf,%lf", &opt.origin.lat_deg, &opt.origin.lon_deg);  // checked above
+      opt.origin.height_m = height_m;
       mfm::io::GetSensorDataReport rep;
       const mfm::io::Recording rec = mfm::io::import_getsensordata(logfile, opt, &rep);
       mfm::io::write_recording(rec, outdir, force);

@@ -45,6 +45,16 @@ if(MFM_BUILD_APPS AND MFM_BUILD_LIBRARY)
                    -DDATA_DIR=${MFM_DATA_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_mfm_import.cmake)
 endif()
 
+if(MFM_BUILD_APPS AND MFM_BUILD_LIBRARY)
+  add_test(NAME cli_mfm_eval
+           COMMAND ${CMAKE_COMMAND} -DTOOL=$<TARGET_FILE:mfm_eval> -DWORK=${CMAKE_CURRENT_BINARY_DIR}/cli_eval
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_mfm_eval.cmake)
+  add_test(NAME cli_mfm_sim
+           COMMAND ${CMAKE_COMMAND} -DSIM=$<TARGET_FILE:mfm_sim> -DEVAL=$<TARGET_FILE:mfm_eval>
+                   -DWORK=${CMAKE_CURRENT_BINARY_DIR}/cli_sim -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_mfm_sim.cmake)
+  set_tests_properties(cli_mfm_sim PROPERTIES TIMEOUT 900)
+endif()
+
 # An outside project finds the installed package and links mfm::core and mfm::mfm.
 # (Not in sanitizer builds: the consumer would have to repeat the sanitizer flags.)
 if(MFM_INSTALL AND MFM_BUILD_LIBRARY AND NOT MFM_SANITIZE)

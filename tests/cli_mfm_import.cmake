@@ -56,4 +56,7 @@ if(NOT err MATCHES "already exists")
   message(FATAL_ERROR "overwrite was not refused clearly: ${err}")
 endif()
 run(0 getsensordata --force --origin 49.46115181,11.11114911 ${WORK}/good.txt ${WORK}/rec)
+run(0 getsensordata --origin 49.46115181,11.11114911 ${WORK}/good.txt ${WORK}/rec --force)  # flag after positionals
+run(2 getsensordata --origin 49.46,11.11,3 ${WORK}/good.txt ${WORK}/rec3)
+run(2 getsensordata --origin 95,11 ${WORK}/good.txt ${WORK}/rec3)
 run(1 getsensordata --origin 49.46115181,11.11114911 ${WORK}/missing-dir/x.txt ${WORK}/rec2)

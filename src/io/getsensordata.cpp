@@ -5,6 +5,7 @@
 #include <charconv>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <string_view>
 #include <vector>
@@ -40,9 +41,12 @@ struct RawSample {
 };
 
 struct RawStream {
+  explicit RawStream(std::string n) : name(std::move(n)) {}
   std::string name;
   std::vector<RawSample> s;
   std::size_t last_line = 0;
+  std::map<int, std::size_t> accuracy_counts;            // Android's accuracy flag (0 unreliable .. 3 high)
+  std::vector<std::pair<double, int>> accuracy_changes;   // (App time, new flag), from the first sample
 };
 
 class Parser {
@@ -86,6 +90,15 @@ class Parser {
                            " (previous " + st.name + " record at line " + std::to_string(st.last_line) + ")");
     st.s.push_back(r);
     st.last_line = line_;
+    if (fields_.size() > N) {  // the optional Accuracy(integer) column
+      int acc = -1;
+      const std::string_view a = fields_[N];
+      if (std::from_chars(a.data(), a.data() + a.size(), acc).ec == std::errc()) {
+        ++st.accuracy_counts[acc];
+        if (st.accuracy_changes.empty() || st.accuracy_changes.back().second != acc)
+          st.accuracy_changes.emplace_back(r.app_s, acc);
+      }
+    }
   }
 
   std::string label_;
@@ -114,7 +127,7 @@ Recording import_getsensordata(const std::filesystem::path& logfile, const GetSe
   prov["importer"] = std::string("mfm_import getsensordata ") + kVersionString;
 
   Parser p(label);
-  RawStream acce{"ACCE", {}, 0}, gyro{"GYRO", {}, 0}, magn{"MAGN", {}, 0}, ahrs{"AHRS", {}, 0};
+  RawStream acce("ACCE"), gyro("GYRO"), magn("MAGN"), ahrs("AHRS");
   struct Posi {
     double t, lat, lon;
     int floor;
@@ -230,6 +243,14 @@ Recording import_getsensordata(const std::filesystem::path& logfile, const GetSe
       "AppTimestamp; sensor samples at SensorTimestamp + per-stream offset min(AppTimestamp - SensorTimestamp)";
   prov["clock_offset_s"] = rep.clock_offset_s;
   prov["skipped_records"] = rep.skipped_records;
+  // GetSensorData's MAGN is Android's TYPE_MAGNETIC_FIELD: the OS removes its own hard-iron
+  // estimate once the accuracy flag reaches 3; before that the stream can be far off.
+  nlohmann::json acc = nlohmann::json::object();
+  for (const auto& [k, n] : magn.accuracy_counts) acc[std::to_string(k)] = n;
+  prov["magn_accuracy_counts"] = acc;
+  nlohmann::json changes = nlohmann::json::array();
+  for (const auto& [t, a] : magn.accuracy_changes) changes.push_back({t, a});
+  prov["magn_accuracy_changes"] = changes;  // [App time, flag] whenever the flag changes
   rec.meta.provenance_json = prov.dump();
   if (report) *report = rep;
   return rec;

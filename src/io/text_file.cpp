@@ -83,9 +83,9 @@ void write_directory_atomic(const fs::path& dir, bool overwrite,
     throw std::runtime_error(dir.string() + ": already exists (use --force to replace it)");
   if (exists && !fs::is_directory(dir, ec))
     throw std::runtime_error(dir.string() + ": exists and is not a directory");
-  fs::path parent = dir.parent_path();
-  if (!parent.empty() && !fs::is_directory(parent, ec))
-    throw std::runtime_error(dir.string() + ": parent directory does not exist");
+  const fs::path parent = dir.parent_path();
+  if (!parent.empty() && !fs::is_directory(parent, ec) && !fs::create_directories(parent, ec))
+    throw std::runtime_error(dir.string() + ": cannot create the parent directory: " + ec.message());
   const fs::path base = dir.has_filename() ? dir : dir.parent_path();
   const fs::path tmp = base.string() + unique_suffix();
   if (!fs::create_directory(tmp, ec))

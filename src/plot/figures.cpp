@@ -64,6 +64,27 @@ void widen_if_empty(double& lo, double& hi) {
   hi = mid + pad;
 }
 
+/// The colour scale of a grid: the 0.5 % to 99.5 % quantiles of its valid values (so that a few
+/// extreme cells, e.g. next to a steel column, do not wash out the rest; they saturate), symmetric
+/// about zero when diverging. False if no value is valid.
+bool colour_range(const Grid& g, bool diverging, double& lo, double& hi) {
+  std::vector<double> v;
+  for (double x : g.values)
+    if (std::isfinite(x)) v.push_back(x);
+  if (v.empty()) return false;
+  std::sort(v.begin(), v.end());
+  const auto at = [&](double q) { return v[static_cast<std::size_t>(q * static_cast<double>(v.size() - 1) + 0.5)]; };
+  lo = at(0.005);
+  hi = at(0.995);
+  if (diverging) {
+    const double m = std::max(std::fabs(lo), std::fabs(hi));
+    lo = -m;
+    hi = m;
+  }
+  widen_if_empty(lo, hi);
+  return true;
+}
+
 /// A rectangle of pixels (left, top, width, height) and the data range it shows: x_min is the left
 /// edge of column `left`, x_max the right edge of column left + w - 1; y grows upwards. (Canvas
 /// coordinates put pixel centres on integers, hence the half pixel.)
@@ -190,21 +211,8 @@ void draw_heatmap_panel(Canvas& canvas, Axes ax, const HeatmapPanel& p, bool div
   ax.y_max = e.y_max;
   ax.make_equal_aspect();
 
-  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-  for (double v : g.values)
-    if (std::isfinite(v)) {
-      lo = std::min(lo, v);
-      hi = std::max(hi, v);
-    }
-  const bool any_valid = lo <= hi;
-  if (any_valid) {
-    if (diverging) {
-      const double m = std::max(std::fabs(lo), std::fabs(hi));
-      lo = -m;
-      hi = m;
-    }
-    widen_if_empty(lo, hi);
-  }
+  double lo = 0, hi = 0;
+  const bool any_valid = colour_range(g, diverging, lo, hi);
 
   // Cells, by sampling each pixel of the plot box (nearest cell; no gaps whatever the scale).
   const double gx0 = e.x_min, gy0 = e.y_min;
@@ -257,19 +265,8 @@ void draw_heatmap_panel(Canvas& canvas, Axes ax, const HeatmapPanel& p, bool div
 
 /// Widest colour-bar tick label of a panel (0 for an all-invalid one).
 int bar_label_width(const HeatmapPanel& p, bool diverging, int bar_h) {
-  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-  for (double v : p.grid.values)
-    if (std::isfinite(v)) {
-      lo = std::min(lo, v);
-      hi = std::max(hi, v);
-    }
-  if (!(lo <= hi)) return 0;
-  if (diverging) {
-    const double m = std::max(std::fabs(lo), std::fabs(hi));
-    lo = -m;
-    hi = m;
-  }
-  widen_if_empty(lo, hi);
+  double lo = 0, hi = 0;
+  if (!colour_range(p.grid, diverging, lo, hi)) return 0;
   int w = max_label_width(nice_ticks(lo, hi, std::max(2, bar_h / 45)), kLabelScale);
   if (!p.unit.empty()) w = std::max(w, Canvas::text_width("[" + p.unit + "]", kLabelScale) / 2 - 12);
   return w;

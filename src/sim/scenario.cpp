@@ -7,6 +7,7 @@
 #include <thread>
 
 #include "mfm/io/text_file.hpp"
+#include "mfm/map/magnetic_map.hpp"
 #include "mfm/types.hpp"
 #include "mfm/version.hpp"
 
@@ -302,6 +303,21 @@ void write_scenario(const ScenarioOptions& opt, const fs::path& out_dir, bool ov
     for (unsigned k = 0; k < n; ++k) pool.emplace_back(worker);
     for (auto& t : pool) t.join();
     if (error) std::rethrow_exception(error);
+    // The true field as a map, for map-vs-truth comparisons (Table I against the truth).
+    GridGeometry<double> g;
+    g.cell_m = opt.truth_map_cell_m;
+    g.x0_m = world.floor.outline.x0_m + 0.5 * g.cell_m;
+    g.y0_m = world.floor.outline.y0_m + 0.5 * g.cell_m;
+    g.nx = static_cast<int>(std::floor(world.floor.outline.width() / g.cell_m));
+    g.ny = static_cast<int>(std::floor(world.floor.outline.depth() / g.cell_m));
+    map::MagneticMap truth = map::sample_map_from_field(g, [&](const Eigen::Vector2d& p) {
+      return world.field.field(Eigen::Vector3d(p.x(), p.y(), opt.truth_map_height_m));
+    });
+    truth.meta.origin = world.origin;
+    truth.meta.building = "mfm_sim default floor";
+    truth.meta.provenance_json = json{{"source", "mfm_sim true field"}, {"seed", opt.seed},
+                                      {"height_m", opt.truth_map_height_m}}.dump();
+    map::write_map(truth, tmp / "truth_map.json", false);
     io::write_file_atomic(tmp / "scenario.json", scen.dump(2) + "\n");
   });
 }

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <nlohmann/json.hpp>
 
 #include "mfm/io/error.hpp"
 #include "mfm/io/getsensordata.hpp"
@@ -198,6 +199,14 @@ TEST(GetSensorDataReal, AllIpinLogsImportAndReadBack) {
       EXPECT_GT(l.t_s, rec.acc_mps2.front().t_s);
       EXPECT_LT(l.t_s, rec.acc_mps2.back().t_s);
     }
+    // Android's magnetometer calibration (accuracy 3) is reached before the first landmark
+    // (docs/formats.md); the importer keeps every change of the flag.
+    const auto prov = nlohmann::json::parse(rec.meta.provenance_json);
+    ASSERT_TRUE(prov.contains("magn_accuracy_changes"));
+    double first3 = 1e300;
+    for (const auto& c : prov["magn_accuracy_changes"])
+      if (c[1].get<int>() == 3) first3 = std::min(first3, c[0].get<double>());
+    EXPECT_LT(first3, rec.landmarks.front().t_s);
     const fs::path dir = out / f.filename().string().substr(0, f.filename().string().size() - 7);
     mfm::io::write_recording(rec, dir, false);
     const auto back = mfm::io::read_recording(dir);

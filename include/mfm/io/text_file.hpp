@@ -19,7 +19,8 @@ void write_file_atomic(const std::filesystem::path& path, const std::string& con
 /// Creates directory `dir` atomically: `fill` writes into a fresh temporary directory beside it,
 /// which is renamed to `dir` only when `fill` returns. If `fill` throws, the temporary directory is
 /// removed and the exception propagates; `dir` is untouched. An existing `dir` is an error unless
-/// `overwrite` is true, in which case it is replaced as a whole.
+/// `overwrite` is true, in which case it is replaced as a whole. Missing parent directories are
+/// created.
 void write_directory_atomic(const std::filesystem::path& dir, bool overwrite,
                             const std::function<void(const std::filesystem::path& tmp_dir)>& fill);
 

@@ -32,7 +32,7 @@ struct HeatmapPanel {
 
 /// Draws the panels side by side (1 to 3 panels), 2x2 for four (Fig. 9: north, east, vertical,
 /// magnitude), or in a near-square arrangement for more. Each panel has its own colour scale from
-/// the minimum to the maximum of its valid cells: viridis, or, when `diverging`, a blue-white-red
+/// the 0.5 % to the 99.5 % quantile of its valid cells (values beyond saturate): viridis, or, when `diverging`, a blue-white-red
 /// map symmetric about zero (white = 0; for differences). A colour bar is labelled with values and
 /// the unit; invalid cells are light grey; axes are in metres (x east, y north, equal aspect). A
 /// constant grid gets a small range around its value; an all-NaN grid an empty panel saying

@@ -60,9 +60,12 @@ struct ScenarioOptions {
   int tests_per_phone = 2;
   std::string survey_phone = "pixel2";
   double lane_spacing_m = 1.8;
+  double truth_map_cell_m = 0.3;    ///< cell of the true-field map written beside the recordings
+  double truth_map_height_m = 1.3;  ///< height above the floor at which the true field is mapped
 };
 
-/// Writes the default scenario under `out_dir`: survey/, tests/<phone>_walk<k>/ and scenario.json.
+/// Writes the default scenario under `out_dir`: survey/, tests/<phone>_walk<k>/, truth_map.json (the
+/// true field sampled at the cell centres over the floor at `truth_map_height_m`) and scenario.json.
 /// `progress` (may be empty) is told each recording's name as it is written.
 void write_scenario(const ScenarioOptions& options, const std::filesystem::path& out_dir, bool overwrite,
                     const std::function<void(const std::string&)>& progress);

@@ -1,0 +1,236 @@
+// mfm_eval: scores trajectories and maps the way the paper's tables do, and draws the figures.
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "app_main.hpp"
+#include "mfm/eval/field_stats.hpp"
+#include "mfm/eval/stats.hpp"
+#include "mfm/eval/trajectory_eval.hpp"
+#include "mfm/io/text_file.hpp"
+#include "mfm/map/map_diff.hpp"
+#include "mfm/plot/figures.hpp"
+#include "mfm/plot/map_figures.hpp"
+#include "mfm/version.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string row(const std::string& name, const mfm::eval::ErrorStats& s) {
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "%-34s %8zu %8.3f %8.3f %8.3f %8.3f", name.c_str(), s.n, s.rms, s.p68, s.p95, s.max);
+  return buf;
+}
+
+std::string name_of(const fs::path& p) {
+  const fs::path clean = p.filename().empty() ? p.parent_path() : p;
+  return clean.parent_path().filename().string() == "tests" ? "tests/" + clean.filename().string()
+                                                              : clean.filename().string();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App cli{"Score trajectories and maps as the paper's tables (RMS, 68 %, 95 %) and draw the figures."};
+  cli.set_version_flag("--version", mfm::kVersionString);
+  cli.require_subcommand(1);
+
+  // --- traj ---------------------------------------------------------------------------------
+  auto* traj = cli.add_subcommand("traj", "Position errors of trajectories against truth or landmarks (Table III, Fig. 12-13)");
+  std::vector<std::string> recs, trajs;
+  std::string reference = "auto", cdf_csv, plot_dir;
+  double t_start = -1e300;
+  bool force = false;
+  traj->add_option("--rec", recs, "Recording with the reference (truth.csv or landmarks.csv); one per --traj")->required();
+  traj->add_option("--traj", trajs, "Trajectory CSV (t_s,x_m,y_m,...), e.g. from mfm_locate; one per --rec")->required();
+  traj->add_option("--reference", reference, "truth (simulation), landmarks (real logs) or auto")
+      ->check(CLI::IsMember({"auto", "truth", "landmarks"}))
+      ->capture_default_str();
+  traj->add_option("--start", t_start, "Score only from this time on [s]");
+  traj->add_option("--cdf", cdf_csv, "Write the CDF of all errors (error_m,fraction) to this CSV");
+  traj->add_option("--plot-dir", plot_dir, "Write <name>.png (trajectory over its reference) and cdf.png here");
+  traj->add_flag("--force", force, "Replace output files that exist");
+
+  // --- map ----------------------------------------------------------------------------------
+  auto* mapc = cli.add_subcommand("map", "Difference of a map against a reference map or the true field (Table I)");
+  std::string ref_map, test_map, diff_png;
+  mapc->add_option("--reference", ref_map, "Reference map file (e.g. the simulator's truth_map.json)")->required();
+  mapc->add_option("--map", test_map, "Map to score")->required();
+  mapc->add_option("--png", diff_png, "Draw the differences (map - reference) here");
+  mapc->add_flag("--force", force, "Replace output files that exist");
+
+  // --- render -------------------------------------------------------------------------------
+  auto* render = cli.add_subcommand("render", "Draw a map's north, east, vertical and magnitude (Fig. 9)");
+  std::string render_map, render_png, title;
+  render->add_option("map", render_map, "Map file")->required();
+  render->add_option("--png", render_png, "Output PNG")->required();
+  render->add_option("--title", title, "Figure title (default: the file name)");
+  render->add_flag("--force", force, "Replace the PNG if it exists");
+
+  // --- field-stats --------------------------------------------------------------------------
+  auto* fstats = cli.add_subcommand("field-stats", "Statistics of the magnetic field along walks (simulated vs real)");
+  std::vector<std::string> fs_recs;
+  std::string source = "auto", bias = "zero";
+  fstats->add_option("recordings", fs_recs, "Recordings")->required();
+  fstats->add_option("--source", source,
+                     "truth: true field along the true path (simulation); landmarks: magnetometer along landmarks "
+                     "with the phone's orientation (real logs); auto: truth if present")
+      ->check(CLI::IsMember({"auto", "truth", "landmarks"}))
+      ->capture_default_str();
+  fstats->add_option("--bias", bias,
+                     "landmarks only: zero (the stream is already calibrated, as GetSensorData's MAGN) or "
+                     "calibrate (Eqs. 1-5, reported with its observability)")
+      ->check(CLI::IsMember({"zero", "calibrate"}))
+      ->capture_default_str();
+
+  return mfm::app::guarded_main("mfm_eval", cli, argc, argv, [&] {
+    auto check_out = [&](const std::string& p) {
+      if (!p.empty() && fs::exists(p) && !force) throw std::runtime_error(p + ": already exists (use --force to replace it)");
+    };
+    if (*traj) {
+      if (recs.size() != trajs.size())
+        throw std::runtime_error("traj: give one --rec per --traj (" + std::to_string(recs.size()) + " vs " +
+                                 std::to_string(trajs.size()) + ")");
+      check_out(cdf_csv);
+      if (!plot_dir.empty()) fs::create_directories(plot_dir);
+      std::vector<double> all;
+      std::vector<mfm::plot::Series> cdfs;
+      double rms_sum = 0;
+      std::printf("%-34s %8s %8s %8s %8s %8s\n", "trajectory", "points", "RMS_m", "68%_m", "95%_m", "max_m");
+      for (std::size_t i = 0; i < recs.size(); ++i) {
+        const auto rec = mfm::io::read_recording(recs[i]);
+        const auto est = mfm::eval::read_trajectory(trajs[i]);
+        std::string ref = reference;
+        if (ref == "auto") ref = rec.truth.empty() ? "landmarks" : "truth";
+        if (ref == "truth" && rec.truth.empty()) throw std::runtime_error(recs[i] + ": no truth.csv (use --reference landmarks)");
+        if (ref == "landmarks" && rec.landmarks.empty()) throw std::runtime_error(recs[i] + ": no landmarks.csv");
+        const auto e = ref == "truth" ? mfm::eval::errors_vs_truth(est, rec.truth, t_start)
+                                      : mfm::eval::errors_vs_landmarks(est, rec.landmarks);
+        if (e.error_m.empty())
+          throw std::runtime_error(trajs[i] + ": no " + ref + " point inside the trajectory's time span");
+        const auto s = mfm::eval::error_stats(e.error_m);
+        const std::string name = name_of(recs[i]);
+        std::printf("%s\n", row(name, s).c_str());
+        rms_sum += s.rms;
+        all.insert(all.end(), e.error_m.begin(), e.error_m.end());
+        mfm::plot::Series cs{name, {}, {}, mfm::plot::palette(i)};
+        for (const auto& [x, f] : mfm::eval::empirical_cdf(e.error_m)) {
+          cs.x.push_back(x);
+          cs.y.push_back(f);
+        }
+        cdfs.push_back(cs);
+        if (!plot_dir.empty()) {
+          std::vector<mfm::plot::Series> ser;
+          mfm::plot::Series est_s{"estimate", {}, {}, mfm::plot::palette(0)};
+          for (const auto& p : est.p_n_m) {
+            est_s.x.push_back(p.x());
+            est_s.y.push_back(p.y());
+          }
+          mfm::plot::Series ref_s{ref, {}, {}, {40, 40, 40}};
+          if (ref == "truth") {
+            for (const auto& p : rec.truth) {
+              ref_s.x.push_back(p.p_n_m.x());
+              ref_s.y.push_back(p.p_n_m.y());
+            }
+          } else {
+            ref_s.line = false;
+            ref_s.markers = true;
+            for (const auto& l : rec.landmarks) {
+              ref_s.x.push_back(l.p_n_m.x());
+              ref_s.y.push_back(l.p_n_m.y());
+            }
+          }
+          ser.push_back(ref_s);
+          ser.push_back(est_s);
+          mfm::plot::XyPlotOptions o;
+          o.title = name + ": RMS " + std::to_string(s.rms).substr(0, 5) + " m";
+          o.xlabel = "east [m]";
+          o.ylabel = "north [m]";
+          o.equal_aspect = true;
+          std::string file = name;
+          for (char& c : file)
+            if (c == '/') c = '_';
+          const fs::path png = fs::path(plot_dir) / (file + ".png");
+          check_out(png.string());
+          mfm::plot::save_xy_plot(ser, o, png);
+        }
+      }
+      const auto s_all = mfm::eval::error_stats(all);
+      std::printf("%s\n", row("all (pooled)", s_all).c_str());
+      std::printf("%-34s %8zu %8.3f\n", "mean of RMS", recs.size(), rms_sum / double(recs.size()));
+      if (!cdf_csv.empty()) {
+        std::string text = "error_m,fraction\n";
+        char buf[64];
+        for (const auto& [x, f] : mfm::eval::empirical_cdf(all)) {
+          std::snprintf(buf, sizeof buf, "%.6f,%.6f\n", x, f);
+          text += buf;
+        }
+        mfm::io::write_file_atomic(cdf_csv, text);
+      }
+      if (!plot_dir.empty()) {
+        mfm::plot::XyPlotOptions o;
+        o.title = "CDF of position errors";
+        o.xlabel = "error [m]";
+        o.ylabel = "fraction";
+        const fs::path png = fs::path(plot_dir) / "cdf.png";
+        check_out(png.string());
+        mfm::plot::save_xy_plot(cdfs, o, png);
+      }
+    } else if (*mapc) {
+      check_out(diff_png);
+      const auto a = mfm::map::read_map(ref_map);
+      const auto b = mfm::map::read_map(test_map);
+      const auto d = mfm::map::compare_maps(a, b);
+      std::printf("common cells: %zu of %zu valid reference cells\n", d.common_cells, d.reference_valid_cells);
+      std::printf("%-34s %8s %8s %8s %8s %8s\n", "component (map - reference)", "cells", "RMS_uT", "68%_uT", "95%_uT", "max_uT");
+      std::printf("%s\n", row("North", d.north).c_str());
+      std::printf("%s\n", row("East", d.east).c_str());
+      std::printf("%s\n", row("Vertical", d.up).c_str());
+      std::printf("%s\n", row("Magnitude", d.magnitude).c_str());
+      if (!diff_png.empty())
+        mfm::plot::save_map_diff_png(d, a.geometry(), fs::path(test_map).filename().string() + " - " +
+                                                          fs::path(ref_map).filename().string(), diff_png);
+    } else if (*render) {
+      check_out(render_png);
+      const auto m = mfm::map::read_map(render_map);
+      mfm::plot::save_map_png(m, title.empty() ? fs::path(render_map).filename().string() : title, render_png);
+    } else if (*fstats) {
+      std::printf("%-34s %7s %8s %8s %8s %8s %8s %8s\n", "recording", "len_m", "mean|B|", "std|B|", "stdUp", "L_raw_m",
+                  "L_dt_m", "note");
+      std::vector<std::vector<double>> cols(6);
+      for (const auto& r : fs_recs) {
+        const auto rec = mfm::io::read_recording(r);
+        std::string src = source;
+        if (src == "auto") src = (!rec.truth.empty() && !rec.truth_field_n_uT.empty()) ? "truth" : "landmarks";
+        mfm::eval::FieldProfile prof;
+        std::string note = src;
+        if (src == "truth") {
+          prof = mfm::eval::profile_from_truth(rec);
+        } else {
+          Eigen::Vector3d b = Eigen::Vector3d::Zero();
+          if (bias == "calibrate") {
+            const auto cal = mfm::eval::calibrate_mag_over_landmarks(rec);
+            b = cal.bias_b_uT;
+            note += cal.observable ? ",bias ok" : ",bias UNOBSERVABLE";
+          } else {
+            note += ",bias 0";
+          }
+          prof = mfm::eval::profile_from_landmarks(rec, b);
+        }
+        const auto s = mfm::eval::field_stats(prof);
+        std::printf("%-34s %7.1f %8.2f %8.2f %8.2f %8.2f %8.2f  %s\n", name_of(r).c_str(), s.length_m, s.mean_magnitude_uT,
+                    s.std_magnitude_uT, s.std_vertical_uT, s.corr_length_m, s.corr_length_detrended_m, note.c_str());
+        const double v[6] = {s.length_m, s.mean_magnitude_uT, s.std_magnitude_uT, s.std_vertical_uT, s.corr_length_m,
+                             s.corr_length_detrended_m};
+        for (int k = 0; k < 6; ++k)
+          if (std::isfinite(v[k])) cols[static_cast<std::size_t>(k)].push_back(v[k]);
+      }
+      auto med = [](const std::vector<double>& x) { return x.empty() ? NAN : mfm::eval::quantile(x, 0.5); };
+      std::printf("%-34s %7.1f %8.2f %8.2f %8.2f %8.2f %8.2f\n", "median", med(cols[0]), med(cols[1]), med(cols[2]),
+                  med(cols[3]), med(cols[4]), med(cols[5]));
+    }
+  });
+}

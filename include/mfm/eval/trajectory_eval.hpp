@@ -1,0 +1,44 @@
+#pragma once
+/// @file eval/trajectory_eval.hpp
+/// Position errors of an estimated trajectory against ground truth (simulation) or landmarks
+/// (real logs), as in the paper's Table III and Fig. 13.
+
+#include <Eigen/Core>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "mfm/io/recording.hpp"
+
+namespace mfm::eval {
+
+/// A horizontal trajectory: times [s] and positions in n (x east, y north) [m].
+struct Trajectory {
+  std::vector<double> t_s;
+  std::vector<Eigen::Vector2d> p_n_m;
+};
+
+/// Reads a trajectory CSV (e.g. written by mfm_locate): columns t_s, x_m, y_m are required, other
+/// columns (heading, sigma, mode, ...) are ignored. Time must increase strictly. Throws InputError.
+Trajectory read_trajectory(const std::filesystem::path& csv);
+
+/// Position at time t by linear interpolation; false outside [t_first, t_last].
+bool position_at(const Trajectory& traj, double t_s, Eigen::Vector2d* p_n_m);
+
+/// Horizontal errors |p_est(t) - p_ref| at reference points inside the trajectory's time span.
+struct PositionErrors {
+  std::vector<double> t_s;
+  std::vector<double> error_m;
+  std::size_t reference_points = 0;  ///< how many there were, including those outside the span
+};
+
+/// Against dense truth (simulation): at every truth epoch from `t_start_s` on.
+PositionErrors errors_vs_truth(const Trajectory& est, const std::vector<io::PoseSample>& truth, double t_start_s = -1e300);
+
+/// Against landmarks (real logs): at every landmark time.
+PositionErrors errors_vs_landmarks(const Trajectory& est, const std::vector<io::Landmark>& landmarks);
+
+/// The truth of a recording as a horizontal trajectory (for pictures).
+Trajectory trajectory_of(const std::vector<io::PoseSample>& poses);
+
+}  // namespace mfm::eval
