@@ -56,21 +56,31 @@ run_tests() {  # $1 = build dir
   ctest --test-dir "$1" -j "$JOBS" --output-on-failure --timeout 1200
 }
 
-# The demo runs what exists of the pipeline. Today: import two real walks of the same route by two
-# phones and summarise them. (Simulation, map building and locating join as they land.)
+# The demo runs what exists of the pipeline. Today: simulate the default floor (a survey walk and
+# 8 phones x 2 test walks, with truth), draw its true field, compare its field statistics with the
+# real IPIN logs, and import two real walks. (Map building and locating join as they land.)
 demo() {
-  local logs=$DATA_DIR/ipin2023_track3/logs out=build/demo
-  if [ ! -d "$logs" ]; then
-    say "the demo needs the IPIN 2023 logs at $logs (set MFM_DATA_DIR)"; exit 1
-  fi
+  local out=build/demo logs=$DATA_DIR/ipin2023_track3/logs
   rm -rf "$out" && mkdir -p "$out"
-  for rep in 01 03; do
-    build/apps/mfm_import getsensordata --origin 49.46115181,11.11114911 \
-      "$logs/IPIN2023_T3_TrainingTrial01_repetition$rep.txt.gz" "$out/trial01_rep$rep"
-  done
+  build/apps/mfm_sim scenario --out "$out/sim" --seed 1
+  build/apps/mfm_eval render "$out/sim/truth_map.json" --png "$out/truth_map.png" \
+    --title "mfm_sim default floor: true field at 1.3 m"
   echo
-  echo "Recordings written to $out/ (format: docs/formats.md). Landmarks of trial01_rep01, local ENU [m]:"
-  column -t -s, "$out/trial01_rep01/landmarks.csv" 2>/dev/null || cat "$out/trial01_rep01/landmarks.csv"
+  echo "== Field along the 16 simulated test walks (true field, true path) =="
+  build/apps/mfm_eval field-stats "$out"/sim/tests/*
+  if [ -d "$logs" ]; then
+    mkdir -p "$out/ipin"
+    for f in "$logs"/*.txt.gz; do
+      build/apps/mfm_import getsensordata --origin 49.46115181,11.11114911 "$f" "$out/ipin/$(basename "$f" .txt.gz)" 2>/dev/null
+    done
+    echo
+    echo "== Field along the 36 real IPIN 2023 walks (Android-calibrated magnetometer, positions from landmarks) =="
+    build/apps/mfm_eval field-stats "$out"/ipin/* | sed -n '1p;$p'
+  else
+    say "real data not found at $logs (set MFM_DATA_DIR): skipping the real-data part"
+  fi
+  echo
+  echo "Wrote $out/sim (recordings, truth_map.json) and $out/truth_map.png (north, east, vertical, magnitude)."
 }
 
 cmd=${1:-test}

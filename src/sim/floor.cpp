@@ -57,8 +57,11 @@ std::vector<Dipole> draw_anomalies(const FloorPlan& floor, const AnomalyParams& 
       out.push_back({pos, random_moment(p.deep_moment_Am2, 0.6, edir, rng)});
     }
   // Steel columns in both corridor walls: chains of dipoles from floor to ceiling.
-  for (double wall_y : {floor.corridor.y0_m - 0.2, floor.corridor.y1_m + 0.2})
+  for (double wall_y : {floor.corridor.y0_m - 0.35, floor.corridor.y1_m + 0.35})
     for (double x = o.x0_m + 0.5 * p.column_spacing_m; x < o.x1_m; x += p.column_spacing_m) {
+      bool at_door = false;  // no column in a doorway
+      for (const Room& r : floor.rooms) at_door = at_door || std::abs(r.door_m.x() - x) < 1.5;
+      if (at_door) continue;
       const Eigen::Vector3d m = random_moment(p.column_moment_Am2, 0.3, Eigen::Vector3d::UnitZ(), rng);
       for (double z = 0.15; z < p.ceiling_height_m; z += 0.3) out.push_back({{x, wall_y, z}, m});
     }

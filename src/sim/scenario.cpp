@@ -32,24 +32,30 @@ SurveyRoute survey_route(const FloorPlan& floor, double lane) {
   const double y_east = c.y0_m + 0.75, y_west = c.y1_m - 0.75;  // two corridor lanes
   wp.push_back({c.x0_m + 1.0, y_east});
   cp.push_back(wp.back());
+  // A room: in through the door, west along the near lane, S-shaped lanes (an even number, so
+  // that the last one ends in the east), up the east side, and west along the near lane back to
+  // the door. Every turn is a right angle: no hairpins.
   auto visit = [&](const Room& room, double y_corr) {
     const Rect& a = room.area;
-    const double sgn = room.north ? 1.0 : -1.0;  // direction into the room
+    const double y_near = room.north ? a.y0_m + 1.0 : a.y1_m - 1.0;
+    const double y_far = room.north ? a.y1_m - 1.0 : a.y0_m + 1.0;
+    const double xw = a.x0_m + 0.8, xe = a.x1_m - 0.8;
+    int n_lanes = static_cast<int>(std::ceil(std::abs(y_far - y_near) / lane)) + 1;
+    if (n_lanes % 2) ++n_lanes;
+    const double step = (y_far - y_near) / (n_lanes - 1);
     wp.push_back({room.door_m.x(), y_corr});
     wp.push_back(room.door_m);
     cp.push_back(room.door_m);
-    // Lanes parallel to the corridor, from the door side to the far wall.
-    const double y_near = room.north ? a.y0_m + 1.0 : a.y1_m - 1.0;
-    const double y_far = room.north ? a.y1_m - 1.0 : a.y0_m + 1.0;
-    const int n_lanes = static_cast<int>(std::ceil(std::abs(y_far - y_near) / lane)) + 1;
-    const double step = (y_far - y_near) / (n_lanes - 1);
-    for (int i = 0; i < n_lanes; ++i) {
+    wp.push_back({room.door_m.x(), y_near});
+    wp.push_back({xw, y_near});
+    for (int i = 1; i < n_lanes; ++i) {
       const double y = y_near + i * step;
-      const bool west_first = i % 2 == 0;
-      wp.push_back({west_first ? a.x0_m + 0.8 : a.x1_m - 0.8, y});
-      wp.push_back({west_first ? a.x1_m - 0.8 : a.x0_m + 0.8, y});
+      const bool eastward = i % 2 == 1;
+      wp.push_back({eastward ? xw : xe, y});
+      wp.push_back({eastward ? xe : xw, y});
     }
-    wp.push_back({room.door_m.x(), room.door_m.y() + sgn * 0.8});
+    wp.push_back({xe, y_near});
+    wp.push_back({room.door_m.x(), y_near});
     wp.push_back(room.door_m);
     wp.push_back({room.door_m.x(), y_corr});
   };
@@ -62,7 +68,7 @@ SurveyRoute survey_route(const FloorPlan& floor, double lane) {
   wp.push_back({c.x1_m - 1.0, y_west});
   cp.push_back(wp.back());
   for (const Room* room : north) visit(*room, y_west);
-  wp.push_back({c.x0_m + 1.0, y_west});
+  wp.push_back({c.x0_m + 3.0, y_west});  // room for the last stride
   cp.push_back(wp.back());
   r.plan.stand_start_s = 10.0;
   r.plan.speed_change_every_s = 20.0;
@@ -83,24 +89,32 @@ WalkPlan test_route(const FloorPlan& floor, Rng& rng) {
     r2 = &floor.rooms[static_cast<std::size_t>(rng.uniform() * nroom) % nroom];
   const double start_x = std::clamp(r1.door_m.x() + (rng.uniform() < 0.5 ? -1 : 1) * rng.uniform(15, 30), 2.0, c.x1_m - 2.0);
   wp.push_back({start_x, yc + rng.uniform(-0.4, 0.4)});
+  // An irregular loop round the room: points at increasing angle about the room's centre with
+  // random radii, entered and left through the door, so that no turn is a hairpin.
   auto room_curve = [&](const Room& room) {
     const double sgn = room.north ? 1.0 : -1.0;
+    const Rect& a = room.area;
+    const Eigen::Vector2d approach(room.door_m.x(), room.door_m.y() + sgn * 1.0);
     wp.push_back({room.door_m.x(), yc + rng.uniform(-0.3, 0.3)});
     wp.push_back(room.door_m);
-    const int n = 4 + static_cast<int>(rng.uniform() * 4);
+    wp.push_back(approach);
+    const Eigen::Vector2d ctr = a.centre();
+    const double door_angle = std::atan2(room.door_m.y() - ctr.y(), room.door_m.x() - ctr.x());
+    const double rx = 0.5 * a.width() - 1.2, ry = 0.5 * a.depth() - 1.2;
+    const int n = 5 + static_cast<int>(rng.uniform() * 4);
+    const double dir = rng.uniform() < 0.5 ? 1.0 : -1.0;  // clockwise or not
     for (int k = 0; k < n; ++k) {
-      const Rect& a = room.area;
-      Eigen::Vector2d p(rng.uniform(a.x0_m + 1.2, a.x1_m - 1.2), rng.uniform(a.y0_m + 1.2, a.y1_m - 1.2));
-      if ((p - wp.back()).norm() < 2.5) continue;
-      wp.push_back(p);
+      const double ang = door_angle + dir * (0.9 + (2 * kPi<double> - 1.8) * (k + rng.uniform(-0.25, 0.25)) / (n - 1));
+      const double r = rng.uniform(0.55, 1.0);
+      wp.push_back({ctr.x() + r * rx * std::cos(ang), ctr.y() + r * ry * std::sin(ang)});
     }
-    wp.push_back({room.door_m.x(), room.door_m.y() + sgn * 1.0});
+    wp.push_back(approach);
     wp.push_back(room.door_m);
     wp.push_back({room.door_m.x(), yc + rng.uniform(-0.3, 0.3)});
   };
   room_curve(r1);
   room_curve(*r2);
-  const double end_x = std::clamp(r2->door_m.x() + (rng.uniform() < 0.5 ? -1 : 1) * rng.uniform(10, 25), 2.0, c.x1_m - 2.0);
+  const double end_x = std::clamp(r2->door_m.x() + (rng.uniform() < 0.5 ? -1 : 1) * rng.uniform(10, 25), 3.0, c.x1_m - 3.0);
   wp.push_back({end_x, yc + rng.uniform(-0.4, 0.4)});
   plan.stand_start_s = 5.0;
   plan.speed_change_every_s = 12.0;

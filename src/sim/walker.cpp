@@ -198,6 +198,7 @@ Walk::Walk(const WalkPlan& plan, const WalkerParams& w, Rng& rng) : w_(w) {
   std::vector<std::pair<double, double>> stops = plan.stops;
   std::sort(stops.begin(), stops.end());
   std::vector<Transition> changes;
+  std::vector<std::size_t> stop_index;  // first transition of each stop
   if (plan.speed_change_every_s > 0)
     for (double t = t0 + 2.0 + rng.uniform(0.5, 1.5) * plan.speed_change_every_s; t < t_guess;
          t += rng.uniform(0.5, 1.5) * plan.speed_change_every_s)
@@ -211,7 +212,9 @@ Walk::Walk(const WalkPlan& plan, const WalkerParams& w, Rng& rng) : w_(w) {
       transitions_.push_back({changes[ci].t0, target - level, changes[ci].duration});
       level = target;
     }
-    while (ci < changes.size() && changes[ci].t0 < t_stop + 1.0 + dur + 1.2 + 0.5) ++ci;
+    // (room for the stop to move by up to a stride, below)
+    while (ci < changes.size() && changes[ci].t0 < t_stop + 1.0 + dur + 1.2 + 2.5) ++ci;
+    stop_index.push_back(transitions_.size());
     transitions_.push_back({t_stop, -level, 1.0});
     transitions_.push_back({t_stop + 1.0 + dur, level, 1.2});
   }
@@ -221,8 +224,28 @@ Walk::Walk(const WalkPlan& plan, const WalkerParams& w, Rng& rng) : w_(w) {
     level = target;
   }
 
-  // Find where to start slowing down so as to stop at the last waypoint.
+  // A walker stops with a foot on the ground: move each stop (a little later) so that the right
+  // foot is in mid-stance when the deceleration ends.
   tabulate(t_guess);
+  auto stride_phase = [&](double t) {
+    const std::size_t k = std::min(static_cast<std::size_t>(std::max(0.0, t) / dt_tab_), phi_tab_.size() - 1);
+    const double half = 0.5 * phi_tab_[k];
+    return half - std::floor(half);
+  };
+  auto align_stop = [&](std::size_t first, std::size_t count) {
+    for (int it = 0; it < 4; ++it) {
+      const double rho = stride_phase(transitions_[first].t0 + transitions_[first].duration);
+      if (rho > 0.05 && rho < w_.stance_fraction - 0.1) return;
+      double d_rho = 0.5 * w_.stance_fraction - rho;
+      if (d_rho < 0) d_rho += 1.0;
+      const double shift = d_rho * 2.0 / w_.step_freq_hz;
+      for (std::size_t j = first; j < first + count; ++j) transitions_[j].t0 += shift;
+      tabulate(t_guess);
+    }
+  };
+  for (std::size_t i : stop_index) align_stop(i, 2);
+
+  // Find where to start slowing down so as to stop at the last waypoint.
   const double t_dec = 1.2;
   double t_stop = -1;
   for (std::size_t k = 0; k < s_tab_.size(); ++k) {
@@ -238,7 +261,9 @@ Walk::Walk(const WalkPlan& plan, const WalkerParams& w, Rng& rng) : w_(w) {
     if (tr.t0 + tr.duration <= t_stop) kept.push_back(tr);
   transitions_ = kept;
   transitions_.push_back({t_stop, -ratio(t_stop), t_dec});
-  t_end_ = t_stop + t_dec + plan.stand_end_s;
+  tabulate(t_guess);
+  align_stop(transitions_.size() - 1, 1);  // the last stop may overrun the last waypoint by a stride
+  t_end_ = transitions_.back().t0 + t_dec + plan.stand_end_s;
   tabulate(t_end_ + 0.1);
 
   // Right-foot stances: mid-stance at step phase 2 j + stance_fraction / 2 * 2.

@@ -152,6 +152,32 @@ TEST(SimImu, RestingPhoneMeasuresGravityReaction) {
   EXPECT_GT(f_b.z(), 4.0);
 }
 
+// Walkers keep clear of the steel: along the survey and all 16 default test walks the phone never
+// comes within 0.3 m of a field source (a column centre 0.35 m inside a wall), and stays inside the floor.
+TEST(SimScenario, WalksKeepClearOfSourcesAndInsideTheFloor) {
+  const World world = default_world(1);
+  ScenarioOptions opt;
+  Rng master(opt.seed);
+  std::vector<WalkPlan> plans;
+  plans.push_back(survey_route(world.floor).plan);
+  for (std::size_t i = 0; i < opt.test_phones.size(); ++i)
+    for (int k = 0; k < opt.tests_per_phone; ++k) {
+      Rng r = master.fork(1000 + i * 100 + static_cast<std::uint64_t>(k));
+      plans.push_back(test_route(world.floor, r));
+    }
+  double closest = 1e9;
+  Rng rng(2);
+  for (const auto& plan : plans) {
+    const Walk walk(plan, random_walker(rng), rng);
+    for (double t = 0; t < walk.duration_s(); t += 0.2) {
+      const Eigen::Vector3d p = walk.phone(t).p_n_m;
+      EXPECT_TRUE(world.floor.outline.contains(p.head<2>(), 0.3)) << p.transpose();
+      for (const auto& d : world.field.dipoles()) closest = std::min(closest, (d.p_n_m - p).norm());
+    }
+  }
+  EXPECT_GT(closest, 0.3);
+}
+
 std::string slurp(const std::filesystem::path& p) { return mfm::io::read_text_file(p); }
 
 TEST(SimScenario, SameSeedSameBytesAndAllRecordingsRead) {

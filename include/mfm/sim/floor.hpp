@@ -52,7 +52,7 @@ struct AnomalyParams {
   double deep_depth_m = 3.5;
   double deep_moment_Am2 = 3000.0;
   double column_spacing_m = 7.8;       ///< steel columns along both corridor walls
-  double column_moment_Am2 = 20.0;     ///< per 0.3 m of column
+  double column_moment_Am2 = 8.0;      ///< per 0.3 m of column
   int radiators_per_room = 1;          ///< under the outer window
   double radiator_moment_Am2 = 15.0;   ///< per 0.25 m of radiator
 };
