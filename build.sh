@@ -90,7 +90,7 @@ case "$cmd" in
   test) deps; configure_and_build build; run_tests build ;;
   sanitize)
     deps
-    configure_and_build build-asan -DCMAKE_BUILD_TYPE=Debug -DMFM_SANITIZE=ON -DMFM_BUILD_BENCH=OFF
+    configure_and_build build-asan -DCMAKE_BUILD_TYPE=Debug "-DCMAKE_CXX_FLAGS_DEBUG=-O1 -g" -DMFM_SANITIZE=ON -DMFM_BUILD_BENCH=OFF
     ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 run_tests build-asan ;;
   bench)
     deps; configure_and_build build

@@ -27,6 +27,8 @@ int main(int argc, char** argv) {
   scen->add_option("--survey-phone", opt.survey_phone, "Phone profile of the survey walk")->capture_default_str();
   scen->add_option("--lane-spacing", opt.lane_spacing_m, "Survey lane spacing [m]")->check(CLI::Range(0.5, 5.0))->capture_default_str();
   scen->add_flag("--force", force, "Replace --out if it exists");
+  bool no_survey = false;
+  scen->add_flag("--no-survey", no_survey, "Only the test walks (and the true-field map)");
 
   auto* prof = cli.add_subcommand("profiles", "List the phone profiles");
 
@@ -39,9 +41,10 @@ int main(int argc, char** argv) {
     }
     for (const auto& name : opt.test_phones) (void)mfm::sim::phone_profile(name);  // fail early on a typo
     (void)mfm::sim::phone_profile(opt.survey_phone);
+    opt.include_survey = !no_survey;
     const auto t0 = std::chrono::steady_clock::now();
     std::size_t n = 0;
-    const std::size_t total = 1 + opt.test_phones.size() * static_cast<std::size_t>(opt.tests_per_phone);
+    const std::size_t total = (opt.include_survey ? 1 : 0) + opt.test_phones.size() * static_cast<std::size_t>(opt.tests_per_phone);
     mfm::sim::write_scenario(opt, out, force, [&](const std::string& name) {
       std::cerr << "mfm_sim: [" << ++n << "/" << total << "] " << name << '\n';
     });

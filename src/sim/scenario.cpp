@@ -245,7 +245,6 @@ io::Recording simulate_recording(const World& world, const Walk& walk, const Rec
 void write_scenario(const ScenarioOptions& opt, const fs::path& out_dir, bool overwrite,
                     const std::function<void(const std::string&)>& progress) {
   const World world = default_world(opt.seed);
-  Rng master(opt.seed);
   struct Job {
     std::string name;
     WalkPlan plan;
@@ -254,8 +253,8 @@ void write_scenario(const ScenarioOptions& opt, const fs::path& out_dir, bool ov
     Rng rng;
   };
   std::vector<Job> jobs;
-  {
-    Rng r = master.fork(100);
+  if (opt.include_survey) {
+    Rng r = Rng::stream(opt.seed, 100);
     SurveyRoute sr = survey_route(world.floor, opt.lane_spacing_m);
     RecordingSpec spec{"survey", &phone_profile(opt.survey_phone), true, sr.control_points_m, 0.05};
     WalkerParams w = random_walker(r);
@@ -263,7 +262,7 @@ void write_scenario(const ScenarioOptions& opt, const fs::path& out_dir, bool ov
   }
   for (std::size_t i = 0; i < opt.test_phones.size(); ++i)
     for (int k = 0; k < opt.tests_per_phone; ++k) {
-      Rng r = master.fork(1000 + i * 100 + static_cast<std::uint64_t>(k));
+      Rng r = Rng::stream(opt.seed, 1000 + i * 100 + static_cast<std::uint64_t>(k));
       WalkPlan plan = test_route(world.floor, r);
       RecordingSpec spec{"test", &phone_profile(opt.test_phones[i]), false, {}, 0.05};
       WalkerParams w = random_walker(r);

@@ -260,6 +260,7 @@ Walk::Walk(const WalkPlan& plan, const WalkerParams& w, Rng& rng) : w_(w) {
   for (const auto& tr : transitions_)
     if (tr.t0 + tr.duration <= t_stop) kept.push_back(tr);
   transitions_ = kept;
+  tabulate(0.0);  // re-index the kept transitions (ratio() needs it)
   transitions_.push_back({t_stop, -ratio(t_stop), t_dec});
   tabulate(t_guess);
   align_stop(transitions_.size() - 1, 1);  // the last stop may overrun the last waypoint by a stride
@@ -282,8 +283,13 @@ Walk::Walk(const WalkPlan& plan, const WalkerParams& w, Rng& rng) : w_(w) {
 }
 
 double Walk::ratio(double t) const {
-  double r = 0;
-  for (const auto& tr : transitions_) r += tr.delta * smoothstep((t - tr.t0) / tr.duration);
+  // Transitions that ended before t contribute their whole step (prefix sums); only those under
+  // way are evaluated. transitions_ is in time order (tabulate() keeps it so).
+  const auto first_open = std::upper_bound(transition_t0_.begin(), transition_t0_.end(), t - max_duration_) -
+                          transition_t0_.begin();
+  double r = cumulative_delta_[static_cast<std::size_t>(first_open)];
+  for (std::size_t i = static_cast<std::size_t>(first_open); i < transitions_.size() && transitions_[i].t0 <= t; ++i)
+    r += transitions_[i].delta * smoothstep((t - transitions_[i].t0) / transitions_[i].duration);
   return std::max(0.0, r);
 }
 
@@ -298,6 +304,15 @@ double Walk::cadence(double t) const {
 }
 
 void Walk::tabulate(double t_until) {
+  std::stable_sort(transitions_.begin(), transitions_.end(), [](const Transition& a, const Transition& b) { return a.t0 < b.t0; });
+  transition_t0_.clear();
+  cumulative_delta_.assign(1, 0.0);
+  max_duration_ = 0;
+  for (const auto& tr : transitions_) {
+    transition_t0_.push_back(tr.t0);
+    cumulative_delta_.push_back(cumulative_delta_.back() + tr.delta);
+    max_duration_ = std::max(max_duration_, tr.duration);
+  }
   const std::size_t n = static_cast<std::size_t>(std::ceil(t_until / dt_tab_)) + 2;
   s_tab_.assign(n, 0.0);
   phi_tab_.assign(n, 0.0);

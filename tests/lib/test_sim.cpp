@@ -1,6 +1,7 @@
 // Physics of the simulator: field gradients, IMU consistency with the mechanisation, determinism.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <iostream>
@@ -157,22 +158,28 @@ TEST(SimImu, RestingPhoneMeasuresGravityReaction) {
 TEST(SimScenario, WalksKeepClearOfSourcesAndInsideTheFloor) {
   const World world = default_world(1);
   ScenarioOptions opt;
-  Rng master(opt.seed);
   std::vector<WalkPlan> plans;
   plans.push_back(survey_route(world.floor).plan);
   for (std::size_t i = 0; i < opt.test_phones.size(); ++i)
     for (int k = 0; k < opt.tests_per_phone; ++k) {
-      Rng r = master.fork(1000 + i * 100 + static_cast<std::uint64_t>(k));
+      Rng r = Rng::stream(opt.seed, 1000 + i * 100 + static_cast<std::uint64_t>(k));
       plans.push_back(test_route(world.floor, r));
     }
+  // Only sources between 0.3 m and 2.9 m high (columns, radiators) can come near a phone held at
+  // 1.1-1.5 m; the slabs are a metre away by construction.
+  std::vector<Eigen::Vector3d> near;
+  for (const auto& d : world.field.dipoles())
+    if (d.p_n_m.z() > 0.3 && d.p_n_m.z() < 2.9) near.push_back(d.p_n_m);
+  ASSERT_GT(near.size(), 100u);
   double closest = 1e9;
   Rng rng(2);
   for (const auto& plan : plans) {
     const Walk walk(plan, random_walker(rng), rng);
-    for (double t = 0; t < walk.duration_s(); t += 0.2) {
+    for (double t = 0; t < walk.duration_s(); t += 0.1) {
       const Eigen::Vector3d p = walk.phone(t).p_n_m;
+      EXPECT_GT(p.z(), 1.0);
       EXPECT_TRUE(world.floor.outline.contains(p.head<2>(), 0.3)) << p.transpose();
-      for (const auto& d : world.field.dipoles()) closest = std::min(closest, (d.p_n_m - p).norm());
+      for (const auto& d : near) closest = std::min(closest, (d - p).norm());
     }
   }
   EXPECT_GT(closest, 0.3);
@@ -186,23 +193,61 @@ TEST(SimScenario, SameSeedSameBytesAndAllRecordingsRead) {
   opt.seed = 42;
   opt.test_phones = {"pixel2", "mi8"};
   opt.tests_per_phone = 1;
+  opt.include_survey = false;  // the survey's determinism is checked below on a short walk
   write_scenario(opt, dir / "a", false, {});
   write_scenario(opt, dir / "b", false, {});
-  for (const char* f : {"survey/mag.csv", "survey/foot_imu.csv", "tests/mi8_walk1/gyro.csv", "scenario.json",
-                        "tests/pixel2_walk1/meta.json"})
+  for (const char* f : {"tests/mi8_walk1/mag.csv", "tests/mi8_walk1/gyro.csv", "tests/pixel2_walk1/truth.csv",
+                        "scenario.json", "tests/pixel2_walk1/meta.json", "truth_map.json"})
     EXPECT_EQ(slurp(dir / "a" / f), slurp(dir / "b" / f)) << f;
-  const auto survey = mfm::io::read_recording(dir / "a" / "survey");
-  EXPECT_FALSE(survey.foot_imu.empty());
-  EXPECT_EQ(survey.landmarks.size(), 19u);  // as many control points as the paper's survey
-  EXPECT_NEAR(mfm::io::median_rate_hz(mfm::io::times_of(survey.foot_imu)), 200.0, 1.0);
   const auto test = mfm::io::read_recording(dir / "a" / "tests" / "mi8_walk1");
   EXPECT_TRUE(test.foot_imu.empty());
   EXPECT_FALSE(test.truth.empty());
   EXPECT_EQ(test.truth_field_n_uT.size(), test.mag_uT.size());
+  EXPECT_FALSE(std::filesystem::exists(dir / "a" / "survey"));
   ScenarioOptions other = opt;
   other.seed = 43;
   write_scenario(other, dir / "c", false, {});
-  EXPECT_NE(slurp(dir / "a" / "survey/mag.csv"), slurp(dir / "c" / "survey/mag.csv"));
+  EXPECT_NE(slurp(dir / "a" / "tests/mi8_walk1/mag.csv"), slurp(dir / "c" / "tests/mi8_walk1/mag.csv"));
+  // A survey-type recording (foot IMU, control points) of the start of the survey route, twice.
+  const World world = default_world(42);
+  SurveyRoute route = survey_route(world.floor);
+  route.plan.waypoints_m.resize(12);
+  std::string first;
+  for (int k = 0; k < 2; ++k) {
+    Rng rng(7);
+    const Walk walk(route.plan, random_walker(rng), rng);
+    RecordingSpec spec{"survey", &phone_profile("pixel2"), true, route.control_points_m, 0.05};
+    spec.landmarks_m.resize(3);
+    const auto rec = simulate_recording(world, walk, spec, rng);
+    mfm::io::write_recording(rec, dir / ("survey" + std::to_string(k)), false);
+    const std::string foot = slurp(dir / ("survey" + std::to_string(k)) / "foot_imu.csv");
+    if (k == 0) first = foot;
+    else EXPECT_EQ(first, foot);
+    const auto back = mfm::io::read_recording(dir / ("survey" + std::to_string(k)));
+    EXPECT_NEAR(mfm::io::median_rate_hz(mfm::io::times_of(back.foot_imu)), 200.0, 1.0);
+    EXPECT_EQ(back.landmarks.size(), 3u);
+  }
+}
+
+// The default survey has as many control points as the paper's (19) and covers the floor.
+TEST(SimScenario, SurveyRouteHas19ControlPointsAndLanesAtMost2mApart) {
+  const World world = default_world(1);
+  const SurveyRoute r = survey_route(world.floor);
+  EXPECT_EQ(r.control_points_m.size(), 19u);
+  // Every point of every room is within 1.0 m of a lane (lanes <= 1.8 m apart, 1 m wall margin).
+  double worst = 0;
+  for (const Room& room : world.floor.rooms)
+    for (double y = room.area.y0_m + 1.0; y <= room.area.y1_m - 1.0; y += 0.25) {
+      double best = 1e9;
+      for (std::size_t i = 0; i + 1 < r.plan.waypoints_m.size(); ++i) {
+        const Eigen::Vector2d a = r.plan.waypoints_m[i], b = r.plan.waypoints_m[i + 1];
+        const Eigen::Vector2d p(room.area.centre().x(), y);
+        const double t = std::clamp((p - a).dot(b - a) / std::max(1e-9, (b - a).squaredNorm()), 0.0, 1.0);
+        best = std::min(best, (a + t * (b - a) - p).norm());
+      }
+      worst = std::max(worst, best);
+    }
+  EXPECT_LE(worst, 1.0);
 }
 
 }  // namespace

@@ -52,8 +52,11 @@ class Rng {
     return r * std::cos(6.283185307179586 * u2);
   }
   double normal(double mean, double sigma) { return mean + sigma * normal(); }
-  /// A child generator for an independent sub-stream (e.g. one per phone), stable under reordering.
+  /// A child generator drawn from this one (advances this generator).
   Rng fork(std::uint64_t stream) { return Rng(next() ^ (stream * 0xD1B54A32D192ED03ull)); }
+  /// Generator number `id` of a seed, independent of any other draw: what one recording of a
+  /// scenario gets, so that leaving another recording out changes nothing in it.
+  static Rng stream(std::uint64_t seed, std::uint64_t id) { return Rng(seed * 0x9E3779B97F4A7C15ull + id * 0xD1B54A32D192ED03ull + 1); }
 
  private:
   static std::uint64_t rotl(std::uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }

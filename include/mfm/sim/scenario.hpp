@@ -59,6 +59,7 @@ struct ScenarioOptions {
   std::vector<std::string> test_phones{"pixel2", "pixel3", "mi8", "mate20", "oneplus6t", "galaxy_s6", "galaxy_s10", "honor_v10"};
   int tests_per_phone = 2;
   std::string survey_phone = "pixel2";
+  bool include_survey = true;       ///< write the survey walk (the longest part by far)
   double lane_spacing_m = 1.8;
   double truth_map_cell_m = 0.3;    ///< cell of the true-field map written beside the recordings
   double truth_map_height_m = 1.3;  ///< height above the floor at which the true field is mapped

@@ -99,7 +99,9 @@ class Walk {
   WalkerParams w_;
   std::vector<Eigen::Vector2d> ctrl_;        // B-spline control points
   std::vector<double> arc_u_, arc_s_;        // arc length table
-  std::vector<Transition> transitions_;
+  std::vector<Transition> transitions_;     // in time order
+  std::vector<double> transition_t0_, cumulative_delta_;  // index for ratio()
+  double max_duration_ = 0;
   double gait_phase_a_ = 0, gait_phase_b_ = 0, gait_period_s_ = 30;
   double sway_phase_ = 0, pitch_drift_phase_ = 0;
   double dt_tab_ = 1e-3;
