@@ -1,13 +1,9 @@
 # mfm_eval on hand-made inputs with known answers: a recording whose truth runs 3 m north of the
 # trajectory gives RMS = 68 % = 95 % = max = 3 m; usage and input errors exit non-zero.
-function(run expect_code)
-  execute_process(COMMAND ${ARGN} RESULT_VARIABLE code OUTPUT_VARIABLE out ERROR_VARIABLE err)
-  if(NOT code EQUAL expect_code)
-    message(FATAL_ERROR "${ARGN}: exit ${code}, expected ${expect_code}\nstdout: ${out}\nstderr: ${err}")
-  endif()
-  set(out "${out}" PARENT_SCOPE)
-  set(err "${err}" PARENT_SCOPE)
-endfunction()
+include(${CMAKE_CURRENT_LIST_DIR}/cli_common.cmake)
+macro(run expect_code)
+  expect_exit(${expect_code} ${ARGN})
+endmacro()
 
 file(REMOVE_RECURSE ${WORK})
 file(MAKE_DIRECTORY ${WORK}/rec)

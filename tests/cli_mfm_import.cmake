@@ -1,13 +1,9 @@
 # Command-line behaviour of mfm_import: help, usage errors, one-line input errors with file, line
 # and field, no partial output, refusal to overwrite.
-function(run expect_code)
-  execute_process(COMMAND ${TOOL} ${ARGN} RESULT_VARIABLE code OUTPUT_VARIABLE out ERROR_VARIABLE err)
-  if(NOT code EQUAL expect_code)
-    message(FATAL_ERROR "mfm_import ${ARGN}: exit ${code}, expected ${expect_code}\nstdout: ${out}\nstderr: ${err}")
-  endif()
-  set(out "${out}" PARENT_SCOPE)
-  set(err "${err}" PARENT_SCOPE)
-endfunction()
+include(${CMAKE_CURRENT_LIST_DIR}/cli_common.cmake)
+macro(run expect_code)
+  expect_exit(${expect_code} ${TOOL} ${ARGN})
+endmacro()
 
 file(REMOVE_RECURSE ${WORK})
 file(MAKE_DIRECTORY ${WORK})

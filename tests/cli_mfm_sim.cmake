@@ -1,13 +1,9 @@
 # mfm_sim end to end: the default scenario is written in the recording format with truth and a
 # true-field map, mfm_eval reads all of it; a typo in a phone name is a usage error.
-function(run expect_code)
-  execute_process(COMMAND ${ARGN} RESULT_VARIABLE code OUTPUT_VARIABLE out ERROR_VARIABLE err)
-  if(NOT code EQUAL expect_code)
-    message(FATAL_ERROR "${ARGN}: exit ${code}, expected ${expect_code}\nstdout: ${out}\nstderr: ${err}")
-  endif()
-  set(out "${out}" PARENT_SCOPE)
-  set(err "${err}" PARENT_SCOPE)
-endfunction()
+include(${CMAKE_CURRENT_LIST_DIR}/cli_common.cmake)
+macro(run expect_code)
+  expect_exit(${expect_code} ${ARGN})
+endmacro()
 file(REMOVE_RECURSE ${WORK})
 run(0 ${SIM} --help)
 run(0 ${SIM} profiles)

@@ -16,7 +16,7 @@ using json = nlohmann::json;
 namespace {
 
 constexpr const char* kFormatName = "mfm-recording";
-constexpr const char* kNavFrame = "ENU";
+constexpr const char* kNavFrame = kNavigationFrameName;
 constexpr const char* kBodyFrame = "android_device";
 constexpr const char* kQuatConvention = "q_b_n";
 

@@ -20,7 +20,7 @@ using json = nlohmann::json;
 namespace {
 
 constexpr const char* kFormatName = "mfm-map";
-constexpr const char* kNavFrame = "ENU";
+constexpr const char* kNavFrame = io::kNavigationFrameName;
 constexpr int kFieldComponents = GridMapView<double>::kFieldComponents;
 constexpr int kEast = 0, kNorth = 1, kUp = 2;
 /// Largest number of cells: the core view indexes field components with an int.

@@ -85,6 +85,9 @@ struct Recording {
   std::vector<PoseSample> truth_foot;             ///< optional, true pose of the foot IMU (simulation)
 };
 
+/// Name of the navigation frame in every file's metadata (docs/formats.md, "Frames").
+inline constexpr const char* kNavigationFrameName = "ENU";
+
 /// Current version of the on-disk format written by write_recording().
 inline constexpr int kRecordingFormatVersion = 1;
 
