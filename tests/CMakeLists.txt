@@ -6,6 +6,8 @@ include(GoogleTest)
 file(GLOB MFM_CORE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/test_*.cpp)
 add_executable(mfm_core_tests ${MFM_CORE_TEST_SOURCES})
 target_include_directories(mfm_core_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+# Every translation unit sees the same allocation guard before Eigen (see the header).
+target_compile_options(mfm_core_tests PRIVATE -include ${CMAKE_CURRENT_SOURCE_DIR}/core/eigen_malloc_guard.hpp)
 target_link_libraries(mfm_core_tests PRIVATE mfm::core GTest::gtest_main)
 target_compile_options(mfm_core_tests PRIVATE ${MFM_WARNINGS})
 gtest_discover_tests(mfm_core_tests DISCOVERY_TIMEOUT 60)

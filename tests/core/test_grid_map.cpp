@@ -1,16 +1,7 @@
 // Grid map core (include/mfm/grid_map.hpp): Eq. 20 bilinear lookup, Eqs. 27-28 gradient, cell
 // validity, hull edges, geometry helpers and the allocation-free per-call path, for float and double.
 
-// Allocation guard: Eigen reports every heap allocation through eigen_assert when
-// EIGEN_RUNTIME_NO_MALLOC is defined and set_is_malloc_allowed(false). eigen_assert is compiled out
-// under NDEBUG, so this file counts failed assertions instead; the NoHeapAllocation test first
-// checks that the guard does fire in this build, so it cannot pass vacuously.
-// (Both must come before the first include of Eigen.)
-#define EIGEN_RUNTIME_NO_MALLOC
-namespace mfm_grid_map_test {
-inline int eigen_assert_failures = 0;
-}
-#define eigen_assert(x) ((x) ? static_cast<void>(0) : static_cast<void>(++::mfm_grid_map_test::eigen_assert_failures))
+// Allocation guard: tests/core/eigen_malloc_guard.hpp (force-included for this executable).
 
 #include <gtest/gtest.h>
 
@@ -330,16 +321,16 @@ TYPED_TEST(GridMap, NoHeapAllocationOnTheLookupPath) {
   points.push_back(mfm::Vec2<T>(T(100), T(100)));  // outside
 
   // The guard is live in this build: a dynamic Eigen allocation while forbidden is counted.
-  const int before_probe = mfm_grid_map_test::eigen_assert_failures;
+  const int before_probe = mfm_test::eigen_assert_failures;
   Eigen::internal::set_is_malloc_allowed(false);
   {
     Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic> probe(4, 4);
     probe.setZero();
   }
   Eigen::internal::set_is_malloc_allowed(true);
-  ASSERT_GT(mfm_grid_map_test::eigen_assert_failures, before_probe) << "allocation guard is not armed";
+  ASSERT_GT(mfm_test::eigen_assert_failures, before_probe) << "allocation guard is not armed";
 
-  const int before = mfm_grid_map_test::eigen_assert_failures;
+  const int before = mfm_test::eigen_assert_failures;
   T checksum = T(0);
   Eigen::internal::set_is_malloc_allowed(false);
   for (const auto& p : points) {
@@ -348,7 +339,7 @@ TYPED_TEST(GridMap, NoHeapAllocationOnTheLookupPath) {
     if (view.lookup(p, &B, &J) == MapLookupStatus::Ok) checksum += B.sum() + J.sum();
   }
   Eigen::internal::set_is_malloc_allowed(true);
-  EXPECT_EQ(mfm_grid_map_test::eigen_assert_failures, before) << "the lookup allocated";
+  EXPECT_EQ(mfm_test::eigen_assert_failures, before) << "the lookup allocated";
   EXPECT_TRUE(std::isfinite(checksum));
 }
 

@@ -1,0 +1,422 @@
+#pragma once
+/// @file eskf.hpp
+/// The 16-state error-state Kalman filter of the INS-based PDR (Section V-A, Eqs. 9-16) and the
+/// MFM position fix it receives (Eq. 22): nominal state, covariance prediction with the Eq. 11
+/// transition, a generic fixed-size Joseph-form update (Eqs. 12-14) with an optional chi-square
+/// gate, error injection, and the observation models with analytic Jacobians.
+///
+/// Error state and sign conventions (Eq. 9), settled once for the whole filter:
+///   dx = [dr(3) dv(3) phi(3) dbg(3) dba(3) ds(1)], offsets eskf::kPos, kVel, kAtt, kBg, kBa, kScale.
+///   Every error is "estimate minus truth": x_true = x_est - dx for r_n, v_n, b_g, b_a, s, and
+///   C_b_n_true = exp(-[phi]x) C_b_n_est ~ (I - [phi]x) C_b_n_est, phi a small rotation vector in n
+///   (so C_b_n_est C_b_n_true^T = exp([phi]x)). b_g, b_a are the sensor biases that are subtracted
+///   from the raw samples (w_b = w_meas - b_g, f_b = f_meas - b_a). s is the step-length scale
+///   (true step length = s * L of the empirical model, nominal 1); ds is its error.
+///   An observation is a misclosure dz = h(x_est) - z ~ H dx (Eqs. 15, 22), with H = dh/d(dx) at
+///   x_est = x_true (+) dx; injection applies x_est <- x_est (-) dx.
+///   With one sign for every error the continuous dynamics are
+///     dr' = dv,  dv' = -[f_n]x phi - C_b_n dba,  phi' = -C_b_n dbg,  dbg' = -dbg / tau_g,
+///     dba' = -dba / tau_a,  ds' = 0  (plus noise).
+///   Eq. 11 as printed has +[f_n]x, +C_b_n dt and -C_b_n dt in these places: it takes phi of the
+///   opposite sign (C_true = (I + [phi]x) C_est) and the bias errors as the residual sensor errors
+///   (truth minus estimate). Flipping phi, dbg and dba turns one into the other.
+///
+/// Core header: Eigen and the standard library only, fixed-size matrices, no allocation,
+/// exceptions, I/O or threads. Functions return a status; on failure their outputs are untouched.
+
+#include <cmath>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Core>
+
+#include "mfm/frames.hpp"
+#include "mfm/ins.hpp"
+#include "mfm/types.hpp"
+
+namespace mfm {
+
+namespace detail {
+/// Keeps a parameter out of template argument deduction, so that Eigen expressions and literals
+/// convert to the Scalar deduced from the state.
+template <class T> struct NonDeduced { using type = T; };
+template <class T> using non_deduced_t = typename NonDeduced<T>::type;
+}  // namespace detail
+
+namespace eskf {
+/// Offsets of the error-state blocks (Eq. 9); see the file comment for their signs.
+constexpr int kPos = 0, kVel = 3, kAtt = 6, kBg = 9, kBa = 12, kScale = 15, kDim = 16;
+/// Dimension of the continuous process noise w = [n_g(3) n_a(3) w_bg(3) w_ba(3) w_s(1)].
+constexpr int kNoiseDim = 13;
+constexpr int kNoiseGyro = 0, kNoiseAccel = 3, kNoiseBg = 6, kNoiseBa = 9, kNoiseScale = 12;
+}  // namespace eskf
+
+template <class Scalar> using ErrorVec = Eigen::Matrix<Scalar, eskf::kDim, 1>;
+template <class Scalar> using ErrorMat = Eigen::Matrix<Scalar, eskf::kDim, eskf::kDim>;
+template <class Scalar> using NoiseJacobian = Eigen::Matrix<Scalar, eskf::kDim, eskf::kNoiseDim>;
+
+/// Nominal state of the PDR: the strapdown state (Eq. 8) plus the sensor biases and step scale.
+template <class Scalar_>
+struct EskfNominal {
+  using Scalar = Scalar_;
+  InsState<Scalar> ins;                        ///< r_n [m], v_n [m/s], C_b_n
+  Vec3<Scalar> b_g = Vec3<Scalar>::Zero();     ///< gyroscope bias, body frame [rad/s]
+  Vec3<Scalar> b_a = Vec3<Scalar>::Zero();     ///< accelerometer bias, body frame [m/s^2]
+  Scalar s = Scalar(1);                        ///< step-length scale [-]
+};
+using EskfNominald = EskfNominal<double>;
+using EskfNominalf = EskfNominal<float>;
+
+/// Process noise parameters (continuous-time densities). A bias with tau <= 0 is a random walk;
+/// with tau > 0 a first-order Gauss-Markov process driven by the same white noise
+/// (steady-state sigma = rw * sqrt(tau / 2)). The defaults are of the order of phone MEMS sensors.
+template <class Scalar_>
+struct EskfNoise {
+  using Scalar = Scalar_;
+  Scalar gyro_arw_radps_per_sqrtHz = Scalar(1e-3);       ///< gyro white noise [rad/s/sqrt(Hz)]
+  Scalar accel_vrw_mps2_per_sqrtHz = Scalar(1e-2);       ///< accel white noise [m/s^2/sqrt(Hz)]
+  Scalar gyro_bias_rw_radps_per_sqrts = Scalar(1e-5);    ///< gyro bias driving noise [rad/s/sqrt(s)]
+  Scalar gyro_bias_tau_s = Scalar(0);                    ///< gyro bias correlation time [s], <= 0: random walk
+  Scalar accel_bias_rw_mps2_per_sqrts = Scalar(1e-4);    ///< accel bias driving noise [m/s^2/sqrt(s)]
+  Scalar accel_bias_tau_s = Scalar(0);                   ///< accel bias correlation time [s], <= 0: random walk
+  Scalar scale_rw_per_sqrts = Scalar(0);                 ///< step-scale random walk [1/sqrt(s)], 0: constant (Eq. 11)
+};
+
+/// The filter: nominal state, error-state estimate dx (zero after every injection) and its
+/// covariance P, plus update counters.
+template <class Scalar_>
+struct Eskf {
+  using Scalar = Scalar_;
+  EskfNominal<Scalar> nominal;
+  ErrorVec<Scalar> dx = ErrorVec<Scalar>::Zero();
+  ErrorMat<Scalar> P = ErrorMat<Scalar>::Identity();
+  int updates_accepted = 0;  ///< updates that returned Ok
+  int updates_rejected = 0;  ///< updates refused by the chi-square gate
+};
+using Eskfd = Eskf<double>;
+using Eskff = Eskf<float>;
+
+enum class EskfStatus {
+  Ok,
+  NotPositiveDefinite,  ///< the innovation covariance H P H^T + R is not positive definite
+  Rejected,             ///< the normalised innovation squared exceeded the gate
+  InvalidInput,         ///< non-finite input, or dt <= 0, or a step interval <= 0
+  DegenerateHeading     ///< the device's level heading is undefined (see device_heading())
+};
+
+/// Result of a measurement update: status and normalised innovation squared
+/// y^T S^-1 y (y = dz - H dx, S = H P H^T + R); nis is 0 unless it could be computed.
+template <class Scalar>
+struct EskfUpdateResult {
+  EskfStatus status = EskfStatus::InvalidInput;
+  Scalar nis = Scalar(0);
+};
+
+/// A linearised observation of dimension M: misclosure dz = h(x_est) - z, Jacobian H = dh/d(dx),
+/// noise covariance R.
+template <class Scalar, int M>
+struct EskfObservation {
+  Eigen::Matrix<Scalar, M, 1> dz = Eigen::Matrix<Scalar, M, 1>::Zero();
+  Eigen::Matrix<Scalar, M, eskf::kDim> H = Eigen::Matrix<Scalar, M, eskf::kDim>::Zero();
+  Eigen::Matrix<Scalar, M, M> R = Eigen::Matrix<Scalar, M, M>::Identity();
+};
+
+// ---------------------------------------------------------------------------------------------
+// Nominal state and error algebra
+
+/// Removes an error estimate from a nominal state: x <- x (-) dx, i.e. r -= dr, v -= dv,
+/// C_b_n <- exp(-[phi]x) C_b_n, b_g -= dbg, b_a -= dba, s -= ds (the file's sign convention).
+template <class Scalar>
+void eskf_correct(EskfNominal<Scalar>& x, const ErrorVec<Scalar>& dx) {
+  using namespace eskf;
+  x.ins.p_n_m -= dx.template segment<3>(kPos);
+  x.ins.v_n_mps -= dx.template segment<3>(kVel);
+  const Vec3<Scalar> phi = dx.template segment<3>(kAtt);
+  x.ins.C_b_n = (so3_exp<Scalar>(-phi) * x.ins.C_b_n).eval();
+  x.b_g -= dx.template segment<3>(kBg);
+  x.b_a -= dx.template segment<3>(kBa);
+  x.s -= dx[kScale];
+}
+
+/// Error-state reset of the ESKF: injects f.dx into the nominal state and sets dx to zero.
+/// (The covariance reset Jacobian I - [phi/2]x is taken as identity, the usual first-order choice.)
+template <class Scalar>
+void eskf_inject(Eskf<Scalar>& f) {
+  eskf_correct(f.nominal, f.dx);
+  f.dx.setZero();
+}
+
+/// One nominal propagation step over dt [s] from raw gyroscope w_meas [rad/s] and accelerometer
+/// f_meas [m/s^2] samples (body frame) at both epochs: bias correction, Eq. 8 (ins_step), bias
+/// decay of Gauss-Markov biases. The scale is constant. If f_n is not null it receives the mean
+/// specific force in n over the step, (C_0 f_0 + C_1 f_1) / 2, used by the transition.
+template <class Scalar>
+void eskf_nominal_step(EskfNominal<Scalar>& x, const Vec3<Scalar>& w0_meas, const Vec3<Scalar>& f0_meas,
+                       const Vec3<Scalar>& w1_meas, const Vec3<Scalar>& f1_meas, Scalar dt,
+                       const EskfNoise<Scalar>& noise, Vec3<Scalar>* f_n = nullptr) {
+  using std::exp;
+  const Vec3<Scalar> f0_b = f0_meas - x.b_a, f1_b = f1_meas - x.b_a;
+  const Mat3<Scalar> C0 = x.ins.C_b_n;
+  ins_step(x.ins, Vec3<Scalar>(w0_meas - x.b_g), f0_b, Vec3<Scalar>(w1_meas - x.b_g), f1_b, dt);
+  if (f_n != nullptr) *f_n = (C0 * f0_b + x.ins.C_b_n * f1_b) * Scalar(0.5);
+  if (noise.gyro_bias_tau_s > Scalar(0)) x.b_g *= exp(-dt / noise.gyro_bias_tau_s);
+  if (noise.accel_bias_tau_s > Scalar(0)) x.b_a *= exp(-dt / noise.accel_bias_tau_s);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Prediction (Eqs. 10-11)
+
+/// Continuous-time error dynamics F (dx' = F dx + G w) at attitude C_b_n and specific force
+/// f_n = C_b_n f_b [m/s^2] in n; see the file comment for the blocks.
+template <class Scalar>
+ErrorMat<Scalar> eskf_F(const Mat3<Scalar>& C_b_n, const Vec3<Scalar>& f_n, const EskfNoise<Scalar>& noise) {
+  using namespace eskf;
+  ErrorMat<Scalar> F = ErrorMat<Scalar>::Zero();
+  F.template block<3, 3>(kPos, kVel).setIdentity();
+  F.template block<3, 3>(kVel, kAtt) = -skew(f_n);
+  F.template block<3, 3>(kVel, kBa) = -C_b_n;
+  F.template block<3, 3>(kAtt, kBg) = -C_b_n;
+  if (noise.gyro_bias_tau_s > Scalar(0))
+    F.template block<3, 3>(kBg, kBg) = Mat3<Scalar>::Identity() * (Scalar(-1) / noise.gyro_bias_tau_s);
+  if (noise.accel_bias_tau_s > Scalar(0))
+    F.template block<3, 3>(kBa, kBa) = Mat3<Scalar>::Identity() * (Scalar(-1) / noise.accel_bias_tau_s);
+  return F;
+}
+
+/// Continuous-time noise input matrix G (16 x 13) for w = [n_g n_a w_bg w_ba w_s]: the sensor
+/// white noises enter the attitude and velocity errors through C_b_n, the driving noises the biases
+/// and the scale directly (signs follow dx = estimate - truth).
+template <class Scalar>
+NoiseJacobian<Scalar> eskf_G(const Mat3<Scalar>& C_b_n) {
+  using namespace eskf;
+  NoiseJacobian<Scalar> G = NoiseJacobian<Scalar>::Zero();
+  G.template block<3, 3>(kVel, kNoiseAccel) = C_b_n;
+  G.template block<3, 3>(kAtt, kNoiseGyro) = C_b_n;
+  G.template block<3, 3>(kBg, kNoiseBg) = -Mat3<Scalar>::Identity();
+  G.template block<3, 3>(kBa, kNoiseBa) = -Mat3<Scalar>::Identity();
+  G(kScale, kNoiseScale) = Scalar(-1);
+  return G;
+}
+
+/// Diagonal of the continuous noise spectral density Qc matching eskf_G's noise vector.
+template <class Scalar>
+Eigen::Matrix<Scalar, eskf::kNoiseDim, 1> eskf_Qc_diagonal(const EskfNoise<Scalar>& n) {
+  using namespace eskf;
+  Eigen::Matrix<Scalar, kNoiseDim, 1> q;
+  q.template segment<3>(kNoiseGyro).setConstant(n.gyro_arw_radps_per_sqrtHz * n.gyro_arw_radps_per_sqrtHz);
+  q.template segment<3>(kNoiseAccel).setConstant(n.accel_vrw_mps2_per_sqrtHz * n.accel_vrw_mps2_per_sqrtHz);
+  q.template segment<3>(kNoiseBg).setConstant(n.gyro_bias_rw_radps_per_sqrts * n.gyro_bias_rw_radps_per_sqrts);
+  q.template segment<3>(kNoiseBa).setConstant(n.accel_bias_rw_mps2_per_sqrts * n.accel_bias_rw_mps2_per_sqrts);
+  q[kNoiseScale] = n.scale_rw_per_sqrts * n.scale_rw_per_sqrts;
+  return q;
+}
+
+/// Discrete transition of Eq. 11, Phi = I + F dt (first order, as in the paper).
+template <class Scalar>
+ErrorMat<Scalar> eskf_Phi(const ErrorMat<Scalar>& F, Scalar dt) {
+  return ErrorMat<Scalar>::Identity() + F * dt;
+}
+
+/// Discrete process noise over dt by the trapezoidal rule:
+/// Q = (Phi G Qc G^T Phi^T + G Qc G^T) dt / 2.
+template <class Scalar>
+ErrorMat<Scalar> eskf_Q(const ErrorMat<Scalar>& Phi, const NoiseJacobian<Scalar>& G,
+                        const Eigen::Matrix<Scalar, eskf::kNoiseDim, 1>& qc_diagonal, Scalar dt) {
+  const ErrorMat<Scalar> GQG = G * qc_diagonal.asDiagonal() * G.transpose();
+  ErrorMat<Scalar> Q = (Phi * GQG * Phi.transpose() + GQG) * (dt * Scalar(0.5));
+  return ((Q + Q.transpose()) * Scalar(0.5)).eval();
+}
+
+/// Prediction over one IMU interval dt [s] (raw samples at both epochs, body frame): propagates the
+/// nominal state (eskf_nominal_step), dx <- Phi dx and P <- Phi P Phi^T + Q (symmetrised), with
+/// Phi and G taken at the attitude of the start of the interval and the mean specific force.
+/// If Phi_out is not null it receives Phi. Returns InvalidInput (nothing changed) for dt <= 0 or
+/// non-finite samples.
+template <class Scalar>
+EskfStatus eskf_predict(Eskf<Scalar>& f, const Vec3<Scalar>& w0_meas, const Vec3<Scalar>& f0_meas,
+                        const Vec3<Scalar>& w1_meas, const Vec3<Scalar>& f1_meas, Scalar dt,
+                        const EskfNoise<Scalar>& noise, ErrorMat<Scalar>* Phi_out = nullptr) {
+  using std::isfinite;
+  if (!(dt > Scalar(0)) || !isfinite(dt) || !w0_meas.allFinite() || !f0_meas.allFinite() || !w1_meas.allFinite() ||
+      !f1_meas.allFinite())
+    return EskfStatus::InvalidInput;
+  const Mat3<Scalar> C0 = f.nominal.ins.C_b_n;
+  Vec3<Scalar> f_n;
+  eskf_nominal_step(f.nominal, w0_meas, f0_meas, w1_meas, f1_meas, dt, noise, &f_n);
+  const ErrorMat<Scalar> Phi = eskf_Phi(eskf_F(C0, f_n, noise), dt);
+  const ErrorMat<Scalar> Q = eskf_Q(Phi, eskf_G(C0), eskf_Qc_diagonal(noise), dt);
+  f.dx = (Phi * f.dx).eval();
+  const ErrorMat<Scalar> P = Phi * f.P * Phi.transpose() + Q;
+  f.P = (P + P.transpose()) * Scalar(0.5);
+  if (Phi_out != nullptr) *Phi_out = Phi;
+  return EskfStatus::Ok;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Update (Eqs. 12-14)
+
+/// Measurement update with an M-dimensional observation: y = dz - H dx, S = H P H^T + R (Cholesky),
+/// K = P H^T S^-1 (Eq. 14, by a solve), dx += K y (Eq. 12), Joseph form
+/// P = (I - K H) P (I - K H)^T + K R K^T (Eq. 13), symmetrised.
+/// nis_gate > 0 enables a chi-square gate: the update is Rejected if y^T S^-1 y > nis_gate (pass
+/// the chi-square quantile for M degrees of freedom, e.g. 10.83 / 13.82 / 16.27 for M = 1 / 2 / 3
+/// at 99.9 %). On any status but Ok, dx and P are unchanged. Counts accepted and rejected updates.
+template <class Scalar, int M>
+EskfUpdateResult<Scalar> eskf_update(Eskf<Scalar>& f, const EskfObservation<Scalar, M>& obs,
+                                     detail::non_deduced_t<Scalar> nis_gate = Scalar(0)) {
+  using namespace eskf;
+  using MatM = Eigen::Matrix<Scalar, M, M>;
+  using VecM = Eigen::Matrix<Scalar, M, 1>;
+  using MatMN = Eigen::Matrix<Scalar, M, kDim>;
+  EskfUpdateResult<Scalar> result;
+  if (!obs.dz.allFinite() || !obs.H.allFinite() || !obs.R.allFinite()) return result;  // InvalidInput
+  const VecM y = obs.dz - obs.H * f.dx;
+  const MatMN HP = obs.H * f.P;
+  MatM S = HP * obs.H.transpose() + obs.R;
+  S = ((S + S.transpose()) * Scalar(0.5)).eval();
+  const Eigen::LLT<MatM> llt(S);
+  if (llt.info() != Eigen::Success || !S.allFinite()) {
+    result.status = EskfStatus::NotPositiveDefinite;
+    return result;
+  }
+  result.nis = llt.matrixL().solve(y).squaredNorm();
+  if (nis_gate > Scalar(0) && !(result.nis <= nis_gate)) {
+    result.status = EskfStatus::Rejected;
+    ++f.updates_rejected;
+    return result;
+  }
+  const MatMN Kt = llt.solve(HP);  // K^T = S^-1 H P (P symmetric)
+  const Eigen::Matrix<Scalar, kDim, M> K = Kt.transpose();
+  f.dx += K * y;
+  const ErrorMat<Scalar> A = ErrorMat<Scalar>::Identity() - K * obs.H;
+  const ErrorMat<Scalar> P = A * f.P * A.transpose() + K * obs.R * Kt;
+  f.P = (P + P.transpose()) * Scalar(0.5);
+  ++f.updates_accepted;
+  result.status = EskfStatus::Ok;
+  return result;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Observation models (Eqs. 15-16, 22)
+
+/// Level heading of a handheld device: the ENU yaw psi [rad] (counter-clockwise from east) of the
+/// horizontal projection of u = C_b_n (y_b - z_b), y_b the device's top edge, z_b out of the screen.
+/// For a phone pitched by theta about its x axis (0 = flat, 90 deg = upright, screen to the user)
+/// both y_b and -z_b project onto the walking direction, with horizontal length cos(theta) +
+/// sin(theta) >= 1 over 0..90 deg; so the heading stays defined through the reading pose and the
+/// upright pose (y_b alone degenerates at 90 deg, -z_b alone at 0 deg). It is undefined (returns
+/// false, outputs untouched) when that length is below 0.1, i.e. near theta = -45 or 135 deg
+/// (screen facing down or away). J_psi_phi (1 x 3) is d psi / d phi for C_b_n = exp([phi]x) C_ref.
+template <class Scalar>
+bool device_heading(const Mat3<Scalar>& C_b_n, Scalar* psi_rad, Eigen::Matrix<Scalar, 1, 3>* J_psi_phi = nullptr) {
+  using std::atan2;
+  const Vec3<Scalar> u = C_b_n.col(1) - C_b_n.col(2);
+  const Scalar rho2 = u.x() * u.x() + u.y() * u.y();
+  if (!(rho2 >= Scalar(0.01))) return false;
+  *psi_rad = atan2(u.y(), u.x());
+  // d psi = [-u_y, u_x, 0] du / rho2 with du = [phi]x u = -[u]x phi.
+  if (J_psi_phi != nullptr) *J_psi_phi << -u.x() * u.z() / rho2, -u.y() * u.z() / rho2, Scalar(1);
+  return true;
+}
+
+/// C_n_h: maps n to the level heading frame h of the device (x forward along psi, y to the left,
+/// z up), i.e. the transpose of the rotation by psi about z.
+template <class Scalar>
+Mat3<Scalar> C_n_h_from_heading(Scalar psi_rad) {
+  using std::cos;
+  using std::sin;
+  const Scalar c = cos(psi_rad), s = sin(psi_rad);
+  Mat3<Scalar> C;
+  C << c, s, Scalar(0),
+       -s, c, Scalar(0),
+       Scalar(0), Scalar(0), Scalar(1);
+  return C;
+}
+
+/// Pseudo-velocity observation while walking (Eqs. 15-16, taken in the level heading frame h of
+/// device_heading(), not the tilted body frame): h(x) = C_n_h v_n, z = [s L / T, 0, 0]
+/// (forward, lateral (left), vertical) [m/s], so dz = C_n_h v_n - [s L / T, 0, 0] and
+/// H = [0, C_n_h, d(C_n_h v_n)/dphi, 0, 0, -[L / T, 0, 0]^T].
+/// step_length_m: L of the empirical model [m]; step_interval_s: T = t_k - t_{k-1} [s] > 0;
+/// sigma_mps: noise of (forward, lateral, vertical) [m/s] > 0.
+template <class Scalar>
+EskfStatus pseudo_velocity_observation(const EskfNominal<Scalar>& x, detail::non_deduced_t<Scalar> step_length_m,
+                                       detail::non_deduced_t<Scalar> step_interval_s,
+                                       const Vec3<detail::non_deduced_t<Scalar>>& sigma_mps,
+                                       EskfObservation<Scalar, 3>* obs) {
+  using namespace eskf;
+  using std::isfinite;
+  if (!(step_interval_s > Scalar(0)) || !isfinite(step_interval_s) || !isfinite(step_length_m) ||
+      !(sigma_mps.minCoeff() > Scalar(0)) || !sigma_mps.allFinite())
+    return EskfStatus::InvalidInput;
+  Scalar psi = Scalar(0);
+  Eigen::Matrix<Scalar, 1, 3> J_psi_phi;
+  if (!device_heading(x.ins.C_b_n, &psi, &J_psi_phi)) return EskfStatus::DegenerateHeading;
+  const Mat3<Scalar> C_n_h = C_n_h_from_heading(psi);
+  const Vec3<Scalar> v_h = C_n_h * x.ins.v_n_mps;
+  const Scalar speed = step_length_m / step_interval_s;
+  // d(C_n_h v)/d psi = -[e_z]x v_h.
+  const Vec3<Scalar> dvh_dpsi(v_h.y(), -v_h.x(), Scalar(0));
+  obs->dz = v_h - Vec3<Scalar>(x.s * speed, Scalar(0), Scalar(0));
+  obs->H.setZero();
+  obs->H.template block<3, 3>(0, kVel) = C_n_h;
+  obs->H.template block<3, 3>(0, kAtt) = dvh_dpsi * J_psi_phi;
+  obs->H(0, kScale) = -speed;
+  obs->R = sigma_mps.cwiseProduct(sigma_mps).asDiagonal();
+  return EskfStatus::Ok;
+}
+
+/// Zero-velocity observation while standing: h(x) = v_n, z = 0, dz = v_n, H = [0, I, 0 ...],
+/// R = sigma^2 I (sigma_mps [m/s] > 0).
+template <class Scalar>
+EskfStatus zero_velocity_observation(const EskfNominal<Scalar>& x, detail::non_deduced_t<Scalar> sigma_mps,
+                                     EskfObservation<Scalar, 3>* obs) {
+  using std::isfinite;
+  if (!(sigma_mps > Scalar(0)) || !isfinite(sigma_mps)) return EskfStatus::InvalidInput;
+  obs->dz = x.ins.v_n_mps;
+  obs->H.setZero();
+  obs->H.template block<3, 3>(0, eskf::kVel).setIdentity();
+  obs->R = Mat3<Scalar>::Identity() * (sigma_mps * sigma_mps);
+  return EskfStatus::Ok;
+}
+
+/// Horizontal position fix from magnetic matching (Eq. 22): dz = r_pdr - r_mfm (east, north) [m],
+/// H selects dr_x, dr_y; R_xy is the fix's 2 x 2 covariance [m^2] (e.g. the adaptive Eq. 23 noise).
+template <class Scalar>
+EskfStatus position_observation(const EskfNominal<Scalar>& x, const Vec2<detail::non_deduced_t<Scalar>>& r_mfm_xy_m,
+                                const Eigen::Matrix<detail::non_deduced_t<Scalar>, 2, 2>& R_xy_m2,
+                                EskfObservation<Scalar, 2>* obs) {
+  if (!r_mfm_xy_m.allFinite() || !R_xy_m2.allFinite()) return EskfStatus::InvalidInput;
+  obs->dz = x.ins.p_n_m.template head<2>() - r_mfm_xy_m;
+  obs->H.setZero();
+  obs->H.template block<2, 2>(0, eskf::kPos).setIdentity();
+  obs->R = R_xy_m2;
+  return EskfStatus::Ok;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Accessors
+
+/// Horizontal (east, north) position covariance [m^2].
+template <class Scalar>
+Eigen::Matrix<Scalar, 2, 2> position_covariance_xy(const Eskf<Scalar>& f) {
+  return f.P.template block<2, 2>(eskf::kPos, eskf::kPos);
+}
+/// 3-D position covariance in n [m^2].
+template <class Scalar>
+Mat3<Scalar> position_covariance(const Eskf<Scalar>& f) {
+  return f.P.template block<3, 3>(eskf::kPos, eskf::kPos);
+}
+/// Standard deviation [rad] of the device heading of device_heading() (first order through
+/// J_psi_phi). Returns false (output untouched) where that heading is undefined.
+template <class Scalar>
+bool heading_sigma(const Eskf<Scalar>& f, Scalar* sigma_rad) {
+  using std::sqrt;
+  Scalar psi = Scalar(0);
+  Eigen::Matrix<Scalar, 1, 3> J;
+  if (!device_heading(f.nominal.ins.C_b_n, &psi, &J)) return false;
+  const Scalar var = (J * f.P.template block<3, 3>(eskf::kAtt, eskf::kAtt) * J.transpose())(0, 0);
+  *sigma_rad = sqrt(var > Scalar(0) ? var : Scalar(0));
+  return true;
+}
+
+}  // namespace mfm
