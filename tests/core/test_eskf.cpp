@@ -442,37 +442,28 @@ TYPED_TEST(Eskf, NoHeapAllocationOnThePredictUpdatePath) {
   const mfm::Vec3<T> w(T(0.01), T(0.02), T(-0.01));
   const mfm::Vec3<T> a = accel_reading<T>(f.nominal.ins.C_b_n, mfm::Vec3<T>::Zero(), f.nominal.b_a);
 
-  // The guard is live in this build: a dynamic Eigen allocation while forbidden is counted.
-  const int before_probe = mfm_test::eigen_assert_failures;
-  Eigen::internal::set_is_malloc_allowed(false);
-  {
-    Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic> probe(4, 4);
-    probe.setZero();
-  }
-  Eigen::internal::set_is_malloc_allowed(true);
-  ASSERT_GT(mfm_test::eigen_assert_failures, before_probe) << "allocation guard is not armed";
+  ASSERT_TRUE(mfm_test::eigen_allocation_guard_is_live()) << "allocation guard is not armed";
 
-  const int before = mfm_test::eigen_assert_failures;
   int ok = 0;
-  Eigen::internal::set_is_malloc_allowed(false);
-  for (int k = 0; k < 20; ++k) {
-    ok += mfm::eskf_predict(f, w, a, w, a, T(0.01), noise) == EskfStatus::Ok;
-    mfm::EskfObservation<T, 3> pv, zv;
-    if (mfm::pseudo_velocity_observation(f.nominal, T(0.7), T(0.5), mfm::Vec3<T>::Constant(T(0.1)), &pv) ==
-        EskfStatus::Ok)
-      ok += mfm::eskf_update(f, pv, T(16.27)).status == EskfStatus::Ok;
-    mfm::zero_velocity_observation(f.nominal, T(0.05), &zv);
-    ok += mfm::eskf_update(f, zv).status == EskfStatus::Ok;
-    mfm::EskfObservation<T, 2> pos;
-    mfm::position_observation(f.nominal, mfm::Vec2<T>(T(2), T(-1)),
-                              Eigen::Matrix<T, 2, 2>(Eigen::Matrix<T, 2, 2>::Identity() * T(0.5)), &pos);
-    ok += mfm::eskf_update(f, pos, T(13.82)).status == EskfStatus::Ok;
-    mfm::eskf_inject(f);
-    T sigma = T(0);
-    mfm::heading_sigma(f, &sigma);
-  }
-  Eigen::internal::set_is_malloc_allowed(true);
-  EXPECT_EQ(mfm_test::eigen_assert_failures, before) << "predict/update allocated";
+  const int allocations = mfm_test::eigen_allocations_in([&] {
+    for (int k = 0; k < 20; ++k) {
+      ok += mfm::eskf_predict(f, w, a, w, a, T(0.01), noise) == EskfStatus::Ok;
+      mfm::EskfObservation<T, 3> pv, zv;
+      if (mfm::pseudo_velocity_observation(f.nominal, T(0.7), T(0.5), mfm::Vec3<T>::Constant(T(0.1)), &pv) ==
+          EskfStatus::Ok)
+        ok += mfm::eskf_update(f, pv, T(16.27)).status == EskfStatus::Ok;
+      mfm::zero_velocity_observation(f.nominal, T(0.05), &zv);
+      ok += mfm::eskf_update(f, zv).status == EskfStatus::Ok;
+      mfm::EskfObservation<T, 2> pos;
+      mfm::position_observation(f.nominal, mfm::Vec2<T>(T(2), T(-1)),
+                                Eigen::Matrix<T, 2, 2>(Eigen::Matrix<T, 2, 2>::Identity() * T(0.5)), &pos);
+      ok += mfm::eskf_update(f, pos, T(13.82)).status == EskfStatus::Ok;
+      mfm::eskf_inject(f);
+      T sigma = T(0);
+      mfm::heading_sigma(f, &sigma);
+    }
+  });
+  EXPECT_EQ(allocations, 0) << "predict/update allocated";
   EXPECT_GT(ok, 20);
   EXPECT_TRUE(f.P.allFinite());
 }

@@ -320,26 +320,17 @@ TYPED_TEST(GridMap, NoHeapAllocationOnTheLookupPath) {
   points.push_back(m.g.cell_centre_m(0, 0));
   points.push_back(mfm::Vec2<T>(T(100), T(100)));  // outside
 
-  // The guard is live in this build: a dynamic Eigen allocation while forbidden is counted.
-  const int before_probe = mfm_test::eigen_assert_failures;
-  Eigen::internal::set_is_malloc_allowed(false);
-  {
-    Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic> probe(4, 4);
-    probe.setZero();
-  }
-  Eigen::internal::set_is_malloc_allowed(true);
-  ASSERT_GT(mfm_test::eigen_assert_failures, before_probe) << "allocation guard is not armed";
+  ASSERT_TRUE(mfm_test::eigen_allocation_guard_is_live()) << "allocation guard is not armed";
 
-  const int before = mfm_test::eigen_assert_failures;
   T checksum = T(0);
-  Eigen::internal::set_is_malloc_allowed(false);
-  for (const auto& p : points) {
-    mfm::Vec3<T> B = mfm::Vec3<T>::Zero();
-    Eigen::Matrix<T, 3, 2> J = Eigen::Matrix<T, 3, 2>::Zero();
-    if (view.lookup(p, &B, &J) == MapLookupStatus::Ok) checksum += B.sum() + J.sum();
-  }
-  Eigen::internal::set_is_malloc_allowed(true);
-  EXPECT_EQ(mfm_test::eigen_assert_failures, before) << "the lookup allocated";
+  const int allocations = mfm_test::eigen_allocations_in([&] {
+    for (const auto& p : points) {
+      mfm::Vec3<T> B = mfm::Vec3<T>::Zero();
+      Eigen::Matrix<T, 3, 2> J = Eigen::Matrix<T, 3, 2>::Zero();
+      if (view.lookup(p, &B, &J) == MapLookupStatus::Ok) checksum += B.sum() + J.sum();
+    }
+  });
+  EXPECT_EQ(allocations, 0) << "the lookup allocated";
   EXPECT_TRUE(std::isfinite(checksum));
 }
 
