@@ -26,7 +26,7 @@ namespace {
 // A moment mostly along the Earth's field (induced magnetisation) plus a random remanent part.
 Eigen::Vector3d random_moment(double median, double log_sigma, const Eigen::Vector3d& earth_dir, Rng& rng) {
   const double mag = median * std::exp(log_sigma * rng.normal());
-  Eigen::Vector3d remanent(rng.normal(), rng.normal(), rng.normal());
+  const Eigen::Vector3d remanent = rng.normal3();
   const Eigen::Vector3d dir = (0.6 * earth_dir + 0.8 * remanent.normalized()).normalized();
   return mag * dir;
 }

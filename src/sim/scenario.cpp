@@ -125,7 +125,6 @@ WalkPlan test_route(const FloorPlan& floor, Rng& rng) {
 
 namespace {
 
-Eigen::Vector3d gaussian3(double sigma, Rng& rng) { return sigma * Eigen::Vector3d(rng.normal(), rng.normal(), rng.normal()); }
 
 json vec(const Eigen::Vector3d& v) { return json::array({v.x(), v.y(), v.z()}); }
 json mat(const Eigen::Matrix3d& m) {
@@ -151,10 +150,10 @@ void sample_imu(const KinFn& kin, double duration, const ImuSpec& spec, const Im
   for (double t = phase; t <= duration; t += dt) {
     const Kinematics k = kin(t);
     const Eigen::Vector3d f_b = k.C_b_n.transpose() * (k.a_n_mps2 + Eigen::Vector3d(0, 0, g));
-    bg += gaussian3(rw_g, rng);
-    ba += gaussian3(rw_a, rng);
-    const Eigen::Vector3d f_m = err.acc_M * f_b + ba + gaussian3(sa, rng);
-    const Eigen::Vector3d w_m = err.gyro_M * k.w_b_radps + bg + gaussian3(sg, rng);
+    bg += rng.normal3(rw_g);
+    ba += rng.normal3(rw_a);
+    const Eigen::Vector3d f_m = err.acc_M * f_b + ba + rng.normal3(sa);
+    const Eigen::Vector3d w_m = err.gyro_M * k.w_b_radps + bg + rng.normal3(sg);
     double ts = t + spec.time_jitter_s * rng.normal();
     if (ts <= last_t) ts = last_t + 1e-6;
     last_t = ts;
@@ -188,7 +187,7 @@ io::Recording simulate_recording(const World& world, const Walk& walk, const Rec
     const Kinematics k = walk.phone(t);
     const Eigen::Vector3d B_n = world.field.field(k.p_n_m);
     Eigen::Vector3d m = mag_err.soft_iron * (k.C_b_n.transpose() * B_n) + mag_err.hard_iron_uT +
-                        gaussian3(ph.mag_noise_uT, mag_rng);
+                        mag_rng.normal3(ph.mag_noise_uT);
     if (ph.mag_quantum_uT > 0) m = (m / ph.mag_quantum_uT).array().round().matrix() * ph.mag_quantum_uT;
     double ts = t + ph.imu.time_jitter_s * mag_rng.normal();
     if (ts <= last_t) ts = last_t + 1e-6;

@@ -77,13 +77,12 @@ Eigen::Matrix3d perturbed_identity(double sigma, Rng& rng) {
     for (int c = 0; c < 3; ++c) M(r, c) += sigma * (r == c ? 1.0 : 0.5) * rng.normal();
   return M;
 }
-Eigen::Vector3d gaussian3(double sigma, Rng& rng) { return sigma * Eigen::Vector3d(rng.normal(), rng.normal(), rng.normal()); }
 }  // namespace
 
 ImuErrors draw_imu_errors(const ImuSpec& spec, Rng& rng) {
   ImuErrors e;
-  e.gyro_bias_radps = gaussian3(spec.gyro_bias_dps * 3.141592653589793 / 180.0, rng);
-  e.acc_bias_mps2 = gaussian3(spec.acc_bias_mps2, rng);
+  e.gyro_bias_radps = rng.normal3(spec.gyro_bias_dps * 3.141592653589793 / 180.0);
+  e.acc_bias_mps2 = rng.normal3(spec.acc_bias_mps2);
   e.gyro_M = perturbed_identity(spec.gyro_scale, rng);
   e.acc_M = perturbed_identity(spec.acc_scale, rng);
   return e;
@@ -91,7 +90,7 @@ ImuErrors draw_imu_errors(const ImuSpec& spec, Rng& rng) {
 
 MagErrors draw_mag_errors(const PhoneProfile& phone, Rng& rng) {
   MagErrors e;
-  Eigen::Vector3d dir(rng.normal(), rng.normal(), rng.normal());
+  const Eigen::Vector3d dir = rng.normal3();
   e.hard_iron_uT = rng.uniform(phone.hard_iron_min_uT, phone.hard_iron_max_uT) * dir.normalized();
   e.soft_iron = perturbed_identity(phone.soft_iron, rng);
   return e;

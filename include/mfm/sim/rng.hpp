@@ -3,6 +3,7 @@
 /// A small deterministic random number generator for the simulator: the same seed gives the same
 /// numbers on every platform and standard library (std::normal_distribution does not promise that).
 
+#include <Eigen/Core>
 #include <cmath>
 #include <cstdint>
 
@@ -52,6 +53,13 @@ class Rng {
     return r * std::cos(6.283185307179586 * u2);
   }
   double normal(double mean, double sigma) { return mean + sigma * normal(); }
+  /// A vector of three independent normal draws times sigma. The draws are sequenced explicitly
+  /// (z, then y, then x: the order GCC gave the former constructor-argument form), because the
+  /// evaluation order of function arguments is unspecified and would differ between compilers.
+  Eigen::Vector3d normal3(double sigma = 1.0) {
+    const double z = normal(), y = normal(), x = normal();
+    return sigma * Eigen::Vector3d(x, y, z);
+  }
   /// A child generator drawn from this one (advances this generator).
   Rng fork(std::uint64_t stream) { return Rng(next() ^ (stream * 0xD1B54A32D192ED03ull)); }
   /// Generator number `id` of a seed, independent of any other draw: what one recording of a
