@@ -5,14 +5,13 @@
 
 #include <cmath>
 
-#include "mfm/eskf.hpp"
 #include "mfm/frames.hpp"
 #include "mfm/types.hpp"
 
 namespace mfm {
 
 /// C_b_n of a phone at rest whose mean specific force is f_b_mps2 (any length > 0: only its
-/// direction is used) and whose device heading (eskf.hpp device_heading(): the ENU yaw of the
+/// direction is used) and whose device heading (frames.hpp device_heading(): the ENU yaw of the
 /// horizontal projection of C_b_n (y_b - z_b), well defined from flat to upright) is
 /// `heading_rad`. Returns false, leaving the output untouched, if f_b is zero or not finite, or the
 /// heading of the levelled device is undefined (pitched about -45 deg or 135 deg).

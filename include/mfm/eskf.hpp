@@ -298,40 +298,6 @@ EskfUpdateResult<Scalar> eskf_update(Eskf<Scalar>& f, const EskfObservation<Scal
 // ---------------------------------------------------------------------------------------------
 // Observation models (Eqs. 15-16, 22)
 
-/// Level heading of a handheld device: the ENU yaw psi [rad] (counter-clockwise from east) of the
-/// horizontal projection of u = C_b_n (y_b - z_b), y_b the device's top edge, z_b out of the screen.
-/// For a phone pitched by theta about its x axis (0 = flat, 90 deg = upright, screen to the user)
-/// both y_b and -z_b project onto the walking direction, with horizontal length cos(theta) +
-/// sin(theta) >= 1 over 0..90 deg; so the heading stays defined through the reading pose and the
-/// upright pose (y_b alone degenerates at 90 deg, -z_b alone at 0 deg). It is undefined (returns
-/// false, outputs untouched) when that length is below 0.1, i.e. near theta = -45 or 135 deg
-/// (screen facing down or away). J_psi_phi (1 x 3) is d psi / d phi for C_b_n = exp([phi]x) C_ref.
-template <class Scalar>
-bool device_heading(const Mat3<Scalar>& C_b_n, Scalar* psi_rad, Eigen::Matrix<Scalar, 1, 3>* J_psi_phi = nullptr) {
-  using std::atan2;
-  const Vec3<Scalar> u = C_b_n.col(1) - C_b_n.col(2);
-  const Scalar rho2 = u.x() * u.x() + u.y() * u.y();
-  if (!(rho2 >= Scalar(0.01))) return false;
-  *psi_rad = atan2(u.y(), u.x());
-  // d psi = [-u_y, u_x, 0] du / rho2 with du = [phi]x u = -[u]x phi.
-  if (J_psi_phi != nullptr) *J_psi_phi << -u.x() * u.z() / rho2, -u.y() * u.z() / rho2, Scalar(1);
-  return true;
-}
-
-/// C_n_h: maps n to the level heading frame h of the device (x forward along psi, y to the left,
-/// z up), i.e. the transpose of the rotation by psi about z.
-template <class Scalar>
-Mat3<Scalar> C_n_h_from_heading(Scalar psi_rad) {
-  using std::cos;
-  using std::sin;
-  const Scalar c = cos(psi_rad), s = sin(psi_rad);
-  Mat3<Scalar> C;
-  C << c, s, Scalar(0),
-       -s, c, Scalar(0),
-       Scalar(0), Scalar(0), Scalar(1);
-  return C;
-}
-
 /// Pseudo-velocity observation while walking (Eqs. 15-16, taken in the level heading frame h of
 /// device_heading(), not the tilted body frame): h(x) = C_n_h v_n, z = [s L / T, 0, 0]
 /// (forward, lateral (left), vertical) [m/s], so dz = C_n_h v_n - [s L / T, 0, 0] and
