@@ -48,6 +48,8 @@ constexpr int kPos = 0, kVel = 3, kAtt = 6, kBg = 9, kBa = 12, kScale = 15, kDim
 /// Dimension of the continuous process noise w = [n_g(3) n_a(3) w_bg(3) w_ba(3) w_s(1)].
 constexpr int kNoiseDim = 13;
 constexpr int kNoiseGyro = 0, kNoiseAccel = 3, kNoiseBg = 6, kNoiseBa = 9, kNoiseScale = 12;
+/// Bit of error state i in a state mask (eskf_update's consider_states).
+constexpr unsigned state_bit(int i) { return 1u << i; }
 }  // namespace eskf
 
 template <class Scalar> using ErrorVec = Eigen::Matrix<Scalar, eskf::kDim, 1>;
@@ -260,9 +262,14 @@ EskfStatus eskf_predict(Eskf<Scalar>& f, const Vec3<Scalar>& w0_meas, const Vec3
 /// nis_gate > 0 enables a chi-square gate: the update is Rejected if y^T S^-1 y > nis_gate (pass
 /// the chi-square quantile for M degrees of freedom, e.g. 10.83 / 13.82 / 16.27 for M = 1 / 2 / 3
 /// at 99.9 %). On any status but Ok, dx and P are unchanged. Counts accepted and rejected updates.
+/// `consider_states` (bit i = error state i, e.g. eskf::state_bit(eskf::kScale)) marks Schmidt
+/// "consider" states: their rows of K are zeroed, so the observation does not move them, while the
+/// Joseph form (valid for any gain) still carries their uncertainty into P consistently. The PDR
+/// uses it to keep the pseudo-velocity from estimating the step scale it is itself built on.
 template <class Scalar, int M>
 EskfUpdateResult<Scalar> eskf_update(Eskf<Scalar>& f, const EskfObservation<Scalar, M>& obs,
-                                     detail::non_deduced_t<Scalar> nis_gate = Scalar(0)) {
+                                     detail::non_deduced_t<Scalar> nis_gate = Scalar(0),
+                                     unsigned consider_states = 0u) {
   using namespace eskf;
   using MatM = Eigen::Matrix<Scalar, M, M>;
   using VecM = Eigen::Matrix<Scalar, M, 1>;
@@ -284,7 +291,9 @@ EskfUpdateResult<Scalar> eskf_update(Eskf<Scalar>& f, const EskfObservation<Scal
     ++f.updates_rejected;
     return result;
   }
-  const MatMN Kt = llt.solve(HP);  // K^T = S^-1 H P (P symmetric)
+  MatMN Kt = llt.solve(HP);  // K^T = S^-1 H P (P symmetric)
+  for (int i = 0; i < kDim; ++i)
+    if ((consider_states >> i) & 1u) Kt.col(i).setZero();
   const Eigen::Matrix<Scalar, kDim, M> K = Kt.transpose();
   f.dx += K * y;
   const ErrorMat<Scalar> A = ErrorMat<Scalar>::Identity() - K * obs.H;
@@ -342,6 +351,27 @@ EskfStatus zero_velocity_observation(const EskfNominal<Scalar>& x, detail::non_d
   obs->H.setZero();
   obs->H.template block<3, 3>(0, eskf::kVel).setIdentity();
   obs->R = Mat3<Scalar>::Identity() * (sigma_mps * sigma_mps);
+  return EskfStatus::Ok;
+}
+
+/// Levelling observation of a phone at rest (not moving, not accelerating): its accelerometer reads
+/// the reaction to gravity, f_meas = C_b_n^T [0, 0, g] + b_a + noise. h(x) = C_b_n^T [0, 0, g] + b_a,
+/// z = f_meas [m/s^2] (body frame), dz = h(x_est) - z and, with C_true = (I - [phi]x) C_est and
+/// b_a,true = b_a,est - dba, H = [0, 0, C_b_n^T [g_up]x, 0, I, 0]. It keeps the tilt right where the
+/// velocity updates alone would let a large tilt error hide behind the accelerometer bias.
+/// sigma_mps2 [m/s^2] > 0 covers the sensor noise and the hand's small accelerations.
+template <class Scalar>
+EskfStatus gravity_observation(const EskfNominal<Scalar>& x, const Vec3<detail::non_deduced_t<Scalar>>& f_meas_mps2,
+                               detail::non_deduced_t<Scalar> sigma_mps2, EskfObservation<Scalar, 3>* obs) {
+  using std::isfinite;
+  if (!f_meas_mps2.allFinite() || !(sigma_mps2 > Scalar(0)) || !isfinite(sigma_mps2)) return EskfStatus::InvalidInput;
+  const Vec3<Scalar> g_up(Scalar(0), Scalar(0), kStandardGravity_mps2<Scalar>);
+  const Mat3<Scalar> C_n_b = x.ins.C_b_n.transpose();
+  obs->dz = C_n_b * g_up + x.b_a - f_meas_mps2;
+  obs->H.setZero();
+  obs->H.template block<3, 3>(0, eskf::kAtt) = C_n_b * skew(g_up);
+  obs->H.template block<3, 3>(0, eskf::kBa).setIdentity();
+  obs->R = Mat3<Scalar>::Identity() * (sigma_mps2 * sigma_mps2);
   return EskfStatus::Ok;
 }
 

@@ -531,3 +531,49 @@ TYPED_TEST(Eskf, StationaryPhoneWithZeroVelocityUpdatesKeepsItsPosition) {
 }
 
 }  // namespace
+
+namespace {
+
+TYPED_TEST(Eskf, GravityJacobianMatchesCentralDifferences) {
+  using T = TypeParam;
+  const mfm::Vec3<T> f_meas(T(0.3), T(7.4), T(6.1));
+  for (auto x : observation_states<T>()) {
+    x.b_a = mfm::Vec3<T>(T(0.05), T(-0.02), T(0.04));
+    mfm::EskfObservation<T, 3> obs;
+    ASSERT_EQ(mfm::gravity_observation(x, f_meas, T(0.3), &obs), EskfStatus::Ok);
+    const auto g = [&](const Vec16<T>& dx) -> mfm::Vec3<T> {
+      mfm::EskfObservation<T, 3> o;
+      EXPECT_EQ(mfm::gravity_observation(retract(x, dx), f_meas, T(0.3), &o), EskfStatus::Ok);
+      return o.dz;
+    };
+    EXPECT_TRUE(mfm::test::jacobian_matches(obs.H, g, Vec16<T>::Zero().eval()));
+  }
+  mfm::EskfObservation<T, 3> obs;
+  EXPECT_EQ(mfm::gravity_observation(observation_states<T>()[0], f_meas, T(0), &obs), EskfStatus::InvalidInput);
+}
+
+// A consider (Schmidt) state is not moved by the update, its own variance is unchanged, and the
+// covariance stays symmetric positive semi-definite (the Joseph form holds for any gain).
+TYPED_TEST(Eskf, ConsiderStatesAreNotUpdated) {
+  using T = TypeParam;
+  mfm::Eskf<T> f;
+  f.P = Mat16<T>::Identity() * T(0.04);
+  f.P(ek::kScale, ek::kScale) = T(0.01);
+  f.P(ek::kVel, ek::kScale) = f.P(ek::kScale, ek::kVel) = T(0.008);  // velocity correlated with the scale
+  mfm::EskfObservation<T, 1> obs;
+  obs.H(0, ek::kVel) = T(1);
+  obs.dz << T(0.3);
+  obs.R << T(0.01);
+  mfm::Eskf<T> plain = f;
+  ASSERT_EQ(mfm::eskf_update(plain, obs).status, EskfStatus::Ok);
+  EXPECT_NE(plain.dx[ek::kScale], T(0));  // without the mask the correlation moves the scale
+  ASSERT_EQ(mfm::eskf_update(f, obs, T(0), ek::state_bit(ek::kScale)).status, EskfStatus::Ok);
+  EXPECT_EQ(f.dx[ek::kScale], T(0));
+  EXPECT_NEAR(f.dx[ek::kVel], plain.dx[ek::kVel], T(1e-5));
+  EXPECT_NEAR(f.P(ek::kScale, ek::kScale), T(0.01), T(1e-6));
+  EXPECT_LT((f.P - f.P.transpose()).cwiseAbs().maxCoeff(), T(1e-6));
+  const Eigen::SelfAdjointEigenSolver<Mat16<T>> es(f.P);
+  EXPECT_GE(es.eigenvalues().minCoeff(), T(-1e-6));
+}
+
+}  // namespace

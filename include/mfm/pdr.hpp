@@ -1,0 +1,423 @@
+#pragma once
+/// @file pdr.hpp
+/// The INS-based pedestrian dead reckoning of a hand-held phone (Section V-A): the mechanisation
+/// (Eq. 8) and the 16-state filter (eskf.hpp, Eqs. 9-14) driven sample by sample, with
+///   - initial alignment: roll and pitch from the accelerometer once the phone is still
+///     (alignment.hpp), heading from the caller (a rough prior if it comes from the phone itself,
+///     heading_prior.hpp);
+///   - pseudo-velocity at every detected step (Eqs. 15-16, in the device's level heading frame:
+///     forward s L / (t_k - t_{k-1}), lateral 0, vertical 0; only the lateral and vertical parts on
+///     the first step after a pause, whose interval says nothing about the speed);
+///   - zero velocity and zero angular rate while still (the gyro bias is estimated there);
+///   - a weak bound on the velocity while the phone moves without steps (handled, not walked);
+///   - gaps in the data reported and not integrated across;
+///   - the hooks of the integration (Eq. 22): position fixes, position covariance, heading resets.
+/// Every choice and default is documented in docs/pdr.md.
+///
+/// Streaming use: feed IMU epochs (imu_sync.hpp pairs the two sensor streams) to push() in time
+/// order; read the state at any time. Core header: fixed-size Eigen, no allocation, exceptions,
+/// I/O or threads on the per-sample path.
+
+#include <cmath>
+
+#include "mfm/alignment.hpp"
+#include "mfm/eskf.hpp"
+#include "mfm/frames.hpp"
+#include "mfm/heading_prior.hpp"
+#include "mfm/imu_sync.hpp"
+#include "mfm/step_detector.hpp"
+#include "mfm/still_detector.hpp"
+#include "mfm/types.hpp"
+
+namespace mfm {
+
+/// The default process noise of the hand-held PDR (see PdrParams::noise).
+template <class Scalar>
+EskfNoise<Scalar> pdr_default_noise() {
+  EskfNoise<Scalar> n;
+  n.gyro_arw_radps_per_sqrtHz = Scalar(2e-3);
+  n.accel_vrw_mps2_per_sqrtHz = Scalar(1.0);
+  n.gyro_bias_rw_radps_per_sqrts = Scalar(5e-5);
+  n.accel_bias_rw_mps2_per_sqrts = Scalar(1e-3);
+  return n;
+}
+
+template <class Scalar_>
+struct PdrParams {
+  using Scalar = Scalar_;
+  /// Process noise. The accelerometer's white noise is far above a phone's sensor noise: it stands
+  /// for the motion of the hand relative to the walking body, which the pseudo-velocity model of
+  /// Eqs. 15-16 leaves out (with the sensor's own 0.01 m/s^2/sqrt(Hz), the filter would trust the
+  /// integrated velocity over the step model and drag the step scale away without any fix).
+  EskfNoise<Scalar> noise = pdr_default_noise<Scalar>();
+  StillDetectorParams<Scalar> still;
+  StepDetectorParams<Scalar> step;
+  StepLengthModel<Scalar> step_length;
+
+  /// While walking, the pseudo-velocity is applied at every step and also this often [s] in
+  /// between, with the latest step's speed (0: at the steps only, as the paper's 2 Hz PDR).
+  Scalar pseudo_velocity_interval_s = Scalar(0);
+  /// Pseudo-velocity noise (forward, lateral (left), vertical) [m/s] (Eq. 15's n_v).
+  Vec3<Scalar> pseudo_velocity_sigma_mps = Vec3<Scalar>(Scalar(0.15), Scalar(0.10), Scalar(0.10));
+  Scalar zero_velocity_sigma_mps = Scalar(0.03);  ///< velocity of a still hand [m/s]
+  Scalar gravity_sigma_mps2 = Scalar(0.3);         ///< levelling while still: the hand's small accelerations [m/s^2]
+  Scalar zero_rate_sigma_radps = Scalar(0.01);    ///< residual angular rate of a phone at rest [rad/s]
+  /// Zero angular rate is applied only while the RMS rate stays below this [rad/s]: a phone at rest,
+  /// not one in a standing walker's hand (whose slow turns it would mistake for gyro bias).
+  Scalar zero_rate_gyro_rms_max_radps = Scalar(0.02);
+  Scalar still_update_interval_s = Scalar(0.1);   ///< zero-velocity / zero-rate updates this often
+  /// Whether the PDR's own updates (pseudo-velocity, zero velocity) may move the step scale. Off by default: without position fixes
+  /// the scale is not observable, and the only thing tying it to the integrated velocity is the
+  /// pseudo-velocity model itself, whose systematic errors (tilt, hand motion) would drag it; the
+  /// scale is then a Schmidt consider state of these updates (eskf_update), learned from the
+  /// position fixes of the matching (Eq. 22) through its correlation with position.
+  bool scale_from_steps = false;
+  /// Whether the PDR's own updates may turn the heading (the attitude error about the vertical).
+  /// Off by default: the velocity they compare with the step model is the accelerometer's double
+  /// integral, whose direction in a swaying hand is no better than the gyro's heading; on, the
+  /// heading follows it and wanders (docs/pdr.md). The heading is then the gyro's, corrected by
+  /// the position fixes of the matching only.
+  bool heading_from_steps = false;
+  /// Whether the PDR's own updates estimate the accelerometer bias. Off by default: at rest and in
+  /// a hand-held walk a bias is indistinguishable from a tilt, and a phone's bias after the OS's
+  /// calibration (~0.05 m/s^2) is far below the tilt errors a bias estimate would hide.
+  bool accel_bias_from_steps = false;
+  Scalar walking_timeout_s = Scalar(1.5);         ///< walking until this long after the last step
+  /// Steps count only while the phone turns slower than this (RMS over the still detector's
+  /// time constant) [rad/s]: a phone being handled (picked up, turned over) shakes like steps.
+  Scalar walking_gyro_rms_max_radps = Scalar(1.5);
+  /// While the phone moves without steps (handled, or steps missed), a loose bound on the velocity:
+  /// zero velocity with this sigma [m/s], this often [s].
+  Scalar moving_velocity_sigma_mps = Scalar(1.0);
+  Scalar moving_update_interval_s = Scalar(1.0);
+  Scalar max_gap_s = Scalar(0.25);                ///< a longer interval between epochs is a gap
+  Scalar gap_velocity_sigma_mps = Scalar(1.5);    ///< what the walker may have done during a gap
+  Scalar gap_rate_sigma_radps = Scalar(0.5);
+
+  Scalar align_still_s = Scalar(0.5);     ///< align once still this long ...
+  Scalar align_timeout_s = Scalar(10.0);  ///< ... or on the mean specific force after this long
+
+  Scalar init_position_sigma_m = Scalar(0);  ///< the start defines the frame unless a fix says otherwise
+  Scalar init_velocity_sigma_mps = Scalar(0.1);
+  Scalar init_tilt_sigma_rad = Scalar(2) * kDegToRad<Scalar>;          ///< aligned while still
+  Scalar init_tilt_sigma_moving_rad = Scalar(20) * kDegToRad<Scalar>;  ///< aligned on the timeout
+  Scalar init_heading_sigma_rad = kPi<Scalar>;  ///< unknown unless the caller gives a heading
+  Scalar init_gyro_bias_sigma_radps = Scalar(0.001);  ///< a phone gyro after the OS's calibration
+  Scalar init_accel_bias_sigma_mps2 = Scalar(0.1);
+  Scalar init_scale_sigma = Scalar(0.1);
+};
+
+enum class PdrStatus {
+  Ok,
+  Aligning,      ///< not yet aligned: the state is not meaningful
+  Gap,           ///< the interval since the previous epoch was a gap: not integrated
+  InvalidInput   ///< non-finite epoch or time not increasing: ignored
+};
+
+enum class PdrMotion { Aligning, Still, Walking, Moving };
+
+/// Result of one epoch.
+template <class Scalar>
+struct PdrEpochResult {
+  PdrStatus status = PdrStatus::InvalidInput;
+  PdrMotion motion = PdrMotion::Aligning;
+  bool step = false;                  ///< a step was detected at this epoch
+  bool forward_update = false;        ///< and its forward speed was used
+  Scalar step_length_m = Scalar(0);   ///< L of the model for that step (before the scale)
+};
+
+struct PdrCounters {
+  long epochs = 0;           ///< epochs integrated
+  long steps = 0;            ///< steps detected (after alignment)
+  long handled_steps = 0;    ///< step-like peaks ignored because the phone was being handled
+  long forward_updates = 0;  ///< steps whose forward speed was used
+  long still_updates = 0;
+  long moving_updates = 0;
+  long gaps = 0;
+  double gap_time_s = 0;
+  long invalid = 0;
+};
+
+template <class Scalar_>
+class Pdr {
+ public:
+  using Scalar = Scalar_;
+
+  explicit Pdr(const PdrParams<Scalar>& params = {})
+      : p_(params), still_(params.still), steps_(params.step), start_heading_sigma_(params.init_heading_sigma_rad) {}
+
+  const PdrParams<Scalar>& params() const { return p_; }
+
+  /// Sets the start: position p_n [m] and device heading [rad] with its sigma; used at alignment.
+  /// Call before the first push (afterwards use set_position_xy / set_heading).
+  void set_start(const Vec3<Scalar>& p_n_m, Scalar heading_rad, Scalar heading_sigma_rad) {
+    start_p_ = p_n_m;
+    start_heading_ = heading_rad;
+    start_heading_sigma_ = heading_sigma_rad;
+  }
+
+  bool aligned() const { return aligned_; }
+  const Eskf<Scalar>& filter() const { return f_; }
+  Eskf<Scalar>& filter() { return f_; }
+  const PdrCounters& counters() const { return counters_; }
+  /// Time of the last epoch pushed [s].
+  Scalar time_s() const { return prev_.t_s; }
+
+  Vec3<Scalar> position_n_m() const { return f_.nominal.ins.p_n_m; }
+  Eigen::Matrix<Scalar, 2, 2> position_covariance_xy_m2() const { return position_covariance_xy(f_); }
+  Scalar step_scale() const { return f_.nominal.s; }
+  /// Device heading [rad] (frames.hpp); false where undefined.
+  bool heading_rad(Scalar* psi) const { return device_heading<Scalar>(f_.nominal.ins.C_b_n, psi); }
+  bool heading_sigma_rad(Scalar* sigma) const { return heading_sigma(f_, sigma); }
+
+  /// Resets the horizontal position to p_xy [m] with standard deviation sigma_m [m] (uncorrelated
+  /// with the rest of the state), e.g. at the caller's initial fix.
+  void set_position_xy(const Vec2<Scalar>& p_xy_m, Scalar sigma_m) {
+    using namespace eskf;
+    f_.nominal.ins.p_n_m.template head<2>() = p_xy_m;
+    for (int i = kPos; i < kPos + 2; ++i) {
+      f_.P.row(i).setZero();
+      f_.P.col(i).setZero();
+      f_.P(i, i) = sigma_m * sigma_m;
+    }
+  }
+
+  /// Turns the state about the vertical so that the device heading becomes `heading_rad`, with
+  /// standard deviation sigma_rad about the vertical (uncorrelated with the rest). Velocity and
+  /// attitude (and their covariance) turn with it; position stays. Returns false if the current
+  /// heading is undefined (nothing changed). Before alignment it sets the start heading.
+  bool set_heading(Scalar heading_rad, Scalar sigma_rad) {
+    using namespace eskf;
+    if (!aligned_) {
+      start_heading_ = heading_rad;
+      start_heading_sigma_ = sigma_rad;
+      return true;
+    }
+    Scalar psi0 = Scalar(0);
+    if (!device_heading<Scalar>(f_.nominal.ins.C_b_n, &psi0)) return false;
+    const Mat3<Scalar> R = rotation_about_up(wrap_pi(heading_rad - psi0));
+    f_.nominal.ins.C_b_n = (R * f_.nominal.ins.C_b_n).eval();
+    f_.nominal.ins.v_n_mps = (R * f_.nominal.ins.v_n_mps).eval();
+    ErrorMat<Scalar> T = ErrorMat<Scalar>::Identity();
+    T.template block<3, 3>(kVel, kVel) = R;
+    T.template block<3, 3>(kAtt, kAtt) = R;
+    f_.P = (T * f_.P * T.transpose()).eval();
+    const int iz = kAtt + 2;
+    f_.P.row(iz).setZero();
+    f_.P.col(iz).setZero();
+    f_.P(iz, iz) = sigma_rad * sigma_rad;
+    return true;
+  }
+
+  /// One IMU epoch (raw samples, body frame), in time order.
+  PdrEpochResult<Scalar> push(const ImuEpoch<Scalar>& e) {
+    using std::isfinite;
+    PdrEpochResult<Scalar> r;
+    if (!isfinite(e.t_s) || !e.w_b_radps.allFinite() || !e.f_b_mps2.allFinite() ||
+        (have_prev_ && !(e.t_s > prev_.t_s))) {
+      ++counters_.invalid;
+      return r;  // InvalidInput
+    }
+    if (have_prev_ && e.t_s - prev_.t_s > p_.max_gap_s) {
+      handle_gap(e.t_s - prev_.t_s);
+      prev_ = e;
+      r.status = PdrStatus::Gap;
+      r.motion = aligned_ ? PdrMotion::Moving : PdrMotion::Aligning;
+      return r;
+    }
+    const bool still = still_.push(e.t_s, e.f_b_mps2, e.w_b_radps);
+    const StepEvent<Scalar> step = steps_.push(e.t_s, e.f_b_mps2);
+    if (!aligned_) {
+      r.status = PdrStatus::Aligning;
+      align_step(e, still);
+      prev_ = e;
+      have_prev_ = true;
+      return r;
+    }
+    const Scalar dt = e.t_s - prev_.t_s;
+    eskf_predict(f_, prev_.w_b_radps, prev_.f_b_mps2, e.w_b_radps, e.f_b_mps2, dt, p_.noise);
+    prev_ = e;
+    ++counters_.epochs;
+    r.status = PdrStatus::Ok;
+
+    if (step.step && still_.gyro_rms_radps() > p_.walking_gyro_rms_max_radps) {
+      ++counters_.handled_steps;  // the phone is being handled, not carried by a walker
+    } else if (step.step) {
+      ++counters_.steps;
+      r.step = true;
+      last_step_t_ = step.t_s;
+      have_step_ = true;
+      have_speed_ = p_.step_length.is_walking_interval(step.interval_s);
+      if (have_speed_) {
+        step_T_ = step.interval_s;
+        step_L_ = p_.step_length.length_m(step.interval_s);
+      }
+    }
+    if (still) {
+      r.motion = PdrMotion::Still;
+      if (e.t_s - last_still_update_t_ >= p_.still_update_interval_s) {
+        still_updates(e);
+        last_still_update_t_ = e.t_s;
+      }
+    } else if (have_step_ && e.t_s - last_step_t_ <= p_.walking_timeout_s) {
+      r.motion = PdrMotion::Walking;
+      if (r.step || (p_.pseudo_velocity_interval_s > Scalar(0) &&
+                     e.t_s - last_pv_update_t_ >= p_.pseudo_velocity_interval_s))
+        pseudo_velocity_update(&r);
+    } else {
+      r.motion = PdrMotion::Moving;
+      if (e.t_s - last_moving_update_t_ >= p_.moving_update_interval_s) {
+        EskfObservation<Scalar, 3> obs;
+        if (zero_velocity_observation(f_.nominal, p_.moving_velocity_sigma_mps, &obs) == EskfStatus::Ok &&
+            eskf_update(f_, obs, Scalar(0), self_consider()).status == EskfStatus::Ok) {
+          eskf_inject(f_);
+          ++counters_.moving_updates;
+        }
+        last_moving_update_t_ = e.t_s;
+      }
+    }
+    return r;
+  }
+
+ private:
+  /// States the PDR's own updates (steps, still, moving) must not move: the step scale, unless
+  /// scale_from_steps (see PdrParams).
+  unsigned self_consider() const {
+    unsigned m = (p_.scale_from_steps ? 0u : eskf::state_bit(eskf::kScale)) |
+                 (p_.heading_from_steps ? 0u : eskf::state_bit(eskf::kAtt + 2));
+    if (!p_.accel_bias_from_steps)
+      for (int i = 0; i < 3; ++i) m |= eskf::state_bit(eskf::kBa + i);
+    return m;
+  }
+
+  void align_step(const ImuEpoch<Scalar>& e, bool still) {
+    using std::exp;
+    if (!have_align_) {
+      align_t0_ = e.t_s;
+      f_mean_ = e.f_b_mps2;
+      w_mean_ = e.w_b_radps;
+      have_align_ = true;
+    } else {
+      const Scalar k = Scalar(1) - exp(-(e.t_s - prev_.t_s) / p_.align_still_s);
+      f_mean_ += k * (e.f_b_mps2 - f_mean_);
+      w_mean_ += k * (e.w_b_radps - w_mean_);
+    }
+    const bool settled = still && e.t_s - still_.still_since_s() >= p_.align_still_s;
+    if (!settled && e.t_s - align_t0_ < p_.align_timeout_s) return;
+    Mat3<Scalar> C;
+    if (!align_at_rest<Scalar>(f_mean_, start_heading_, &C)) {
+      align_t0_ = e.t_s;  // e.g. screen facing down: align on a later sample
+      return;
+    }
+    using namespace eskf;
+    f_.nominal = EskfNominal<Scalar>();
+    f_.nominal.ins.p_n_m = start_p_;
+    f_.nominal.ins.C_b_n = C;
+    // At rest (not merely in a still hand) the mean rate is the gyro bias; otherwise start from 0.
+    if (settled && still_.gyro_rms_radps() <= p_.zero_rate_gyro_rms_max_radps) f_.nominal.b_g = w_mean_;
+    f_.dx.setZero();
+    f_.P.setZero();
+    const auto set_block = [this](int off, int n, Scalar sigma) {
+      for (int i = off; i < off + n; ++i) f_.P(i, i) = sigma * sigma;
+    };
+    set_block(kPos, 3, p_.init_position_sigma_m);
+    set_block(kVel, 3, p_.init_velocity_sigma_mps);
+    set_block(kAtt, 2, settled ? p_.init_tilt_sigma_rad : p_.init_tilt_sigma_moving_rad);
+    set_block(kAtt + 2, 1, start_heading_sigma_);
+    set_block(kBg, 3, p_.init_gyro_bias_sigma_radps);
+    set_block(kBa, 3, p_.init_accel_bias_sigma_mps2);
+    set_block(kScale, 1, p_.init_scale_sigma);
+    aligned_ = true;
+    last_still_update_t_ = last_moving_update_t_ = e.t_s;
+  }
+
+  void still_updates(const ImuEpoch<Scalar>& e) {
+    using namespace eskf;
+    EskfObservation<Scalar, 3> zv;
+    if (zero_velocity_observation(f_.nominal, p_.zero_velocity_sigma_mps, &zv) == EskfStatus::Ok &&
+        eskf_update(f_, zv, Scalar(0), self_consider()).status == EskfStatus::Ok) {
+      eskf_inject(f_);
+      ++counters_.still_updates;
+    }
+    // Levelling: the accelerometer of a still phone reads the reaction to gravity.
+    EskfObservation<Scalar, 3> lev;
+    if (gravity_observation(f_.nominal, e.f_b_mps2, p_.gravity_sigma_mps2, &lev) == EskfStatus::Ok &&
+        eskf_update(f_, lev, Scalar(0), self_consider()).status == EskfStatus::Ok)
+      eskf_inject(f_);
+    if (still_.gyro_rms_radps() > p_.zero_rate_gyro_rms_max_radps) return;
+    // Zero angular rate: the true rate is 0, so w_meas = b_g + noise: h(x) = b_g, z = w_meas,
+    // dz = b_g_est - w_meas, H = d(b_g_est)/d(dbg) = +I (dx = estimate - truth).
+    EskfObservation<Scalar, 3> zr;
+    zr.dz = f_.nominal.b_g - e.w_b_radps;
+    zr.H.setZero();
+    zr.H.template block<3, 3>(0, kBg).setIdentity();
+    zr.R = Mat3<Scalar>::Identity() * (p_.zero_rate_sigma_radps * p_.zero_rate_sigma_radps);
+    if (eskf_update(f_, zr, Scalar(0), self_consider()).status == EskfStatus::Ok) eskf_inject(f_);
+  }
+
+  /// Pseudo-velocity (Eqs. 15-16) with the speed of the latest walking step, or only its lateral
+  /// and vertical rows when no step interval of this walk has been one of continuous walking yet.
+  void pseudo_velocity_update(PdrEpochResult<Scalar>* r) {
+    EskfObservation<Scalar, 3> obs;
+    const Scalar L = have_speed_ ? step_L_ : Scalar(0);
+    const Scalar T = have_speed_ ? step_T_ : Scalar(1);
+    if (pseudo_velocity_observation(f_.nominal, L, T, p_.pseudo_velocity_sigma_mps, &obs) != EskfStatus::Ok) return;
+    const unsigned consider = self_consider();
+    if (have_speed_) {
+      if (eskf_update(f_, obs, Scalar(0), consider).status != EskfStatus::Ok) return;
+      if (r->step) {
+        r->forward_update = true;
+        r->step_length_m = L;
+        ++counters_.forward_updates;
+      }
+    } else {
+      EskfObservation<Scalar, 2> lv;
+      lv.dz = obs.dz.template tail<2>();
+      lv.H = obs.H.template bottomRows<2>();
+      lv.R = obs.R.template bottomRightCorner<2, 2>();
+      if (eskf_update(f_, lv, Scalar(0), consider).status != EskfStatus::Ok) return;
+    }
+    eskf_inject(f_);
+    last_pv_update_t_ = prev_.t_s;
+  }
+
+  void handle_gap(Scalar dt) {
+    using namespace eskf;
+    ++counters_.gaps;
+    counters_.gap_time_s += double(dt);
+    steps_.reset();
+    still_.reset();
+    have_step_ = have_speed_ = false;
+    if (!aligned_) return;
+    const Scalar dv = p_.gap_velocity_sigma_mps, dp = dt * p_.gap_velocity_sigma_mps, da = dt * p_.gap_rate_sigma_radps;
+    for (int i = 0; i < 3; ++i) {
+      f_.P(kPos + i, kPos + i) += dp * dp;
+      f_.P(kVel + i, kVel + i) += dv * dv;
+      f_.P(kAtt + i, kAtt + i) += da * da;
+    }
+  }
+
+  PdrParams<Scalar> p_;
+  StillDetector<Scalar> still_;
+  StepDetector<Scalar> steps_;
+  Eskf<Scalar> f_;
+  PdrCounters counters_;
+
+  Vec3<Scalar> start_p_ = Vec3<Scalar>::Zero();
+  Scalar start_heading_ = Scalar(0);
+  Scalar start_heading_sigma_;
+
+  ImuEpoch<Scalar> prev_;
+  bool have_prev_ = false;
+  bool aligned_ = false;
+  bool have_align_ = false;
+  Scalar align_t0_ = Scalar(0);
+  Vec3<Scalar> f_mean_ = Vec3<Scalar>::Zero(), w_mean_ = Vec3<Scalar>::Zero();
+  bool have_step_ = false, have_speed_ = false;
+  Scalar last_step_t_ = Scalar(0), step_L_ = Scalar(0), step_T_ = Scalar(1), last_pv_update_t_ = Scalar(0);
+  Scalar last_still_update_t_ = Scalar(0), last_moving_update_t_ = Scalar(0);
+};
+using Pdrd = Pdr<double>;
+using Pdrf = Pdr<float>;
+
+}  // namespace mfm

@@ -1,0 +1,84 @@
+#pragma once
+/// @file pdr/pdr_run.hpp
+/// The phone PDR (core pdr.hpp) over a whole recording, and its trajectory file: what
+/// `mfm_locate --mode pdr` runs. Reads only the phone's own streams (acc, gyro, and for the heading
+/// prior orientation or mag); never landmarks, reference poses or truth.
+
+#include <Eigen/Core>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "mfm/io/recording.hpp"
+#include "mfm/pdr.hpp"
+
+namespace mfm::pdr {
+
+/// Where the initial heading comes from when the caller does not give one.
+enum class HeadingSource {
+  Auto,          ///< the phone's orientation estimate if recorded, else its magnetometer
+  Orientation,   ///< the phone's orientation estimate (Android rotation vector) at the start time
+  Magnetometer   ///< the magnetometer with the filter's tilt at the start time (bias as recorded)
+};
+
+struct PdrRunOptions {
+  PdrParams<double> params;
+  /// Start of the output: the position (and heading) below hold at this time [s]. Default: the
+  /// first epoch after the initial alignment. The filter runs (aligns, learns the gyro bias) from
+  /// the recording's first sample on in either case.
+  std::optional<double> start_time_s;
+  Eigen::Vector2d start_xy_m = Eigen::Vector2d::Zero();  ///< x east, y north [m]
+  double start_sigma_m = 0.0;                            ///< its standard deviation [m]
+  /// Device heading at the start (ENU yaw, frames.hpp device_heading) [rad]; if empty, from the
+  /// phone (heading_source) with heading_prior_sigma_rad.
+  std::optional<double> start_heading_rad;
+  double start_heading_sigma_rad = 5.0 * kDegToRad<double>;
+  HeadingSource heading_source = HeadingSource::Auto;
+  double heading_prior_sigma_rad = 20.0 * kDegToRad<double>;
+  /// The phone's heading is averaged over this long before the start [s]: the circular mean of
+  /// its difference from the PDR's own (gyro-propagated) heading, so the hand's sway and short
+  /// local disturbances of the building's field average out. 0: the one sample at the start.
+  double heading_prior_window_s = 2.0;
+  double declination_rad = 0.0;   ///< magnetic declination (east positive) for the phone's heading
+  double output_rate_hz = 10.0;   ///< rate of the output epochs (at most the IMU rate)
+};
+
+/// One output epoch.
+struct PdrTrackEpoch {
+  double t_s = 0;
+  Eigen::Vector3d p_n_m = Eigen::Vector3d::Zero();
+  double heading_rad = 0;        ///< device heading, ENU yaw [rad]
+  double heading_sigma_rad = 0;
+  double sigma_m = 0;            ///< horizontal position sigma: sqrt of the largest eigenvalue of P_xy [m]
+  Eigen::Matrix2d P_xy_m2 = Eigen::Matrix2d::Zero();
+  double step_scale = 1;         ///< the filter's step-length scale s
+  PdrMotion motion = PdrMotion::Aligning;
+};
+
+struct PdrTrack {
+  std::vector<PdrTrackEpoch> epochs;
+  PdrCounters counters;
+  ImuSyncCounters sync;
+  double aligned_at_s = 0;        ///< time of the initial alignment [s]
+  double start_time_s = 0;        ///< time of the first output epoch [s]
+  double start_heading_rad = 0;   ///< the heading applied at the start
+  std::string heading_source;     ///< "caller", "orientation" or "magnetometer"
+};
+
+/// Runs the PDR over `rec`. Throws std::invalid_argument on an unusable recording (no accelerometer
+/// or gyroscope samples, start time outside the recording, the phone never aligned, no heading
+/// source when one is needed) with a message naming the cause.
+PdrTrack run_pdr(const io::Recording& rec, const PdrRunOptions& options);
+
+/// The name of a motion state in files ("aligning", "still", "walking", "moving").
+const char* motion_name(PdrMotion m);
+
+/// Writes the trajectory CSV (docs/formats.md, "Trajectory file"): t_s, x_m, y_m, then lat_deg,
+/// lon_deg if `origin` is given, heading_deg (compass, clockwise from north), heading_sigma_deg,
+/// sigma_m, step_scale, mode (`mode_name`), motion. Atomic; an existing file is an error unless
+/// `overwrite`.
+void write_track_csv(const PdrTrack& track, const std::filesystem::path& path, const std::string& mode_name,
+                     const std::optional<io::GeodeticOrigin>& origin, bool overwrite);
+
+}  // namespace mfm::pdr
