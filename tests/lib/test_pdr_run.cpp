@@ -4,9 +4,15 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <filesystem>
+#include <map>
+#include <numeric>
 #include <string>
+#include <vector>
 
 #include "mfm/eval/stats.hpp"
 #include "mfm/eval/trajectory_eval.hpp"
@@ -148,6 +154,113 @@ TEST(PdrRun, UnusableInputIsAClearError) {
   o.start_time_s.reset();
   o.heading_source = pdr::HeadingSource::Orientation;  // the simulated phone records no orientation
   EXPECT_THROW(pdr::run_pdr(r.rec, o), std::invalid_argument);
+}
+
+}  // namespace
+
+namespace {
+
+// Measurements for docs/results.md (not properties; run by hand):
+//   MFM_PDR_SIM=<scenario>/tests build/tests/mfm_tests --gtest_also_run_disabled_tests \
+//     --gtest_filter='PdrRun.DISABLED_SimulatedWalksFigures'
+// Each simulated test walk from its true pose at 4 s: RMS and final error as % of the distance,
+// heading error at the end per 100 m, mean NEES of the horizontal position (2 degrees of freedom).
+TEST(PdrRun, DISABLED_SimulatedWalksFigures) {
+  const char* dir = std::getenv("MFM_PDR_SIM");
+  if (!dir) GTEST_SKIP() << "set MFM_PDR_SIM to a simulated scenario's tests/ directory";
+  std::vector<double> rel_rms, rel_final, drift, nees_all;
+  std::vector<std::filesystem::path> walks;
+  for (const auto& d : std::filesystem::directory_iterator(dir)) walks.push_back(d.path());
+  std::sort(walks.begin(), walks.end());
+  for (const auto& w : walks) {
+    const io::Recording rec = io::read_recording(w);
+    std::size_t k = 0;
+    while (rec.truth[k].t_s < 4.0) ++k;
+    const auto& t0 = rec.truth[k];
+    pdr::PdrRunOptions o;
+    o.start_time_s = t0.t_s;
+    o.start_xy_m = t0.p_n_m.head<2>();
+    o.start_sigma_m = 0.01;
+    double psi0 = 0;
+    ASSERT_TRUE(device_heading<double>(t0.q_b_n.toRotationMatrix(), &psi0));
+    o.start_heading_rad = psi0;
+    o.start_heading_sigma_rad = 0.5 * kDegToRad<double>;
+    const pdr::PdrTrack tr = pdr::run_pdr(rec, o);
+    double walked = 0, se = 0, nees = 0, fin = 0, head = 0;
+    std::size_t j = k, n = 0;
+    Eigen::Vector2d last = t0.p_n_m.head<2>();
+    for (const auto& e : tr.epochs) {
+      while (j + 1 < rec.truth.size() && rec.truth[j + 1].t_s <= e.t_s) ++j;
+      const auto& T = rec.truth[j];
+      walked += (T.p_n_m.head<2>() - last).norm();
+      last = T.p_n_m.head<2>();
+      const Eigen::Vector2d err = e.p_n_m.head<2>() - T.p_n_m.head<2>();
+      se += err.squaredNorm();
+      nees += err.dot(e.P_xy_m2.inverse() * err);
+      ++n;
+      double psi_t = 0;
+      device_heading<double>(T.q_b_n.toRotationMatrix(), &psi_t);
+      head = wrap_pi(e.heading_rad - psi_t) * kRadToDeg<double>;
+      fin = err.norm();
+    }
+    const double rms = std::sqrt(se / double(n));
+    std::printf("%-20s walked %6.1f m  RMS %5.2f m (%4.1f %%)  final %5.2f m (%4.1f %%)  heading end %+6.1f deg  NEES %5.1f\n",
+                w.filename().c_str(), walked, rms, 100 * rms / walked, fin, 100 * fin / walked, head, nees / double(n));
+    rel_rms.push_back(100 * rms / walked);
+    rel_final.push_back(100 * fin / walked);
+    drift.push_back(std::abs(head) / walked * 100);
+    nees_all.push_back(nees / double(n));
+  }
+  ASSERT_FALSE(rel_rms.empty());
+  const auto mean = [](const std::vector<double>& v) { return std::accumulate(v.begin(), v.end(), 0.0) / double(v.size()); };
+  std::printf("%zu walks: RMS %.2f %% of distance (mean; max %.2f), final %.2f %% (mean; max %.2f), |heading| at the end "
+              "%.2f deg per 100 m (mean; max %.2f), mean NEES %.2f (2 dof: consistent is 2)\n",
+              rel_rms.size(), mean(rel_rms), *std::max_element(rel_rms.begin(), rel_rms.end()), mean(rel_final),
+              *std::max_element(rel_final.begin(), rel_final.end()), mean(drift),
+              *std::max_element(drift.begin(), drift.end()), mean(nees_all));
+}
+
+// Real IPIN logs, PDR from the first landmark (position only, heading from the phone), errors at
+// every later landmark; floor 0 (trials 01-05: where the parameters were chosen) and floor -2
+// (trials 21-27: held out):
+//   build/tests/mfm_tests --gtest_also_run_disabled_tests --gtest_filter='PdrRun.DISABLED_IpinFigures'
+TEST(PdrRun, DISABLED_IpinFigures) {
+  MFM_REQUIRE_DATA(data, "ipin2023_track3/logs");
+  std::vector<std::filesystem::path> logs;
+  for (const auto& f : std::filesystem::directory_iterator(data)) logs.push_back(f.path());
+  std::sort(logs.begin(), logs.end());
+  std::map<std::string, std::vector<double>> pooled;
+  std::map<std::string, std::vector<double>> per_log_rms;
+  for (const auto& f : logs) {
+    io::GetSensorDataOptions opt;
+    opt.origin = {49.46115181, 11.11114911, 0.0};
+    const io::Recording rec = io::import_getsensordata(f, opt);
+    pdr::PdrRunOptions o;
+    o.start_time_s = rec.landmarks.front().t_s;
+    o.start_xy_m = rec.landmarks.front().p_n_m;
+    const pdr::PdrTrack tr = pdr::run_pdr(rec, o);
+    eval::Trajectory traj;
+    for (const auto& e : tr.epochs) {
+      traj.t_s.push_back(e.t_s);
+      traj.p_n_m.push_back(e.p_n_m.head<2>());
+    }
+    const std::vector<io::Landmark> later(rec.landmarks.begin() + 1, rec.landmarks.end());
+    const auto err = eval::errors_vs_landmarks(traj, later);
+    const auto s = eval::error_stats(err.error_m);
+    const std::string name = f.filename().string();
+    const std::string set = name.find("Trial0") != std::string::npos ? "floor 0 (tuning)" : "floor -2 (held out)";
+    std::printf("%-44s %-20s landmarks %2zu  RMS %6.2f  68%% %6.2f  95%% %6.2f m\n", name.c_str(), set.c_str(), s.n, s.rms,
+                s.p68, s.p95);
+    pooled[set].insert(pooled[set].end(), err.error_m.begin(), err.error_m.end());
+    pooled["all"].insert(pooled["all"].end(), err.error_m.begin(), err.error_m.end());
+    per_log_rms[set].push_back(s.rms);
+    per_log_rms["all"].push_back(s.rms);
+  }
+  for (const auto& [set, e] : pooled) {
+    const auto s = eval::error_stats(e);
+    std::printf("%-20s logs %2zu landmarks %3zu  RMS %6.2f  68%% %6.2f  95%% %6.2f m  median of log RMS %5.2f m\n",
+                set.c_str(), per_log_rms[set].size(), s.n, s.rms, s.p68, s.p95, eval::quantile(per_log_rms[set], 0.5));
+  }
 }
 
 }  // namespace
