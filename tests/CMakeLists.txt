@@ -62,6 +62,12 @@ if(MFM_BUILD_APPS AND MFM_BUILD_LIBRARY)
   set_tests_properties(cli_mfm_locate PROPERTIES TIMEOUT 600)
 endif()
 
+if(MFM_BUILD_APPS AND MFM_BUILD_LIBRARY)
+  add_test(NAME cli_mfm_map
+           COMMAND ${CMAKE_COMMAND} -DTOOL=$<TARGET_FILE:mfm_map> -DWORK=${CMAKE_CURRENT_BINARY_DIR}/cli_map
+                   -DDATA_DIR=${MFM_DATA_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_mfm_map.cmake)
+endif()
+
 # An outside project finds the installed package and links mfm::core and mfm::mfm.
 # (Not in sanitizer builds: the consumer would have to repeat the sanitizer flags.)
 if(MFM_INSTALL AND MFM_BUILD_LIBRARY AND NOT MFM_SANITIZE)

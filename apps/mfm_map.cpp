@@ -1,0 +1,212 @@
+// mfm_map: builds magnetic grid maps from survey recordings (paper Section IV), compares and draws
+// them, and measures map building on the Aalto robot data.
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "app_main.hpp"
+#include "mfm/eval/map_prediction.hpp"
+#include "mfm/io/aalto.hpp"
+#include "mfm/map/build_map.hpp"
+#include "mfm/map/map_diff.hpp"
+#include "mfm/plot/map_figures.hpp"
+#include "mfm/version.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string name_of(const fs::path& p) {
+  const fs::path clean = p.filename().empty() ? p.parent_path() : p;
+  return clean.filename().string();
+}
+
+std::string stats_row(const std::string& name, const mfm::eval::ErrorStats& s) {
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "%-24s %8zu %8.3f %8.3f %8.3f %8.3f %8.3f", name.c_str(), s.n, s.mean, s.rms, s.p68,
+                s.p95, s.max);
+  return buf;
+}
+
+std::string join(const std::vector<int>& v) {
+  std::string s;
+  for (int x : v) s += (s.empty() ? "" : ",") + std::to_string(x);
+  return s;
+}
+
+void print_cells(const mfm::map::MagneticMap& m, const mfm::map::RasterStats& c) {
+  const auto& g = m.geometry();
+  std::printf("grid: %.2f m x %.2f m = %.2f m2 (%d x %d cells of %.3g m; cell (0,0) centred at %.3f, %.3f)\n",
+              g.cell_m * g.nx, g.cell_m * g.ny, g.cell_m * g.nx * g.cell_m * g.ny, g.nx, g.ny, g.cell_m, g.x0_m, g.y0_m);
+  std::printf("cells: %d measured, %d interpolated (Eq. 6, radius %.3g m), %d empty, %d total\n", c.measured_cells,
+              c.interpolated_cells, m.meta.creation.interpolation_radius_m,
+              c.total_cells - c.measured_cells - c.interpolated_cells, c.total_cells);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App cli{"Build magnetic grid maps from survey recordings (Section IV), compare and draw them."};
+  cli.set_version_flag("--version", mfm::kVersionString);
+  cli.require_subcommand(1);
+  bool force = false;
+
+  // --- build --------------------------------------------------------------------------------
+  auto* build = cli.add_subcommand("build", "Build the map of one floor from survey recordings");
+  std::string out_map, poses = "reference", bias = "calibrate";
+  std::vector<std::string> recs;
+  std::optional<double> vertical_uT;
+  mfm::map::BuildMapOptions bopt;
+  build->add_option("--out", out_map, "Map file to write (JSON)")->required();
+  build->add_option("--cell", bopt.raster.cell_m, "Cell size [m]")->check(CLI::PositiveNumber)->capture_default_str();
+  build->add_option("--radius", bopt.raster.interpolation_radius_m,
+                    "Search radius of the empty-cell interpolation (Eq. 6) [m]; 0: none")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  build->add_option("--poses", poses,
+                    "Survey pose source: reference (reference_poses.csv) or truth (truth.csv: a simulation check "
+                    "only, never a real survey)")
+      ->check(CLI::IsMember(mfm::map::pose_source_names()))
+      ->capture_default_str();
+  build->add_option("--bias", bias,
+                    "Magnetometer bias per recording: zero (stream taken as calibrated) or calibrate (Eqs. 1-5 over "
+                    "the survey poses; an unobservable bias is an error)")
+      ->check(CLI::IsMember({"zero", "calibrate"}))
+      ->capture_default_str();
+  build->add_option("--vertical-uT", vertical_uT,
+                    "calibrate: the known up component of the mean field [uT] (makes a survey that only turned "
+                    "about the vertical observable)");
+  build->add_option("--max-pose-gap", bopt.bias_options.max_pose_gap_s,
+                    "Magnetometer samples in a gap between poses longer than this are dropped [s]")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  build->add_option("--floor", bopt.raster.floor, "Floor number of the map")->capture_default_str();
+  build->add_flag("--force", force, "Replace --out if it exists");
+  build->add_option("recordings", recs, "Survey recording directories")->required();
+
+  // --- diff ---------------------------------------------------------------------------------
+  auto* diff = cli.add_subcommand("diff", "Differences MAP_B - MAP_A on common cells (Table I)");
+  std::string map_a, map_b, diff_png;
+  diff->add_option("map_a", map_a, "Reference map A")->required();
+  diff->add_option("map_b", map_b, "Map B")->required();
+  diff->add_option("--png", diff_png, "Draw the differences here");
+  diff->add_flag("--force", force, "Replace the PNG if it exists");
+
+  // --- render -------------------------------------------------------------------------------
+  auto* render = cli.add_subcommand("render", "Draw a map's north, east, vertical and magnitude (Fig. 9)");
+  std::string render_map, render_png, title;
+  render->add_option("map", render_map, "Map file")->required();
+  render->add_option("--png", render_png, "Output PNG")->required();
+  render->add_option("--title", title, "Figure title (default: the file name)");
+  render->add_flag("--force", force, "Replace the PNG if it exists");
+
+  // --- aalto --------------------------------------------------------------------------------
+  auto* aalto = cli.add_subcommand("aalto", "Map from Aalto robot sequences, scored on another sequence");
+  std::string aalto_dir, aalto_out;
+  std::vector<int> train{1, 2, 3}, test{4};
+  mfm::map::RasterOptions aopt;
+  aalto->add_option("--data", aalto_dir, "Sensor folder (e.g. .../aalto_magnetic/invensense)")->required();
+  aalto->add_option("--train", train, "Training sequences")->delimiter(',')->check(CLI::PositiveNumber)->capture_default_str();
+  aalto->add_option("--test", test, "Test sequences (each scored on its own)")->delimiter(',')->check(CLI::PositiveNumber)->capture_default_str();
+  aalto->add_option("--cell", aopt.cell_m, "Cell size [m]")->check(CLI::PositiveNumber)->capture_default_str();
+  aalto->add_option("--radius", aopt.interpolation_radius_m, "Eq. 6 search radius [m]; 0: none")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  aalto->add_option("--out", aalto_out, "Also write the training map here");
+  aalto->add_flag("--force", force, "Replace --out if it exists");
+
+  return mfm::app::guarded_main("mfm_map", cli, argc, argv, [&] {
+    auto check_out = [&](const std::string& p) {
+      if (!p.empty() && fs::exists(p) && !force) throw std::runtime_error(p + ": already exists (use --force to replace it)");
+    };
+    if (*build) {
+      check_out(out_map);
+      const auto t0 = std::chrono::steady_clock::now();
+      bopt.poses.source = mfm::map::parse_pose_source(poses);
+      bopt.bias = bias == "calibrate" ? mfm::map::BiasMode::kCalibrate : mfm::map::BiasMode::kZero;
+      if (vertical_uT) {
+        bopt.bias_options.calibration.reference = mfm::MagReference::kVertical;
+        bopt.bias_options.calibration.vertical_n_uT = *vertical_uT;
+      }
+      bopt.tool = std::string("mfm_map build ") + mfm::kVersionString;
+      std::vector<mfm::map::SurveyRecording> surveys;
+      for (const auto& r : recs) surveys.push_back({name_of(r), mfm::io::read_recording(r)});
+      mfm::map::BuildMapReport rep;
+      const mfm::map::MagneticMap m = mfm::map::build_map(surveys, bopt, &rep);
+      mfm::map::write_map(m, out_map, force);
+      const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+      std::printf("%zu recording(s), %s poses, %zu field samples pooled\n", rep.recordings.size(), poses.c_str(),
+                  rep.field_samples);
+      std::printf("%-24s %8s %8s %8s %8s  %-26s %s\n", "recording", "poses", "mag", "used", "skipped", "bias_b_uT",
+                  "bias verdict");
+      for (const auto& r : rep.recordings) {
+        char b[64];
+        std::snprintf(b, sizeof b, "(%.2f, %.2f, %.2f)", r.bias_b_uT.x(), r.bias_b_uT.y(), r.bias_b_uT.z());
+        std::printf("%-24s %8zu %8zu %8zu %8zu  %-26s %s\n", r.name.c_str(), r.poses, r.mag_samples, r.field_samples,
+                    r.skipped_outside_span + r.skipped_in_gap, b, r.bias_verdict.c_str());
+      }
+      print_cells(m, rep.cells);
+      std::printf("wrote %s in %.2f s\n", out_map.c_str(), secs);
+    } else if (*diff) {
+      check_out(diff_png);
+      const auto a = mfm::map::read_map(map_a);
+      const auto b = mfm::map::read_map(map_b);
+      const auto d = mfm::map::compare_maps(a, b);
+      std::printf("common cells: %zu of %zu valid cells of A\n", d.common_cells, d.reference_valid_cells);
+      std::printf("%-24s %8s %8s %8s %8s %8s %8s\n", "component (B - A)", "cells", "mean_uT", "RMS_uT", "68%_uT", "95%_uT", "max_uT");
+      std::printf("%s\n", stats_row("North", d.north).c_str());
+      std::printf("%s\n", stats_row("East", d.east).c_str());
+      std::printf("%s\n", stats_row("Vertical", d.up).c_str());
+      std::printf("%s\n", stats_row("Magnitude", d.magnitude).c_str());
+      if (!diff_png.empty())
+        mfm::plot::save_map_diff_png(d, a.geometry(), name_of(map_b) + " - " + name_of(map_a), diff_png);
+    } else if (*render) {
+      check_out(render_png);
+      const auto m = mfm::map::read_map(render_map);
+      mfm::plot::save_map_png(m, title.empty() ? name_of(render_map) : title, render_png);
+    } else if (*aalto) {
+      check_out(aalto_out);
+      const auto t0 = std::chrono::steady_clock::now();
+      std::vector<mfm::map::FieldSample> pooled;
+      for (int s : train) {
+        const auto seq = mfm::io::read_aalto_sequence(aalto_dir, s);
+        pooled.insert(pooled.end(), seq.begin(), seq.end());
+      }
+      std::vector<std::vector<mfm::map::FieldSample>> tests;
+      for (int s : test) tests.push_back(mfm::io::read_aalto_sequence(aalto_dir, s));
+      mfm::map::RasterStats cells;
+      mfm::map::MagneticMap m = mfm::map::rasterize(pooled, aopt, &cells);
+      m.meta.building = "Aalto magnetic-data " + name_of(aalto_dir);
+      m.meta.provenance_json = "{\"tool\":\"mfm_map aalto " + std::string(mfm::kVersionString) + "\",\"train\":[" +
+                               join(train) + "]}";
+      const Eigen::Vector3d mean = mfm::eval::mean_field(pooled);
+      std::printf("train %s (%s): %zu samples; mean field (%.3f, %.3f, %.3f) uT\n", join(train).c_str(),
+                  name_of(aalto_dir).c_str(), pooled.size(), mean.x(), mean.y(), mean.z());
+      print_cells(m, cells);
+      for (std::size_t k = 0; k < test.size(); ++k) {
+        const auto r = mfm::eval::evaluate_field_prediction(m, tests[k], mean);
+        std::printf("\ntest %d: %zu samples, %zu covered by the map (%.1f %%); errors predicted - measured [uT]\n",
+                    test[k], r.test_samples, r.covered, 100.0 * r.coverage());
+        std::printf("%-24s %8s %8s %8s %8s %8s %8s\n", "predictor / component", "samples", "mean_uT", "RMS_uT", "68%_uT", "95%_uT",
+                    "max_uT");
+        const std::pair<const char*, const mfm::eval::FieldErrorStats*> rows[] = {
+            {"bilinear", &r.bilinear}, {"nearest", &r.nearest}, {"mean-field", &r.mean_field},
+            {"mean-field (all)", &r.mean_field_all}};
+        for (const auto& [name, st] : rows) {
+          std::printf("%s\n", stats_row(std::string(name) + " x", st->x).c_str());
+          std::printf("%s\n", stats_row(std::string(name) + " y", st->y).c_str());
+          std::printf("%s\n", stats_row(std::string(name) + " z", st->z).c_str());
+          std::printf("%s\n", stats_row(std::string(name) + " |B|", st->magnitude).c_str());
+        }
+      }
+      if (!aalto_out.empty()) mfm::map::write_map(m, aalto_out, force);
+      const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      std::printf("\ndone in %.2f s\n", secs);
+    }
+  });
+}

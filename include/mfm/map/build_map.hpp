@@ -1,0 +1,77 @@
+#pragma once
+/// @file map/build_map.hpp
+/// Map generation from survey recordings (paper Section IV): survey poses (survey_poses.hpp) ->
+/// magnetometer bias per recording (Eqs. 1-5, survey_bias.hpp) -> field samples in n (Eq. 5) of all
+/// recordings pooled -> per-cell means (Eq. 7) -> empty cells by Eq. 6 (rasterize.hpp).
+
+#include <Eigen/Core>
+#include <cstddef>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "mfm/io/recording.hpp"
+#include "mfm/map/magnetic_map.hpp"
+#include "mfm/map/rasterize.hpp"
+#include "mfm/map/survey_bias.hpp"
+#include "mfm/map/survey_poses.hpp"
+
+namespace mfm::map {
+
+/// What is subtracted from each recording's magnetometer.
+enum class BiasMode {
+  kZero,       ///< nothing: the stream is taken as calibrated (e.g. by the phone's OS)
+  kCalibrate,  ///< Eqs. 1-5 over the recording's own survey poses
+};
+
+struct BuildMapOptions {
+  RasterOptions raster;
+  SurveyPoseOptions poses;
+  BiasMode bias = BiasMode::kCalibrate;
+  /// Calibration options and the largest pose gap (also used for the field samples, whatever `bias`).
+  RecordingBiasOptions bias_options;
+  /// With kCalibrate: a recording whose bias is not observable is an error (std::runtime_error
+  /// naming it) rather than a map built on a meaningless bias.
+  bool require_observable_bias = true;
+  /// Written to provenance.tool (e.g. "mfm_map build 0.1.0").
+  std::string tool = "mfm::map::build_map";
+};
+
+/// A survey recording and the name it goes by in the map (meta.biases, provenance, messages).
+struct SurveyRecording {
+  std::string name;
+  io::Recording recording;
+};
+
+/// What happened to one recording.
+struct RecordingReport {
+  std::string name;
+  std::size_t poses = 0;                 ///< survey poses of the source
+  std::size_t mag_samples = 0;           ///< magnetometer samples of the recording
+  std::size_t field_samples = 0;         ///< of those, turned into field samples
+  std::size_t skipped_outside_span = 0;  ///< outside the poses' span
+  std::size_t skipped_in_gap = 0;        ///< in a pose gap
+  Eigen::Vector3d bias_b_uT = Eigen::Vector3d::Zero();
+  std::optional<MagCalibrationResult<double>> calibration;  ///< with BiasMode::kCalibrate
+  std::string bias_verdict;  ///< describe_bias_verdict(), or "zero (not calibrated)"
+};
+
+struct BuildMapReport {
+  std::vector<RecordingReport> recordings;
+  std::size_t field_samples = 0;  ///< pooled
+  RasterStats cells;
+  double width_m = 0, depth_m = 0;  ///< of the grid's footprint (nx * cell, ny * cell)
+  double area_m2() const { return width_m * depth_m; }
+};
+
+/// Builds the map of one floor from survey recordings (their fields pooled into one grid).
+/// The map's origin is the recordings' common geodetic origin (std::runtime_error if they differ;
+/// none if they have none), its building the first non-empty one, meta.biases one entry per
+/// recording (zero with BiasMode::kZero), provenance the tool, recordings, pose source and bias
+/// mode. Throws std::runtime_error naming the recording that lacks the requested poses, has too
+/// few, has no magnetometer sample in their span, or (see require_observable_bias) an unobservable
+/// bias; std::invalid_argument for bad options (rasterize()) or no recordings.
+MagneticMap build_map(const std::vector<SurveyRecording>& recordings, const BuildMapOptions& options,
+                      BuildMapReport* report = nullptr);
+
+}  // namespace mfm::map

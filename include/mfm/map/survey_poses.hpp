@@ -1,0 +1,70 @@
+#pragma once
+/// @file map/survey_poses.hpp
+/// Where the poses of a survey walk come from (the "survey poses" box of docs/architecture.md),
+/// and the interpolation of a pose stream at the magnetometer's times.
+///
+/// A pose source is one function from a recording to a pose stream q_b_n, p_n_m (ENU, the phone's
+/// body origin). Map building (build_map.hpp) only ever calls survey_poses(); a new source (the
+/// foot-mounted INS, the PDR smoother with landmarks) is a new PoseSource value, a case in
+/// survey_poses() and its own function elsewhere in the library.
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include "mfm/io/recording.hpp"
+
+namespace mfm::map {
+
+/// The pose sources that survey_poses() knows.
+enum class PoseSource {
+  kReference,  ///< the recording's reference_poses.csv (an external pose source, e.g. a survey rig)
+  kTruth,      ///< the recording's truth.csv: simulation only, to check map building without pose errors
+};
+
+/// The command-line name of a source ("reference", "truth").
+std::string pose_source_name(PoseSource source);
+/// The source of a command-line name; throws std::invalid_argument listing the known names.
+PoseSource parse_pose_source(const std::string& name);
+/// All known command-line names, in enum order.
+std::vector<std::string> pose_source_names();
+
+/// Options of the pose sources (room for the parameters of the INS / smoother sources to come).
+struct SurveyPoseOptions {
+  PoseSource source = PoseSource::kReference;
+};
+
+/// The survey poses of `rec` from the requested source, time-ordered (strictly increasing).
+/// Throws std::runtime_error with a one-line message naming `recording_name` if the recording does
+/// not hold what the source needs (e.g. "survey01: no reference poses (reference_poses.csv)").
+std::vector<io::PoseSample> survey_poses(const io::Recording& rec, const SurveyPoseOptions& options,
+                                         const std::string& recording_name);
+
+/// Interpolation of a pose stream at arbitrary times: position linearly, attitude by slerp
+/// (shortest arc) between the two poses around t.
+class PoseInterpolator {
+ public:
+  enum class Status {
+    kOk,           ///< pose written
+    kOutsideSpan,  ///< t before the first or after the last pose (or not finite)
+    kInGap,        ///< the two poses around t are more than max_gap_s apart
+  };
+
+  /// `poses` must outlive the interpolator. Throws std::invalid_argument if there are fewer than
+  /// two poses, a time does not increase strictly, a value is not finite, or max_gap_s is not > 0.
+  PoseInterpolator(const std::vector<io::PoseSample>& poses, double max_gap_s);
+
+  /// The pose at t_s. A time equal to a pose's time returns that pose, whatever the gaps around it.
+  Status at(double t_s, Eigen::Vector3d* p_n_m, Eigen::Quaterniond* q_b_n) const;
+
+  double t_begin_s() const { return poses_.front().t_s; }
+  double t_end_s() const { return poses_.back().t_s; }
+
+ private:
+  const std::vector<io::PoseSample>& poses_;
+  double max_gap_s_;
+};
+
+}  // namespace mfm::map

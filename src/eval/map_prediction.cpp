@@ -1,0 +1,57 @@
+#include "mfm/eval/map_prediction.hpp"
+
+#include <stdexcept>
+
+namespace mfm::eval {
+
+namespace {
+
+struct ErrorColumns {
+  std::vector<double> x, y, z, magnitude;
+  void add(const Eigen::Vector3d& predicted, const Eigen::Vector3d& measured) {
+    const Eigen::Vector3d d = predicted - measured;
+    x.push_back(d.x());
+    y.push_back(d.y());
+    z.push_back(d.z());
+    magnitude.push_back(predicted.norm() - measured.norm());
+  }
+  FieldErrorStats stats() const { return {error_stats(x), error_stats(y), error_stats(z), error_stats(magnitude)}; }
+};
+
+}  // namespace
+
+Eigen::Vector3d mean_field(const std::vector<map::FieldSample>& samples) {
+  if (samples.empty()) throw std::invalid_argument("mean_field: no samples");
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  for (const map::FieldSample& s : samples) sum += s.B_n_uT;
+  return sum / static_cast<double>(samples.size());
+}
+
+FieldPredictionResult evaluate_field_prediction(const map::MagneticMap& map, const std::vector<map::FieldSample>& test,
+                                                const Eigen::Vector3d& mean_field_uT) {
+  const GridMapView<double> view = map.view();
+  const GridGeometry<double>& g = map.geometry();
+  ErrorColumns bilinear, nearest, mean, mean_all;
+  FieldPredictionResult r;
+  r.test_samples = test.size();
+  for (const map::FieldSample& s : test) {
+    mean_all.add(mean_field_uT, s.B_n_uT);
+    Eigen::Vector3d B;
+    if (view.lookup(s.p_xy_m, &B) != MapLookupStatus::Ok) continue;
+    int ix = 0, iy = 0;
+    // The nearest cell centre is a corner of the bilinear interval, which the lookup found valid
+    // whenever its weight is nonzero; a zero weight (a point exactly on the far edge) cannot be nearest.
+    if (!g.cell_of(s.p_xy_m, &ix, &iy) || !view.cell_valid(ix, iy)) continue;
+    ++r.covered;
+    bilinear.add(B, s.B_n_uT);
+    nearest.add(view.cell_field_n_uT(ix, iy), s.B_n_uT);
+    mean.add(mean_field_uT, s.B_n_uT);
+  }
+  r.bilinear = bilinear.stats();
+  r.nearest = nearest.stats();
+  r.mean_field = mean.stats();
+  r.mean_field_all = mean_all.stats();
+  return r;
+}
+
+}  // namespace mfm::eval

@@ -1,0 +1,92 @@
+#include "mfm/map/build_map.hpp"
+
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+#include <utility>
+
+namespace mfm::map {
+
+namespace {
+
+bool same_origin(const std::optional<io::GeodeticOrigin>& a, const std::optional<io::GeodeticOrigin>& b) {
+  if (a.has_value() != b.has_value()) return false;
+  if (!a) return true;
+  return a->lat_deg == b->lat_deg && a->lon_deg == b->lon_deg && a->height_m == b->height_m;
+}
+
+}  // namespace
+
+MagneticMap build_map(const std::vector<SurveyRecording>& recordings, const BuildMapOptions& opt,
+                      BuildMapReport* report) {
+  if (recordings.empty()) throw std::invalid_argument("build_map: no survey recordings");
+  BuildMapReport rep;
+  std::vector<FieldSample> pooled;
+  for (const SurveyRecording& sr : recordings) {
+    const io::Recording& rec = sr.recording;
+    if (!same_origin(rec.meta.origin, recordings.front().recording.meta.origin))
+      throw std::runtime_error(sr.name + ": geodetic origin differs from " + recordings.front().name +
+                               "'s (the recordings are in different local frames)");
+    RecordingReport rr;
+    rr.name = sr.name;
+    rr.mag_samples = rec.mag_uT.size();
+    const std::vector<io::PoseSample> poses = survey_poses(rec, opt.poses, sr.name);
+    rr.poses = poses.size();
+    try {
+      if (opt.bias == BiasMode::kCalibrate) {
+        const RecordingBias b = calibrate_recording_bias(poses, rec.mag_uT, opt.bias_options);
+        rr.calibration = b.calibration;
+        rr.bias_verdict = describe_bias_verdict(b.calibration, opt.bias_options.calibration);
+        if (opt.require_observable_bias && !b.calibration.observable)
+          throw std::runtime_error("magnetometer bias " + rr.bias_verdict +
+                                   "; a known vertical field component makes it observable, or take the bias as zero");
+        rr.bias_b_uT = b.calibration.bias_b_uT;
+      } else {
+        rr.bias_verdict = "zero (not calibrated)";
+      }
+      FieldSamples fs = field_samples_from_poses(poses, rec.mag_uT, rr.bias_b_uT, opt.bias_options.max_pose_gap_s);
+      if (fs.samples.empty()) throw std::runtime_error("no magnetometer sample within the survey poses' span");
+      rr.field_samples = fs.samples.size();
+      rr.skipped_outside_span = fs.skipped_outside_span;
+      rr.skipped_in_gap = fs.skipped_in_gap;
+      pooled.insert(pooled.end(), fs.samples.begin(), fs.samples.end());
+    } catch (const std::exception& e) {
+      throw std::runtime_error(sr.name + " (" + pose_source_name(opt.poses.source) + " poses): " + e.what());
+    }
+    rep.recordings.push_back(rr);
+  }
+  rep.field_samples = pooled.size();
+
+  MagneticMap map = rasterize(pooled, opt.raster, &rep.cells);
+  map.meta.origin = recordings.front().recording.meta.origin;
+  for (const SurveyRecording& sr : recordings)
+    if (!sr.recording.meta.building.empty()) {
+      map.meta.building = sr.recording.meta.building;
+      break;
+    }
+  nlohmann::json names = nlohmann::json::array();
+  for (const RecordingReport& rr : rep.recordings) {
+    map.meta.biases.push_back({rr.name, rr.bias_b_uT});
+    names.push_back(rr.name);
+  }
+  nlohmann::json prov;
+  prov["tool"] = opt.tool;
+  prov["recordings"] = names;
+  prov["poses"] = pose_source_name(opt.poses.source);
+  prov["bias"] = opt.bias == BiasMode::kCalibrate ? "calibrate" : "zero";
+  if (opt.bias == BiasMode::kCalibrate) {
+    const MagReference ref = opt.bias_options.calibration.reference;
+    prov["bias_reference"] = ref == MagReference::kNone ? "none" : ref == MagReference::kVertical ? "vertical" : "full";
+    if (ref == MagReference::kVertical) prov["bias_reference_vertical_uT"] = opt.bias_options.calibration.vertical_n_uT;
+  }
+  prov["max_pose_gap_s"] = opt.bias_options.max_pose_gap_s;
+  prov["field_samples"] = rep.field_samples;
+  map.meta.provenance_json = prov.dump();
+
+  const GridGeometry<double>& g = map.geometry();
+  rep.width_m = g.cell_m * g.nx;
+  rep.depth_m = g.cell_m * g.ny;
+  if (report) *report = std::move(rep);
+  return map;
+}
+
+}  // namespace mfm::map

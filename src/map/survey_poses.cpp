@@ -1,0 +1,96 @@
+#include "mfm/map/survey_poses.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace mfm::map {
+
+namespace {
+
+struct SourceName {
+  PoseSource source;
+  const char* name;
+};
+constexpr SourceName kSourceNames[] = {
+    {PoseSource::kReference, "reference"},
+    {PoseSource::kTruth, "truth"},
+};
+
+bool finite_pose(const io::PoseSample& p) {
+  return std::isfinite(p.t_s) && p.p_n_m.allFinite() && p.q_b_n.coeffs().allFinite();
+}
+
+}  // namespace
+
+std::string pose_source_name(PoseSource source) {
+  for (const SourceName& s : kSourceNames)
+    if (s.source == source) return s.name;
+  throw std::invalid_argument("pose source: unknown enum value");
+}
+
+std::vector<std::string> pose_source_names() {
+  std::vector<std::string> names;
+  for (const SourceName& s : kSourceNames) names.emplace_back(s.name);
+  return names;
+}
+
+PoseSource parse_pose_source(const std::string& name) {
+  std::string known;
+  for (const SourceName& s : kSourceNames) {
+    if (name == s.name) return s.source;
+    known += known.empty() ? s.name : std::string(", ") + s.name;
+  }
+  throw std::invalid_argument("unknown pose source '" + name + "' (known: " + known + ")");
+}
+
+std::vector<io::PoseSample> survey_poses(const io::Recording& rec, const SurveyPoseOptions& options,
+                                         const std::string& recording_name) {
+  switch (options.source) {
+    case PoseSource::kReference:
+      if (rec.reference_poses.empty())
+        throw std::runtime_error(recording_name + ": no reference poses (reference_poses.csv) for --poses reference");
+      return rec.reference_poses;
+    case PoseSource::kTruth:
+      if (rec.truth.empty())
+        throw std::runtime_error(recording_name + ": no truth poses (truth.csv; a simulation check) for --poses truth");
+      return rec.truth;
+  }
+  throw std::invalid_argument("survey_poses: unknown pose source");
+}
+
+PoseInterpolator::PoseInterpolator(const std::vector<io::PoseSample>& poses, double max_gap_s)
+    : poses_(poses), max_gap_s_(max_gap_s) {
+  if (!(max_gap_s > 0) || !std::isfinite(max_gap_s))
+    throw std::invalid_argument("pose interpolation: the largest pose gap must be positive and finite");
+  if (poses.size() < 2) throw std::invalid_argument("pose interpolation: fewer than two poses");
+  for (std::size_t i = 0; i < poses.size(); ++i) {
+    if (!finite_pose(poses[i]))
+      throw std::invalid_argument("pose interpolation: pose " + std::to_string(i) + " is not finite");
+    if (i > 0 && !(poses[i].t_s > poses[i - 1].t_s))
+      throw std::invalid_argument("pose interpolation: pose " + std::to_string(i) + ": time does not increase");
+  }
+}
+
+PoseInterpolator::Status PoseInterpolator::at(double t_s, Eigen::Vector3d* p_n_m, Eigen::Quaterniond* q_b_n) const {
+  if (!(t_s >= poses_.front().t_s && t_s <= poses_.back().t_s)) return Status::kOutsideSpan;
+  // First pose later than t: the interval is [k - 1, k].
+  const auto it = std::upper_bound(poses_.begin(), poses_.end(), t_s,
+                                   [](double t, const io::PoseSample& p) { return t < p.t_s; });
+  const std::size_t k = it == poses_.end() ? poses_.size() - 1 : static_cast<std::size_t>(it - poses_.begin());
+  const io::PoseSample& a = poses_[k - 1];
+  const io::PoseSample& b = poses_[k];
+  if (t_s == a.t_s || t_s == b.t_s) {
+    const io::PoseSample& e = t_s == a.t_s ? a : b;
+    *p_n_m = e.p_n_m;
+    *q_b_n = e.q_b_n.normalized();
+    return Status::kOk;
+  }
+  if (b.t_s - a.t_s > max_gap_s_) return Status::kInGap;
+  const double w = (t_s - a.t_s) / (b.t_s - a.t_s);
+  *p_n_m = (1 - w) * a.p_n_m + w * b.p_n_m;
+  *q_b_n = a.q_b_n.normalized().slerp(w, b.q_b_n.normalized()).normalized();
+  return Status::kOk;
+}
+
+}  // namespace mfm::map
