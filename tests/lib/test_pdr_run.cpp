@@ -119,7 +119,9 @@ TEST(PdrRun, RealWalkDistancesBetweenLandmarksMatch) {
     const double d_true = (rec.landmarks[i + 1].p_n_m - rec.landmarks[i].p_n_m).norm();
     if (d_true < 3.0) continue;  // e.g. the pause at the far end
     Eigen::Vector2d a = o.start_xy_m, b;  // the track starts at the first epoch after landmark 0
-    if (i > 0) ASSERT_TRUE(eval::position_at(traj, rec.landmarks[i].t_s, &a));
+    if (i > 0) {
+      ASSERT_TRUE(eval::position_at(traj, rec.landmarks[i].t_s, &a));
+    }
     ASSERT_TRUE(eval::position_at(traj, rec.landmarks[i + 1].t_s, &b));
     ratios.push_back((b - a).norm() / d_true);
   }
@@ -161,8 +163,8 @@ TEST(PdrRun, UnusableInputIsAClearError) {
 namespace {
 
 // Measurements for docs/results.md (not properties; run by hand):
-//   MFM_PDR_SIM=<scenario>/tests build/tests/mfm_tests --gtest_also_run_disabled_tests \
-//     --gtest_filter='PdrRun.DISABLED_SimulatedWalksFigures'
+//   MFM_PDR_SIM=<scenario>/tests build/tests/mfm_tests --gtest_also_run_disabled_tests
+//     --gtest_filter='PdrRun.DISABLED_SimulatedWalksFigures'   (one command line)
 // Each simulated test walk from its true pose at 4 s: RMS and final error as % of the distance,
 // heading error at the end per 100 m, mean NEES of the horizontal position (2 degrees of freedom).
 TEST(PdrRun, DISABLED_SimulatedWalksFigures) {
