@@ -58,7 +58,8 @@ run_tests() {  # $1 = build dir
 
 # The demo runs what exists of the pipeline. Today: simulate the default floor (a survey walk and
 # 8 phones x 2 test walks, with truth), draw its true field, compare its field statistics with the
-# real IPIN logs, and import two real walks. (Map building and locating join as they land.)
+# real IPIN logs, import them, and run the PDR over one real walk. (Map building and matching join
+# as they land.)
 demo() {
   local out=build/demo logs=$DATA_DIR/ipin2023_track3/logs
   rm -rf "$out" && mkdir -p "$out"
@@ -76,11 +77,18 @@ demo() {
     echo
     echo "== Field along the 36 real IPIN 2023 walks (Android-calibrated magnetometer, positions from landmarks) =="
     build/apps/mfm_eval field-stats "$out"/ipin/* | sed -n '1p;$p'
+    echo
+    echo "== PDR (mfm_locate --mode pdr) of a real walk from its first landmark, heading from the phone =="
+    local rec=$out/ipin/IPIN2023_T3_TrainingTrial05_repetition02 t x y
+    read -r t x y < <(awk -F, 'NR==2{print $1, $2, $3}' "$rec/landmarks.csv")
+    build/apps/mfm_locate "$rec" --mode pdr --init "$x,$y" --init-time "$t" --out "$out/pdr_T05r02.csv"
+    build/apps/mfm_eval traj --rec "$rec" --traj "$out/pdr_T05r02.csv" --plot-dir "$out/pdr_plots"
   else
     say "real data not found at $logs (set MFM_DATA_DIR): skipping the real-data part"
   fi
   echo
   echo "Wrote $out/sim (recordings, truth_map.json) and $out/truth_map.png (north, east, vertical, magnitude)."
+  if [ -d "$out/pdr_plots" ]; then echo "Wrote $out/pdr_T05r02.csv and $out/pdr_plots/ (the PDR track over the walk's landmarks)."; fi
 }
 
 cmd=${1:-test}

@@ -182,6 +182,22 @@ class Pdr {
     }
   }
 
+  /// An external horizontal position fix (Eq. 22), e.g. from the magnetic matching: r_xy [m] with
+  /// covariance R_xy [m^2]. A full update: unlike the PDR's own updates it may move every state,
+  /// the step scale and the heading included (through their correlation with position).
+  /// nis_gate > 0 rejects a fix inconsistent with the prediction (chi-square, 2 dof: 13.82 at
+  /// 99.9 %). Before alignment nothing is done (InvalidInput).
+  EskfUpdateResult<Scalar> apply_position_fix(const Vec2<Scalar>& r_xy_m, const Eigen::Matrix<Scalar, 2, 2>& R_xy_m2,
+                                              Scalar nis_gate = Scalar(0)) {
+    EskfUpdateResult<Scalar> r;
+    if (!aligned_) return r;
+    EskfObservation<Scalar, 2> obs;
+    if ((r.status = position_observation(f_.nominal, r_xy_m, R_xy_m2, &obs)) != EskfStatus::Ok) return r;
+    r = eskf_update(f_, obs, nis_gate);
+    if (r.status == EskfStatus::Ok) eskf_inject(f_);
+    return r;
+  }
+
   /// Turns the state about the vertical so that the device heading becomes `heading_rad`, with
   /// standard deviation sigma_rad about the vertical (uncorrelated with the rest). Velocity and
   /// attitude (and their covariance) turn with it; position stays. Returns false if the current

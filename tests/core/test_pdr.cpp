@@ -232,6 +232,29 @@ TYPED_TEST(Pdr, SetHeadingTurnsTheStateAboutTheVertical) {
   EXPECT_NEAR(double(pdr.position_covariance_xy_m2()(0, 0)), 4.0, 1e-4);
 }
 
+TYPED_TEST(Pdr, PositionFixPullsByTheCovariances) {
+  using T = TypeParam;
+  mfm::Pdr<T> pdr;
+  EXPECT_EQ(pdr.apply_position_fix(mfm::Vec2<T>::Zero(), Eigen::Matrix<T, 2, 2>::Identity()).status,
+            mfm::EskfStatus::InvalidInput);  // not aligned yet
+  const mfm::Mat3<T> C = reading_pose<T>(0.2, 50 * kPiD / 180);
+  std::mt19937 gen(9);
+  feed_rest(pdr, C, 0.0, 3.0, gen);
+  ASSERT_TRUE(pdr.aligned());
+  pdr.set_position_xy(mfm::Vec2<T>(T(0), T(0)), T(2));  // P_xy = 4 I
+  const Eigen::Matrix<T, 2, 2> R = Eigen::Matrix<T, 2, 2>::Identity();
+  const auto r = pdr.apply_position_fix(mfm::Vec2<T>(T(1), T(-2)), R);
+  ASSERT_EQ(r.status, mfm::EskfStatus::Ok);
+  // Scalar case of the Kalman gain: 4 / (4 + 1) of the way to the fix.
+  EXPECT_NEAR(double(pdr.position_n_m().x()), 0.8, 1e-3);
+  EXPECT_NEAR(double(pdr.position_n_m().y()), -1.6, 1e-3);
+  EXPECT_NEAR(double(pdr.position_covariance_xy_m2()(0, 0)), 0.8, 1e-3);
+  // A fix 30 m away is refused by the gate and changes nothing.
+  const mfm::Vec3<T> before = pdr.position_n_m();
+  EXPECT_EQ(pdr.apply_position_fix(mfm::Vec2<T>(T(30), T(0)), R, T(13.82)).status, mfm::EskfStatus::Rejected);
+  EXPECT_EQ(pdr.position_n_m(), before);
+}
+
 // The per-sample path (push of an epoch: prediction, detectors, updates) makes no heap allocation.
 TYPED_TEST(Pdr, PerSamplePathIsAllocationFree) {
   using T = TypeParam;
