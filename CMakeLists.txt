@@ -57,6 +57,7 @@ if(MFM_BUILD_LIBRARY)
   find_package(GeographicLib REQUIRED)
   find_package(nlohmann_json 3.2 REQUIRED)
   find_package(Threads REQUIRED)
+  find_package(Ceres REQUIRED)   # Debian libceres-dev: the batch smoother (map/pdr_smoother.cpp)
 
   # One folder per area under src/ (io/, sim/, eval/, plot/, ...); every .cpp there belongs here.
   file(GLOB_RECURSE MFM_LIBRARY_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/*.cpp)
@@ -67,7 +68,7 @@ if(MFM_BUILD_LIBRARY)
   target_compile_options(mfm_mfm PRIVATE ${MFM_WARNINGS})
   target_link_libraries(mfm_mfm
     PUBLIC mfm::core
-    PRIVATE ZLIB::ZLIB GeographicLib::GeographicLib Threads::Threads
+    PRIVATE ZLIB::ZLIB GeographicLib::GeographicLib Threads::Threads Ceres::ceres
             $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
 endif()
 

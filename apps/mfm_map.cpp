@@ -68,8 +68,8 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   build->add_option("--poses", poses,
-                    "Survey pose source: reference (reference_poses.csv) or truth (truth.csv: a simulation check "
-                    "only, never a real survey)")
+                    "Survey pose source: reference (reference_poses.csv), truth (truth.csv: a simulation check "
+                    "only, never a real survey) or landmarks (the phone's PDR held to the recording's landmarks)")
       ->check(CLI::IsMember(mfm::map::pose_source_names()))
       ->capture_default_str();
   build->add_option("--bias", bias,

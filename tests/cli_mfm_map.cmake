@@ -80,7 +80,7 @@ endif()
 run(2)
 run(2 build ${WORK}/flat)                                           # --out is required
 run(2 build --out ${WORK}/x.json)                                   # no recording
-run(2 build --out ${WORK}/x.json --poses foot ${WORK}/flat)         # unknown pose source
+run(2 build --out ${WORK}/x.json --poses teleport ${WORK}/flat)     # unknown pose source
 run(2 build --out ${WORK}/x.json --bias maybe ${WORK}/flat)
 run(2 build --out ${WORK}/x.json --cell 0 ${WORK}/flat)
 run(2 build --out ${WORK}/x.json --radius -1 ${WORK}/flat)

@@ -15,6 +15,8 @@ struct SourceName {
 constexpr SourceName kSourceNames[] = {
     {PoseSource::kReference, "reference"},
     {PoseSource::kTruth, "truth"},
+    {PoseSource::kLandmarks, "landmarks"},
+    {PoseSource::kFoot, "foot"},
 };
 
 bool finite_pose(const io::PoseSample& p) {
@@ -55,6 +57,21 @@ std::vector<io::PoseSample> survey_poses(const io::Recording& rec, const SurveyP
       if (rec.truth.empty())
         throw std::runtime_error(recording_name + ": no truth poses (truth.csv; a simulation check) for --poses truth");
       return rec.truth;
+    case PoseSource::kLandmarks:
+      if (rec.landmarks.size() < 2)
+        throw std::runtime_error(recording_name + ": " + std::to_string(rec.landmarks.size()) +
+                                 " landmark(s) (landmarks.csv); --poses landmarks needs at least 2");
+      try {
+        return smoothed_poses(smooth_recording(rec, options.landmarks, options.landmarks_pdr));
+      } catch (const std::invalid_argument& e) {
+        throw std::runtime_error(recording_name + ": --poses landmarks: " + e.what());
+      }
+    case PoseSource::kFoot:
+      try {
+        return ppos_poses(rec, options.foot, recording_name).poses;
+      } catch (const std::invalid_argument& e) {
+        throw std::runtime_error(recording_name + ": --poses foot: " + e.what());
+      }
   }
   throw std::invalid_argument("survey_poses: unknown pose source");
 }

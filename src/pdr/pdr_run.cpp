@@ -89,6 +89,7 @@ PdrTrackEpoch snapshot(const Pdrd& pdr, double t, PdrMotion motion) {
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(e.P_xy_m2, Eigen::EigenvaluesOnly);
   e.sigma_m = std::sqrt(std::max(0.0, es.eigenvalues().maxCoeff()));
   e.step_scale = pdr.step_scale();
+  e.C_b_n = pdr.filter().nominal.ins.C_b_n;
   e.motion = motion;
   return e;
 }

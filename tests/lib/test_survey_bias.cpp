@@ -185,7 +185,7 @@ TEST(BuildMap, ErrorsNameTheRecording) {
 TEST(SurveyPoses, SourcesByName) {
   for (const auto& n : mfm::map::pose_source_names())
     EXPECT_EQ(mfm::map::pose_source_name(mfm::map::parse_pose_source(n)), n);
-  EXPECT_THROW(mfm::map::parse_pose_source("foot"), std::invalid_argument);
+  EXPECT_THROW(mfm::map::parse_pose_source("teleport"), std::invalid_argument);
   mfm::io::Recording rec;
   rec.reference_poses.resize(3);
   mfm::map::SurveyPoseOptions o;

@@ -15,6 +15,9 @@
 #include <vector>
 
 #include "mfm/io/recording.hpp"
+#include "mfm/map/pdr_smoother.hpp"
+#include "mfm/map/ppos.hpp"
+#include "mfm/pdr/pdr_run.hpp"
 
 namespace mfm::map {
 
@@ -22,6 +25,8 @@ namespace mfm::map {
 enum class PoseSource {
   kReference,  ///< the recording's reference_poses.csv (an external pose source, e.g. a survey rig)
   kTruth,      ///< the recording's truth.csv: simulation only, to check map building without pose errors
+  kLandmarks,  ///< the phone's own PDR held to the recording's landmarks (pdr_smoother.hpp)
+  kFoot,       ///< P-POS: the foot-mounted INS held to the control points (landmarks), carried to the phone (ppos.hpp)
 };
 
 /// The command-line name of a source ("reference", "truth").
@@ -34,6 +39,9 @@ std::vector<std::string> pose_source_names();
 /// Options of the pose sources (room for the parameters of the INS / smoother sources to come).
 struct SurveyPoseOptions {
   PoseSource source = PoseSource::kReference;
+  PdrSmootherOptions landmarks;     ///< kLandmarks: the smoother
+  pdr::PdrRunOptions landmarks_pdr; ///< kLandmarks: the PDR (its start is set from the first landmark)
+  PposOptions foot;                 ///< kFoot: the P-POS smoother
 };
 
 /// The survey poses of `rec` from the requested source, time-ordered (strictly increasing).

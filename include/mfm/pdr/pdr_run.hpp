@@ -53,6 +53,7 @@ struct PdrTrackEpoch {
   double sigma_m = 0;            ///< horizontal position sigma: sqrt of the largest eigenvalue of P_xy [m]
   Eigen::Matrix2d P_xy_m2 = Eigen::Matrix2d::Zero();
   double step_scale = 1;         ///< the filter's step-length scale s
+  Eigen::Matrix3d C_b_n = Eigen::Matrix3d::Identity();  ///< the filter's attitude, body (phone) to n
   PdrMotion motion = PdrMotion::Aligning;
 };
 
