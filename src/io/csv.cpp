@@ -111,7 +111,8 @@ Table parse_csv(std::string_view text, const std::vector<ColumnSpec>& schema,
                 const std::string& file_label, const CsvOptions& options) {
   const std::size_t ncol = schema.size();
   if (text.empty())
-    throw InputError(file_label, 1, "", "empty file, expected header '" + expected_header(schema) + "'");
+    throw InputError(file_label, 1, "", options.has_header ? "empty file, expected header '" + expected_header(schema) + "'"
+                                                           : std::string("empty file"));
   if (text.back() != '\n') {
     std::size_t last_line = 1;
     for (char ch : text) last_line += ch == '\n';
@@ -119,64 +120,75 @@ Table parse_csv(std::string_view text, const std::vector<ColumnSpec>& schema,
   }
 
   // Header: map each schema column to its position in the file and its unit factor.
-  std::size_t pos = text.find('\n');
   std::vector<std::string_view> fields;
-  split(text.substr(0, pos), fields);
   std::vector<int> file_col_of(ncol, -1);
   std::vector<double> factor(ncol, 1.0);
-  for (std::size_t f = 0; f < fields.size(); ++f) {
-    const std::string_view tok = fields[f];
-    if (tok.empty())
-      throw InputError(file_label, 1, "", "empty column name at column " + std::to_string(f + 1));
-    std::optional<std::size_t> match;
-    std::string_view unit;
-    for (std::size_t c = 0; c < ncol && !match; ++c) {
-      if (schema[c].quantity == Quantity::Dimensionless) {
-        if (tok == schema[c].name) match = c;
-      } else if (tok.size() > schema[c].name.size() + 1 && tok.substr(0, schema[c].name.size()) == schema[c].name &&
-                 tok[schema[c].name.size()] == '_') {
-        match = c;
-        unit = tok.substr(schema[c].name.size() + 1);
+  std::vector<std::string> names;
+  std::size_t pos = 0;
+  std::size_t line_no = 0;
+  if (!options.has_header) {
+    for (std::size_t c = 0; c < ncol; ++c) {
+      file_col_of[c] = static_cast<int>(c);
+      names.push_back(header_token(schema[c]));
+    }
+    pos = std::string_view::npos;  // data from the first line on
+  } else {
+    pos = text.find('\n');
+    split(text.substr(0, pos), fields);
+    for (std::size_t f = 0; f < fields.size(); ++f) {
+      const std::string_view tok = fields[f];
+      if (tok.empty())
+        throw InputError(file_label, 1, "", "empty column name at column " + std::to_string(f + 1));
+      std::optional<std::size_t> match;
+      std::string_view unit;
+      for (std::size_t c = 0; c < ncol && !match; ++c) {
+        if (schema[c].quantity == Quantity::Dimensionless) {
+          if (tok == schema[c].name) match = c;
+        } else if (tok.size() > schema[c].name.size() + 1 && tok.substr(0, schema[c].name.size()) == schema[c].name &&
+                   tok[schema[c].name.size()] == '_') {
+          match = c;
+          unit = tok.substr(schema[c].name.size() + 1);
+        }
+      }
+      if (!match && options.ignore_unknown_columns) continue;
+      if (!match) {
+        // A dimensionless column given a unit, e.g. "qw_rad", is an unknown unit, not a stray column.
+        for (std::size_t c = 0; c < ncol; ++c)
+          if (schema[c].quantity == Quantity::Dimensionless && tok.size() > schema[c].name.size() &&
+              tok.substr(0, schema[c].name.size() + 1) == std::string(schema[c].name) + "_")
+            throw InputError(file_label, 1, std::string(tok),
+                             "unknown unit: column '" + std::string(schema[c].name) + "' is dimensionless");
+        throw InputError(file_label, 1, std::string(tok),
+                         "unexpected column (expected header '" + expected_header(schema) + "')");
+      }
+      const std::size_t c = *match;
+      if (file_col_of[c] >= 0) throw InputError(file_label, 1, std::string(tok), "duplicate column");
+      file_col_of[c] = static_cast<int>(f);
+      if (schema[c].quantity != Quantity::Dimensionless) {
+        const UnitList u = units_of(schema[c].quantity);
+        std::optional<double> k;
+        for (std::size_t i = 0; i < u.size; ++i)
+          if (u.begin[i].token == unit) k = u.begin[i].to_canonical;
+        if (!k)
+          throw InputError(file_label, 1, std::string(tok),
+                           "unknown unit '" + std::string(unit) + "' (known: " + known_units(schema[c].quantity) + ")");
+        factor[c] = *k;
       }
     }
-    if (!match && options.ignore_unknown_columns) continue;
-    if (!match) {
-      // A dimensionless column given a unit, e.g. "qw_rad", is an unknown unit, not a stray column.
-      for (std::size_t c = 0; c < ncol; ++c)
-        if (schema[c].quantity == Quantity::Dimensionless && tok.size() > schema[c].name.size() &&
-            tok.substr(0, schema[c].name.size() + 1) == std::string(schema[c].name) + "_")
-          throw InputError(file_label, 1, std::string(tok),
-                           "unknown unit: column '" + std::string(schema[c].name) + "' is dimensionless");
-      throw InputError(file_label, 1, std::string(tok),
-                       "unexpected column (expected header '" + expected_header(schema) + "')");
-    }
-    const std::size_t c = *match;
-    if (file_col_of[c] >= 0) throw InputError(file_label, 1, std::string(tok), "duplicate column");
-    file_col_of[c] = static_cast<int>(f);
-    if (schema[c].quantity != Quantity::Dimensionless) {
-      const UnitList u = units_of(schema[c].quantity);
-      std::optional<double> k;
-      for (std::size_t i = 0; i < u.size; ++i)
-        if (u.begin[i].token == unit) k = u.begin[i].to_canonical;
-      if (!k)
-        throw InputError(file_label, 1, std::string(tok),
-                         "unknown unit '" + std::string(unit) + "' (known: " + known_units(schema[c].quantity) + ")");
-      factor[c] = *k;
-    }
+    for (std::size_t c = 0; c < ncol; ++c)
+      if (file_col_of[c] < 0)
+        throw InputError(file_label, 1, header_token(schema[c]),
+                         "missing column (expected header '" + expected_header(schema) + "')");
+    line_no = 1;
+    names.resize(fields.size());
+    for (std::size_t f = 0; f < fields.size(); ++f) names[f] = std::string(fields[f]);
   }
-  for (std::size_t c = 0; c < ncol; ++c)
-    if (file_col_of[c] < 0)
-      throw InputError(file_label, 1, header_token(schema[c]),
-                       "missing column (expected header '" + expected_header(schema) + "')");
 
   Table table;
   table.cols = ncol;
-  std::size_t line_no = 1;
   const bool timed = ncol > 0 && schema[0].quantity == Quantity::Time;
   double prev_t = 0;
-  std::vector<std::string> names(fields.size());
-  for (std::size_t f = 0; f < fields.size(); ++f) names[f] = std::string(fields[f]);
-  std::size_t start = pos + 1;
+  std::size_t start = pos == std::string_view::npos ? 0 : pos + 1;
   while (start < text.size()) {
     ++line_no;
     const std::size_t end = text.find('\n', start);  // exists: text ends in '\n'
@@ -189,8 +201,9 @@ Table parse_csv(std::string_view text, const std::vector<ColumnSpec>& schema,
                        "missing field (line has " + std::to_string(fields.size()) + " of " +
                            std::to_string(names.size()) + " fields)");
     if (fields.size() > names.size())
-      throw InputError(file_label, line_no, "", "extra field (line has " + std::to_string(fields.size()) +
-                                                    " fields, header has " + std::to_string(names.size()) + ")");
+      throw InputError(file_label, line_no, "", "extra field (line has " + std::to_string(fields.size()) + " fields, " +
+                                                    (options.has_header ? "header has " : "expected ") +
+                                                    std::to_string(names.size()) + ")");
     for (std::size_t c = 0; c < ncol; ++c) {
       const auto f = static_cast<std::size_t>(file_col_of[c]);
       const std::string_view s = fields[f];

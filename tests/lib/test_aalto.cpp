@@ -43,15 +43,15 @@ TEST(AaltoReader, BadInputNamesFileLineAndField) {
   const std::string t = "1\n2\n", loc = "0,0\n1,1\n", mag = "1,2,3\n4,5,6\n";
   EXPECT_EQ(error_of(t, loc, mag), "");
   EXPECT_EQ(error_of(t, loc, "1,2,3\n4,5\n"), "4-mag.csv:2: field 'bz_uT': missing field (line has 2 of 3 fields)");
-  EXPECT_EQ(error_of(t, "0,0\n1,1,1\n", mag), "4-loc.csv:2: extra field (expected 2 fields)");
+  EXPECT_EQ(error_of(t, "0,0\n1,1,1\n", mag), "4-loc.csv:2: extra field (line has 3 fields, expected 2)");
   EXPECT_EQ(error_of(t, "0,x\n1,1\n", mag), "4-loc.csv:1: field 'y_m': expected a number, got 'x'");
   EXPECT_EQ(error_of(t, "0,\n1,1\n", mag), "4-loc.csv:1: field 'y_m': expected a number, got ''");
   EXPECT_EQ(error_of(t, loc, "1,nan,3\n4,5,6\n"), "4-mag.csv:1: field 'by_uT': expected a finite number, got 'nan'");
   EXPECT_EQ(error_of("1\n\n", loc, mag), "4-time.csv:2: empty line");
-  EXPECT_EQ(error_of("1\n2", loc, mag), "4-time.csv:2: last line has no newline (truncated file?)");
+  EXPECT_EQ(error_of("1\n2", loc, mag), "4-time.csv:2: truncated last line (no newline at end of file)");
   EXPECT_EQ(error_of("", loc, mag), "4-time.csv:1: empty file");
-  EXPECT_EQ(error_of("2\n1\n", loc, mag), "4-time.csv:2: field 't_s': backward time (must increase strictly)");
-  EXPECT_EQ(error_of("1\n1\n", loc, mag), "4-time.csv:2: field 't_s': repeated time (must increase strictly)");
+  EXPECT_EQ(error_of("2\n1\n", loc, mag), "4-time.csv:2: field 't_s': backward timestamp 1 (must increase strictly; previous row 1)");
+  EXPECT_EQ(error_of("1\n1\n", loc, mag), "4-time.csv:2: field 't_s': repeated timestamp 1 (must increase strictly; previous row 1)");
   EXPECT_EQ(error_of(t, "0,0\n", mag), "4-loc.csv:2: 1 lines where 4-time.csv has 2");
   EXPECT_EQ(error_of(t, loc, "1,2,3\n4,5,6\n7,8,9\n"), "4-mag.csv:3: 3 lines where 4-time.csv has 2");
   try {

@@ -78,6 +78,33 @@ TEST(Csv, CanIgnoreUnknownColumns) {
   EXPECT_THROW(mfm::io::parse_csv("t_s,mode,mx_uT,my_uT,mz_uT\n1,2,3,4\n", kMag, "m.csv", opt), InputError);
 }
 
+// A header-less file (the Aalto data): the schema's columns in order, data from line 1, errors
+// naming the canonical column tokens.
+TEST(Csv, ReadsAHeaderlessFile) {
+  mfm::io::CsvOptions opt;
+  opt.has_header = false;
+  const auto t = mfm::io::parse_csv("1,2,3,4\n2,5,6,7\n", kMag, "m.csv", opt);
+  ASSERT_EQ(t.rows(), 2u);
+  EXPECT_EQ(t.at(0, 0), 1.0);
+  EXPECT_EQ(t.at(1, 3), 7.0);
+  try {
+    (void)mfm::io::parse_csv("1,2,3,4\n2,5,x,7\n", kMag, "m.csv", opt);
+    FAIL() << "accepted a non-number";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.line(), 2u);
+    EXPECT_EQ(e.field(), "my_uT");
+  }
+  try {
+    (void)mfm::io::parse_csv("2,2,3,4\n1,5,6,7\n", kMag, "m.csv", opt);
+    FAIL() << "accepted a backward time";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.line(), 2u);
+    EXPECT_EQ(e.field(), "t_s");
+  }
+  // The same text with a header expected: its first line is taken as the header and refused.
+  EXPECT_THROW(mfm::io::parse_csv("1,2,3,4\n2,5,6,7\n", kMag, "m.csv"), InputError);
+}
+
 TEST(CsvBadInput, MissingColumn) { expect_error("t_s,mx_uT,my_uT\n1,2,3\n", 1, "mz_uT", "missing column"); }
 TEST(CsvBadInput, ExtraColumn) { expect_error("t_s,mx_uT,my_uT,mz_uT,temp_C\n1,2,3,4,5\n", 1, "temp_C", "unexpected column"); }
 TEST(CsvBadInput, DuplicateColumn) { expect_error("t_s,mx_uT,mx_uT,mz_uT\n1,2,3,4\n", 1, "mx_uT", "duplicate column"); }

@@ -45,6 +45,10 @@ struct CsvOptions {
   /// such as trajectories that carry extra, possibly textual, columns). The row must still have
   /// as many fields as the header.
   bool ignore_unknown_columns = false;
+  /// False: the file has no header row; its columns are the schema's, in schema order and canonical
+  /// units, and data starts on line 1 (e.g. the Aalto data's plain numeric files). Error messages
+  /// name the columns by their canonical header tokens.
+  bool has_header = true;
 };
 
 /// Parses CSV text (the contents of `file_label`, used in error messages) against `schema`.
