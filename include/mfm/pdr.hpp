@@ -54,9 +54,6 @@ struct PdrParams {
   StepDetectorParams<Scalar> step;
   StepLengthModel<Scalar> step_length;
 
-  /// While walking, the pseudo-velocity is applied at every step and also this often [s] in
-  /// between, with the latest step's speed (0: at the steps only, as the paper's 2 Hz PDR).
-  Scalar pseudo_velocity_interval_s = Scalar(0);
   /// Pseudo-velocity noise (forward, lateral (left), vertical) [m/s] (Eq. 15's n_v).
   Vec3<Scalar> pseudo_velocity_sigma_mps = Vec3<Scalar>(Scalar(0.15), Scalar(0.10), Scalar(0.10));
   Scalar zero_velocity_sigma_mps = Scalar(0.03);  ///< velocity of a still hand [m/s]
@@ -277,9 +274,7 @@ class Pdr {
       }
     } else if (have_step_ && e.t_s - last_step_t_ <= p_.walking_timeout_s) {
       r.motion = PdrMotion::Walking;
-      if (r.step || (p_.pseudo_velocity_interval_s > Scalar(0) &&
-                     e.t_s - last_pv_update_t_ >= p_.pseudo_velocity_interval_s))
-        pseudo_velocity_update(&r);
+      if (r.step) pseudo_velocity_update(&r);  // at the steps only, as the paper's step-rate PDR
     } else {
       r.motion = PdrMotion::Moving;
       if (e.t_s - last_moving_update_t_ >= p_.moving_update_interval_s) {
@@ -394,7 +389,6 @@ class Pdr {
       if (eskf_update(f_, lv, Scalar(0), consider).status != EskfStatus::Ok) return;
     }
     eskf_inject(f_);
-    last_pv_update_t_ = prev_.t_s;
   }
 
   void handle_gap(Scalar dt) {
@@ -430,7 +424,7 @@ class Pdr {
   Scalar align_t0_ = Scalar(0);
   Vec3<Scalar> f_mean_ = Vec3<Scalar>::Zero(), w_mean_ = Vec3<Scalar>::Zero();
   bool have_step_ = false, have_speed_ = false;
-  Scalar last_step_t_ = Scalar(0), step_L_ = Scalar(0), step_T_ = Scalar(1), last_pv_update_t_ = Scalar(0);
+  Scalar last_step_t_ = Scalar(0), step_L_ = Scalar(0), step_T_ = Scalar(1);
   Scalar last_still_update_t_ = Scalar(0), last_moving_update_t_ = Scalar(0);
 };
 using Pdrd = Pdr<double>;
