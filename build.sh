@@ -57,18 +57,26 @@ run_tests() {  # $1 = build dir
 }
 
 # The demo runs what exists of the pipeline. Today: simulate the default floor (a survey walk and
-# 8 phones x 2 test walks, with truth), draw its true field, compare its field statistics with the
-# real IPIN logs, import them, and run the PDR over one real walk. (Map building and matching join
-# as they land.)
+# 8 phones x 2 test walks, with truth), draw its true field, build the map of the simulated survey
+# (P-POS poses, bias by Eqs. 1-5) and score it against the truth, compare the field statistics with
+# the real IPIN logs, import them, build the map of real floor 0 from its walks' landmarks, and run
+# the PDR over one real walk. (Matching joins when it lands.)
 demo() {
   local out=build/demo logs=$DATA_DIR/ipin2023_track3/logs
   rm -rf "$out" && mkdir -p "$out"
   build/apps/mfm_sim scenario --out "$out/sim" --seed 1
-  build/apps/mfm_eval render "$out/sim/truth_map.json" --png "$out/truth_map.png" \
+  build/apps/mfm_map render "$out/sim/truth_map.json" --png "$out/truth_map.png" \
     --title "mfm_sim default floor: true field at 1.3 m"
   echo
   echo "== Field along the 16 simulated test walks (true field, true path) =="
   build/apps/mfm_eval field-stats "$out"/sim/tests/*
+  echo
+  echo "== Map of the simulated survey (auto poses = P-POS; bias with the floor's vertical field -32.55 uT) =="
+  build/apps/mfm_map build --vertical-uT -32.55 --out "$out/sim_map.json" "$out/sim/survey"
+  build/apps/mfm_map render "$out/sim_map.json" --png "$out/sim_map.png" --title "map of the simulated survey (mfm_map build)"
+  echo "-- the map against the true field (cells), then predicting the true field along the 16 test walks --"
+  build/apps/mfm_map diff "$out/sim/truth_map.json" "$out/sim_map.json" | grep -v '(B interpolated)'
+  build/apps/mfm_eval field --map "$out/sim_map.json" "$out"/sim/tests/* | grep -v nearest
   if [ -d "$logs" ]; then
     mkdir -p "$out/ipin"
     for f in "$logs"/*.txt.gz; do
@@ -77,6 +85,11 @@ demo() {
     echo
     echo "== Field along the 36 real IPIN 2023 walks (Android-calibrated magnetometer, positions from landmarks) =="
     build/apps/mfm_eval field-stats "$out"/ipin/* | sed -n '1p;$p'
+    echo
+    echo "== Map of real floor 0 from repetitions 01-02 of its 5 routes (landmark poses; Android-calibrated magnetometer) =="
+    build/apps/mfm_map build --bias zero --floor 0 --out "$out/ipin_floor0_map.json" \
+      "$out"/ipin/IPIN2023_T3_TrainingTrial0[1-5]_repetition0[12] | tail -4
+    build/apps/mfm_map render "$out/ipin_floor0_map.json" --png "$out/ipin_floor0_map.png" --title "IPIN 2023 floor 0 (mfm_map build)"
     echo
     echo "== PDR (mfm_locate --mode pdr) of a real walk from its first landmark, heading from the phone =="
     local rec=$out/ipin/IPIN2023_T3_TrainingTrial05_repetition02 t x y
@@ -87,7 +100,9 @@ demo() {
     say "real data not found at $logs (set MFM_DATA_DIR): skipping the real-data part"
   fi
   echo
-  echo "Wrote $out/sim (recordings, truth_map.json) and $out/truth_map.png (north, east, vertical, magnitude)."
+  echo "Wrote $out/sim (recordings, truth_map.json), $out/truth_map.png (north, east, vertical, magnitude)"
+  echo "and $out/sim_map.png (the map built from the simulated survey)."
+  if [ -f "$out/ipin_floor0_map.png" ]; then echo "Wrote $out/ipin_floor0_map.png (the map of real floor 0)."; fi
   if [ -d "$out/pdr_plots" ]; then echo "Wrote $out/pdr_T05r02.csv and $out/pdr_plots/ (the PDR track over the walk's landmarks)."; fi
 }
 

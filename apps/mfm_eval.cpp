@@ -10,9 +10,10 @@
 #include "mfm/eval/stats.hpp"
 #include "mfm/eval/trajectory_eval.hpp"
 #include "mfm/io/text_file.hpp"
-#include "mfm/map/map_diff.hpp"
+#include "mfm/eval/map_prediction.hpp"
+#include "mfm/io/recording.hpp"
+#include "mfm/map/magnetic_map.hpp"
 #include "mfm/plot/figures.hpp"
-#include "mfm/plot/map_figures.hpp"
 #include "mfm/version.hpp"
 
 namespace fs = std::filesystem;
@@ -54,21 +55,13 @@ int main(int argc, char** argv) {
   traj->add_option("--plot-dir", plot_dir, "Write <name>.png (trajectory over its reference) and cdf.png here");
   traj->add_flag("--force", force, "Replace output files that exist");
 
-  // --- map ----------------------------------------------------------------------------------
-  auto* mapc = cli.add_subcommand("map", "Difference of a map against a reference map or the true field (Table I)");
-  std::string ref_map, test_map, diff_png;
-  mapc->add_option("--reference", ref_map, "Reference map file (e.g. the simulator's truth_map.json)")->required();
-  mapc->add_option("--map", test_map, "Map to score")->required();
-  mapc->add_option("--png", diff_png, "Draw the differences (map - reference) here");
-  mapc->add_flag("--force", force, "Replace output files that exist");
-
-  // --- render -------------------------------------------------------------------------------
-  auto* render = cli.add_subcommand("render", "Draw a map's north, east, vertical and magnitude (Fig. 9)");
-  std::string render_map, render_png, title;
-  render->add_option("map", render_map, "Map file")->required();
-  render->add_option("--png", render_png, "Output PNG")->required();
-  render->add_option("--title", title, "Figure title (default: the file name)");
-  render->add_flag("--force", force, "Replace the PNG if it exists");
+  // --- field -------------------------------------------------------------------------------
+  auto* fieldc = cli.add_subcommand(
+      "field", "How well a map predicts the true field along simulated walks (truth.csv + truth_field.csv)");
+  std::string field_map;
+  std::vector<std::string> field_recs;
+  fieldc->add_option("--map", field_map, "Map to score (from mfm_map build)")->required();
+  fieldc->add_option("recordings", field_recs, "Simulated recordings (e.g. sim/tests/*)")->required();
 
   // --- field-stats --------------------------------------------------------------------------
   auto* fstats = cli.add_subcommand("field-stats", "Statistics of the magnetic field along walks (simulated vs real)");
@@ -179,24 +172,32 @@ int main(int argc, char** argv) {
         check_out(png.string());
         mfm::plot::save_xy_plot(cdfs, o, png);
       }
-    } else if (*mapc) {
-      check_out(diff_png);
-      const auto a = mfm::map::read_map(ref_map);
-      const auto b = mfm::map::read_map(test_map);
-      const auto d = mfm::map::compare_maps(a, b);
-      std::printf("common cells: %zu of %zu valid reference cells\n", d.common_cells, d.reference_valid_cells);
-      std::printf("%-34s %8s %8s %8s %8s %8s\n", "component (map - reference)", "cells", "RMS_uT", "68%_uT", "95%_uT", "max_uT");
-      std::printf("%s\n", row("North", d.north).c_str());
-      std::printf("%s\n", row("East", d.east).c_str());
-      std::printf("%s\n", row("Vertical", d.up).c_str());
-      std::printf("%s\n", row("Magnitude", d.magnitude).c_str());
-      if (!diff_png.empty())
-        mfm::plot::save_map_diff_png(d, a.geometry(), fs::path(test_map).filename().string() + " - " +
-                                                          fs::path(ref_map).filename().string(), diff_png);
-    } else if (*render) {
-      check_out(render_png);
-      const auto m = mfm::map::read_map(render_map);
-      mfm::plot::save_map_png(m, title.empty() ? fs::path(render_map).filename().string() : title, render_png);
+    } else if (*fieldc) {
+      const auto m = mfm::map::read_map(field_map);
+      std::vector<mfm::map::FieldSample> all;
+      for (const auto& r : field_recs) {
+        const auto rec = mfm::io::read_recording(r);
+        std::vector<mfm::map::FieldSample> s;
+        try {
+          s = mfm::eval::true_field_samples(rec);
+        } catch (const std::invalid_argument& e) {
+          throw std::runtime_error(r + ": " + e.what());
+        }
+        all.insert(all.end(), s.begin(), s.end());
+      }
+      const auto res = mfm::eval::evaluate_field_prediction(m, all, mfm::eval::map_mean_field(m));
+      std::printf("%zu recording(s), %zu true-field samples, %zu covered by the map (%.1f %%); predicted - true [uT]\n",
+                  field_recs.size(), res.test_samples, res.covered, 100.0 * res.coverage());
+      std::printf("%-34s %8s %8s %8s %8s %8s\n", "predictor / component", "samples", "RMS_uT", "68%_uT", "95%_uT", "max_uT");
+      const std::pair<const char*, const mfm::eval::FieldErrorStats*> rows[] = {
+          {"bilinear", &res.bilinear}, {"nearest cell", &res.nearest}, {"map mean field", &res.mean_field}};
+      for (const auto& [name, st] : rows) {
+        // FieldSample x = east, y = north, z = up (ENU).
+        std::printf("%s\n", row(std::string(name) + " North", st->y).c_str());
+        std::printf("%s\n", row(std::string(name) + " East", st->x).c_str());
+        std::printf("%s\n", row(std::string(name) + " Vertical", st->z).c_str());
+        std::printf("%s\n", row(std::string(name) + " Magnitude", st->magnitude).c_str());
+      }
     } else if (*fstats) {
       std::printf("%-34s %7s %8s %8s %8s %8s %8s %8s\n", "recording", "len_m", "mean|B|", "std|B|", "stdUp", "L_raw_m",
                   "L_dt_m", "note");

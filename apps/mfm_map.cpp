@@ -14,6 +14,7 @@
 #include "mfm/map/build_map.hpp"
 #include "mfm/map/map_diff.hpp"
 #include "mfm/plot/map_figures.hpp"
+#include "mfm/types.hpp"
 #include "mfm/version.hpp"
 
 namespace fs = std::filesystem;
@@ -27,7 +28,7 @@ std::string name_of(const fs::path& p) {
 
 std::string stats_row(const std::string& name, const mfm::eval::ErrorStats& s) {
   char buf[256];
-  std::snprintf(buf, sizeof buf, "%-24s %8zu %8.3f %8.3f %8.3f %8.3f %8.3f", name.c_str(), s.n, s.mean, s.rms, s.p68,
+  std::snprintf(buf, sizeof buf, "%-28s %8zu %8.3f %8.3f %8.3f %8.3f %8.3f", name.c_str(), s.n, s.mean, s.rms, s.p68,
                 s.p95, s.max);
   return buf;
 }
@@ -47,6 +48,29 @@ void print_cells(const mfm::map::MagneticMap& m, const mfm::map::RasterStats& c)
               c.total_cells - c.measured_cells - c.interpolated_cells, c.total_cells);
 }
 
+/// Control points and pose uncertainty of the smoothed sources (foot, landmarks), one line per
+/// recording, then one line per control point the smoother could not reconcile.
+void print_pose_reports(const mfm::map::BuildMapReport& rep) {
+  bool header = false;
+  for (const auto& r : rep.recordings) {
+    const auto& p = r.pose_report;
+    if (p.control_points == 0) continue;
+    if (!header) {
+      std::printf("%-24s %8s %8s %10s %10s %10s %12s %12s\n", "smoothed poses", "points", "flagged", "resid_m",
+                  "sigma50_m", "sigmaMax_m", "hdgSig50_deg", "hdgSigMax_deg");
+      header = true;
+    }
+    std::printf("%-24s %8zu %8zu %10.3f %10.3f %10.3f %12.2f %12.2f\n", r.name.c_str(), p.control_points,
+                p.flagged.size(), p.residual_rms_m, p.sigma_median_m, p.sigma_max_m,
+                p.heading_sigma_median_rad * mfm::kRadToDeg<double>, p.heading_sigma_max_rad * mfm::kRadToDeg<double>);
+  }
+  for (const auto& r : rep.recordings)
+    for (const auto& f : r.pose_report.flagged)
+      std::printf("flagged control point: %s t=%.2f s at (%.2f, %.2f) m, residual %.2f m (not reconciled; it pulls "
+                  "little on the poses)\n",
+                  r.name.c_str(), f.t_s, f.p_n_m.x(), f.p_n_m.y(), f.residual_m);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -57,7 +81,7 @@ int main(int argc, char** argv) {
 
   // --- build --------------------------------------------------------------------------------
   auto* build = cli.add_subcommand("build", "Build the map of one floor from survey recordings");
-  std::string out_map, poses = "reference", bias = "calibrate";
+  std::string out_map, poses = "auto", bias = "calibrate";
   std::vector<std::string> recs;
   std::optional<double> vertical_uT;
   mfm::map::BuildMapOptions bopt;
@@ -68,8 +92,9 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   build->add_option("--poses", poses,
-                    "Survey pose source: reference (reference_poses.csv), truth (truth.csv: a simulation check "
-                    "only, never a real survey) or landmarks (the phone's PDR held to the recording's landmarks)")
+                    "Survey pose source: auto (per recording the best it has: foot, else landmarks, else reference), "
+                    "foot (P-POS: foot IMU held to the control points), landmarks (the phone's PDR held to the "
+                    "landmarks), reference (reference_poses.csv) or truth (truth.csv: a simulation check only)")
       ->check(CLI::IsMember(mfm::map::pose_source_names()))
       ->capture_default_str();
   build->add_option("--bias", bias,
@@ -142,27 +167,40 @@ int main(int argc, char** argv) {
 
       std::printf("%zu recording(s), %s poses, %zu field samples pooled\n", rep.recordings.size(), poses.c_str(),
                   rep.field_samples);
-      std::printf("%-24s %8s %8s %8s %8s  %-26s %s\n", "recording", "poses", "mag", "used", "skipped", "bias_b_uT",
-                  "bias verdict");
+      std::printf("%-24s %-9s %8s %8s %8s %8s  %-26s %s\n", "recording", "source", "poses", "mag", "used", "skipped",
+                  "bias_b_uT", "bias verdict");
       for (const auto& r : rep.recordings) {
         char b[64];
         std::snprintf(b, sizeof b, "(%.2f, %.2f, %.2f)", r.bias_b_uT.x(), r.bias_b_uT.y(), r.bias_b_uT.z());
-        std::printf("%-24s %8zu %8zu %8zu %8zu  %-26s %s\n", r.name.c_str(), r.poses, r.mag_samples, r.field_samples,
+        std::printf("%-24s %-9s %8zu %8zu %8zu %8zu  %-26s %s\n", r.name.c_str(),
+                    mfm::map::pose_source_name(r.pose_report.source).c_str(), r.poses, r.mag_samples, r.field_samples,
                     r.skipped_outside_span + r.skipped_in_gap, b, r.bias_verdict.c_str());
       }
+      print_pose_reports(rep);
       print_cells(m, rep.cells);
+      std::printf("area: %.1f m2 valid (%.1f m2 measured) from %.2f min of survey = %.1f m2/min\n", rep.valid_area_m2(),
+                  rep.measured_area_m2(), rep.survey_duration_s / 60.0,
+                  rep.survey_duration_s > 0 ? rep.valid_area_m2() / (rep.survey_duration_s / 60.0) : 0.0);
       std::printf("wrote %s in %.2f s\n", out_map.c_str(), secs);
     } else if (*diff) {
       check_out(diff_png);
       const auto a = mfm::map::read_map(map_a);
       const auto b = mfm::map::read_map(map_b);
       const auto d = mfm::map::compare_maps(a, b);
-      std::printf("common cells: %zu of %zu valid cells of A\n", d.common_cells, d.reference_valid_cells);
-      std::printf("%-24s %8s %8s %8s %8s %8s %8s\n", "component (B - A)", "cells", "mean_uT", "RMS_uT", "68%_uT", "95%_uT", "max_uT");
-      std::printf("%s\n", stats_row("North", d.north).c_str());
-      std::printf("%s\n", stats_row("East", d.east).c_str());
-      std::printf("%s\n", stats_row("Vertical", d.up).c_str());
-      std::printf("%s\n", stats_row("Magnitude", d.magnitude).c_str());
+      std::printf("common cells: %zu of %zu valid cells of A (%zu where B is measured, %zu where B is interpolated)\n",
+                  d.common_cells, d.reference_valid_cells, d.measured.cells, d.interpolated.cells);
+      std::printf("%-28s %8s %8s %8s %8s %8s %8s\n", "component (B - A)", "cells", "mean_uT", "RMS_uT", "68%_uT", "95%_uT", "max_uT");
+      const std::pair<const char*, mfm::map::MapDiffStats> sets[] = {
+          {"", {d.common_cells, d.north, d.east, d.up, d.magnitude}},
+          {" (B measured)", d.measured},
+          {" (B interpolated)", d.interpolated}};
+      for (const auto& [suffix, st] : sets) {
+        if (st.cells == 0) continue;
+        std::printf("%s\n", stats_row(std::string("North") + suffix, st.north).c_str());
+        std::printf("%s\n", stats_row(std::string("East") + suffix, st.east).c_str());
+        std::printf("%s\n", stats_row(std::string("Vertical") + suffix, st.up).c_str());
+        std::printf("%s\n", stats_row(std::string("Magnitude") + suffix, st.magnitude).c_str());
+      }
       if (!diff_png.empty())
         mfm::plot::save_map_diff_png(d, a.geometry(), name_of(map_b) + " - " + name_of(map_a), diff_png);
     } else if (*render) {
@@ -192,7 +230,7 @@ int main(int argc, char** argv) {
         const auto r = mfm::eval::evaluate_field_prediction(m, tests[k], mean);
         std::printf("\ntest %d: %zu samples, %zu covered by the map (%.1f %%); errors predicted - measured [uT]\n",
                     test[k], r.test_samples, r.covered, 100.0 * r.coverage());
-        std::printf("%-24s %8s %8s %8s %8s %8s %8s\n", "predictor / component", "samples", "mean_uT", "RMS_uT", "68%_uT", "95%_uT",
+        std::printf("%-28s %8s %8s %8s %8s %8s %8s\n", "predictor / component", "samples", "mean_uT", "RMS_uT", "68%_uT", "95%_uT",
                     "max_uT");
         const std::pair<const char*, const mfm::eval::FieldErrorStats*> rows[] = {
             {"bilinear", &r.bilinear}, {"nearest", &r.nearest}, {"mean-field", &r.mean_field},

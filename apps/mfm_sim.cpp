@@ -25,6 +25,10 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   scen->add_option("--tests-per-phone", opt.tests_per_phone, "Test walks per phone")->check(CLI::Range(0, 100))->capture_default_str();
   scen->add_option("--survey-phone", opt.survey_phone, "Phone profile of the survey walk")->capture_default_str();
+  scen->add_option("--survey-seed", opt.survey_seed,
+                   "Seed of the survey walk only (walker, noise, biases; 0: --seed); the field is --seed's, so "
+                   "surveys with different survey seeds map one floor (Table I)")
+      ->capture_default_str();
   scen->add_option("--lane-spacing", opt.lane_spacing_m, "Survey lane spacing [m]")->check(CLI::Range(0.5, 5.0))->capture_default_str();
   scen->add_flag("--force", force, "Replace --out if it exists");
   bool no_survey = false;

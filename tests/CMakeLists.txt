@@ -53,7 +53,7 @@ if(MFM_BUILD_APPS AND MFM_BUILD_LIBRARY)
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_mfm_eval.cmake)
   add_test(NAME cli_mfm_sim
            COMMAND ${CMAKE_COMMAND} -DSIM=$<TARGET_FILE:mfm_sim> -DEVAL=$<TARGET_FILE:mfm_eval>
-                   -DWORK=${CMAKE_CURRENT_BINARY_DIR}/cli_sim -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_mfm_sim.cmake)
+                   -DMAP=$<TARGET_FILE:mfm_map> -DWORK=${CMAKE_CURRENT_BINARY_DIR}/cli_sim -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_mfm_sim.cmake)
   set_tests_properties(cli_mfm_sim PROPERTIES TIMEOUT 900)
   add_test(NAME cli_mfm_locate
            COMMAND ${CMAKE_COMMAND} -DSIM=$<TARGET_FILE:mfm_sim> -DLOCATE=$<TARGET_FILE:mfm_locate>

@@ -91,7 +91,8 @@ expect_no(${WORK}/x.json)
 # --- build: zero bias, known field ----------------------------------------------------------------
 run(0 build --out ${WORK}/flat.json --bias zero ${WORK}/flat)
 foreach(pat "grid: 0\\.90 m x 0\\.60 m = 0\\.54 m2 \\(3 x 2 cells" "cells: 6 measured, 0 interpolated .* 6 total"
-            "flat +8 +8 +8 +0 +\\(0\\.00, 0\\.00, 0\\.00\\) +zero")
+            "flat +reference +8 +8 +8 +0 +\\(0\\.00, 0\\.00, 0\\.00\\) +zero"
+            "area: 0\\.5 m2 valid \\(0\\.5 m2 measured\\)")
   if(NOT out MATCHES "${pat}")
     message(FATAL_ERROR "unexpected build report (no '${pat}'):\n${out}")
   endif()
@@ -106,7 +107,7 @@ run(0 build --out ${WORK}/flat.json --bias zero --force ${WORK}/flat)
 
 # --- build: calibrated bias -----------------------------------------------------------------------
 run(0 build --out ${WORK}/rot.json ${WORK}/rot)
-if(NOT out MATCHES "rot +8 +8 +8 +0 +\\(5\\.00, -3\\.00, 2\\.00\\) +observable \\(conditioning 0\\.5")
+if(NOT out MATCHES "rot +reference +8 +8 +8 +0 +\\(5\\.00, -3\\.00, 2\\.00\\) +observable \\(conditioning 0\\.5")
   message(FATAL_ERROR "unexpected calibrated build report:\n${out}")
 endif()
 file(READ ${WORK}/rot.json map)
@@ -117,7 +118,8 @@ endif()
 
 # Diff: the two maps hold the same field (to the calibration's threshold) on 6 common cells.
 run(0 diff ${WORK}/flat.json ${WORK}/rot.json --png ${WORK}/diff.png)
-if(NOT out MATCHES "common cells: 6 of 6" OR NOT out MATCHES "Magnitude +6 +-?0\\.00[0-9] +0\\.00[0-9] ")
+if(NOT out MATCHES "common cells: 6 of 6 valid cells of A \\(6 where B is measured, 0 where B is interpolated\\)" OR
+   NOT out MATCHES "Magnitude +6 +-?0\\.00[0-9] +0\\.00[0-9] " OR NOT out MATCHES "Magnitude \\(B measured\\) +6 ")
   message(FATAL_ERROR "unexpected diff:\n${out}")
 endif()
 if(NOT EXISTS ${WORK}/diff.png)
@@ -139,6 +141,8 @@ expect_one_line_error("flat \\(reference poses\\): magnetometer bias NOT OBSERVA
 expect_no(${WORK}/e1.json)
 # A recording without the requested poses is named.
 run(1 build --out ${WORK}/e2.json --bias zero ${WORK}/flat ${WORK}/simonly)
+expect_one_line_error("simonly: no survey pose source: .* no reference poses")  # auto never takes truth
+run(1 build --out ${WORK}/e2.json --bias zero --poses reference ${WORK}/flat ${WORK}/simonly)
 expect_one_line_error("simonly: no reference poses")
 expect_no(${WORK}/e2.json)
 run(0 build --out ${WORK}/sim.json --bias zero --poses truth ${WORK}/simonly)

@@ -2,6 +2,8 @@
 
 #include <stdexcept>
 
+#include "mfm/map/survey_poses.hpp"
+
 namespace mfm::eval {
 
 namespace {
@@ -25,6 +27,36 @@ Eigen::Vector3d mean_field(const std::vector<map::FieldSample>& samples) {
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   for (const map::FieldSample& s : samples) sum += s.B_n_uT;
   return sum / static_cast<double>(samples.size());
+}
+
+Eigen::Vector3d map_mean_field(const map::MagneticMap& map) {
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  long n = 0;
+  const GridGeometry<double>& g = map.geometry();
+  for (int iy = 0; iy < g.ny; ++iy)
+    for (int ix = 0; ix < g.nx; ++ix)
+      if (map.view().cell_valid(ix, iy)) {
+        sum += map.view().cell_field_n_uT(ix, iy);
+        ++n;
+      }
+  if (n == 0) throw std::invalid_argument("map_mean_field: the map has no valid cell");
+  return sum / static_cast<double>(n);
+}
+
+std::vector<map::FieldSample> true_field_samples(const io::Recording& rec) {
+  if (rec.truth.size() < 2 || rec.truth_field_n_uT.empty())
+    throw std::invalid_argument("no truth.csv / truth_field.csv (the true field is known in simulated recordings only)");
+  // The simulator writes truth densely (100 Hz) and without gaps; a gap of a second is not bridged.
+  const map::PoseInterpolator truth(rec.truth, 1.0);
+  std::vector<map::FieldSample> out;
+  out.reserve(rec.truth_field_n_uT.size());
+  for (const io::Vec3Sample& f : rec.truth_field_n_uT) {
+    Eigen::Vector3d p;
+    Eigen::Quaterniond q;
+    if (truth.at(f.t_s, &p, &q) != map::PoseInterpolator::Status::kOk) continue;
+    out.push_back({f.t_s, p.head<2>(), f.v});
+  }
+  return out;
 }
 
 FieldPredictionResult evaluate_field_prediction(const map::MagneticMap& map, const std::vector<map::FieldSample>& test,

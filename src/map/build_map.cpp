@@ -29,8 +29,9 @@ MagneticMap build_map(const std::vector<SurveyRecording>& recordings, const Buil
     RecordingReport rr;
     rr.name = sr.name;
     rr.mag_samples = rec.mag_uT.size();
-    const std::vector<io::PoseSample> poses = survey_poses(rec, opt.poses, sr.name);
+    const std::vector<io::PoseSample> poses = survey_poses(rec, opt.poses, sr.name, &rr.pose_report);
     rr.poses = poses.size();
+    if (poses.size() >= 2) rep.survey_duration_s += poses.back().t_s - poses.front().t_s;
     try {
       if (opt.bias == BiasMode::kCalibrate) {
         const RecordingBias b = calibrate_recording_bias(poses, rec.mag_uT, opt.bias_options);
@@ -50,7 +51,7 @@ MagneticMap build_map(const std::vector<SurveyRecording>& recordings, const Buil
       rr.skipped_in_gap = fs.skipped_in_gap;
       pooled.insert(pooled.end(), fs.samples.begin(), fs.samples.end());
     } catch (const std::exception& e) {
-      throw std::runtime_error(sr.name + " (" + pose_source_name(opt.poses.source) + " poses): " + e.what());
+      throw std::runtime_error(sr.name + " (" + pose_source_name(rr.pose_report.source) + " poses): " + e.what());
     }
     rep.recordings.push_back(rr);
   }
@@ -71,7 +72,10 @@ MagneticMap build_map(const std::vector<SurveyRecording>& recordings, const Buil
   nlohmann::json prov;
   prov["tool"] = opt.tool;
   prov["recordings"] = names;
+  nlohmann::json sources = nlohmann::json::array();
+  for (const RecordingReport& rr : rep.recordings) sources.push_back(pose_source_name(rr.pose_report.source));
   prov["poses"] = pose_source_name(opt.poses.source);
+  prov["pose_sources"] = sources;  // per recording, kAuto resolved
   prov["bias"] = opt.bias == BiasMode::kCalibrate ? "calibrate" : "zero";
   if (opt.bias == BiasMode::kCalibrate) {
     const MagReference ref = opt.bias_options.calibration.reference;
@@ -85,6 +89,7 @@ MagneticMap build_map(const std::vector<SurveyRecording>& recordings, const Buil
   const GridGeometry<double>& g = map.geometry();
   rep.width_m = g.cell_m * g.nx;
   rep.depth_m = g.cell_m * g.ny;
+  rep.cell_area_m2 = g.cell_m * g.cell_m;
   if (report) *report = std::move(rep);
   return map;
 }

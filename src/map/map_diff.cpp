@@ -7,6 +7,24 @@ namespace mfm::map {
 
 namespace {
 constexpr int kEast = 0, kNorth = 1, kUp = 2;  // field components of a cell (ENU)
+MapDiffStats subset_stats(const MapDiff& d, std::uint8_t measured) {
+  MapDiffStats s;
+  std::vector<double> n, e, u, m;
+  for (std::size_t i = 0; i < d.b_measured.size(); ++i) {
+    if (d.b_measured[i] != measured) continue;
+    n.push_back(d.d_north_uT[i]);
+    e.push_back(d.d_east_uT[i]);
+    u.push_back(d.d_up_uT[i]);
+    m.push_back(d.d_magnitude_uT[i]);
+  }
+  s.cells = n.size();
+  s.north = eval::error_stats(n);
+  s.east = eval::error_stats(e);
+  s.up = eval::error_stats(u);
+  s.magnitude = eval::error_stats(m);
+  return s;
+}
+
 }  // namespace
 
 MapDiff compare_maps(const GridMapView<double>& a, const GridMapView<double>& b) {
@@ -46,7 +64,16 @@ MapDiff compare_maps(const MagneticMap& a, const MagneticMap& b) {
     if (oa.lat_deg != ob.lat_deg || oa.lon_deg != ob.lon_deg || oa.height_m != ob.height_m)
       throw std::invalid_argument("compare_maps: maps in different local frames (different geodetic origins)");
   }
-  return compare_maps(a.view(), b.view());
+  MapDiff d = compare_maps(a.view(), b.view());
+  d.b_measured.reserve(d.p_xy_m.size());
+  for (const Eigen::Vector2d& p : d.p_xy_m) {
+    int ix = 0, iy = 0;
+    const bool in = b.geometry().cell_of(p, &ix, &iy);
+    d.b_measured.push_back(in && b.sample_count(ix, iy) > 0 ? 1 : 0);
+  }
+  d.measured = subset_stats(d, 1);
+  d.interpolated = subset_stats(d, 0);
+  return d;
 }
 
 MapDiff compare_map_to_field(const MagneticMap& map, const FieldFunction& true_field_n_uT) {

@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
+#include <utility>
 
 namespace mfm::map {
 
@@ -13,6 +15,7 @@ struct SourceName {
   const char* name;
 };
 constexpr SourceName kSourceNames[] = {
+    {PoseSource::kAuto, "auto"},
     {PoseSource::kReference, "reference"},
     {PoseSource::kTruth, "truth"},
     {PoseSource::kLandmarks, "landmarks"},
@@ -23,7 +26,39 @@ bool finite_pose(const io::PoseSample& p) {
   return std::isfinite(p.t_s) && p.p_n_m.allFinite() && p.q_b_n.coeffs().allFinite();
 }
 
+double median_of(std::vector<double> v) {
+  v.erase(std::remove_if(v.begin(), v.end(), [](double x) { return !std::isfinite(x); }), v.end());
+  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
+  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
+double max_of(const std::vector<double>& v) {
+  double m = std::numeric_limits<double>::quiet_NaN();
+  for (double x : v)
+    if (std::isfinite(x) && !(x <= m)) m = x;
+  return m;
+}
+
+void fill_sigmas(const std::vector<double>& sigma_m, const std::vector<double>& heading_sigma_rad, SurveyPoseReport* r) {
+  r->sigma_median_m = median_of(sigma_m);
+  r->sigma_max_m = max_of(sigma_m);
+  r->heading_sigma_median_rad = median_of(heading_sigma_rad);
+  r->heading_sigma_max_rad = max_of(heading_sigma_rad);
+}
+
 }  // namespace
+
+PoseSource resolve_pose_source(const io::Recording& rec, PoseSource source, const std::string& recording_name) {
+  if (source != PoseSource::kAuto) return source;
+  if (!rec.foot_imu.empty() && rec.landmarks.size() >= 2) return PoseSource::kFoot;
+  if (rec.landmarks.size() >= 2) return PoseSource::kLandmarks;
+  if (!rec.reference_poses.empty()) return PoseSource::kReference;
+  throw std::runtime_error(recording_name + ": no survey pose source: no foot IMU with 2 control points, " +
+                           std::to_string(rec.landmarks.size()) +
+                           " landmark(s) (landmarks.csv; 2 needed), no reference poses (reference_poses.csv)");
+}
 
 std::string pose_source_name(PoseSource source) {
   for (const SourceName& s : kSourceNames)
@@ -47,33 +82,68 @@ PoseSource parse_pose_source(const std::string& name) {
 }
 
 std::vector<io::PoseSample> survey_poses(const io::Recording& rec, const SurveyPoseOptions& options,
-                                         const std::string& recording_name) {
-  switch (options.source) {
+                                         const std::string& recording_name, SurveyPoseReport* report) {
+  SurveyPoseReport r;
+  r.source = resolve_pose_source(rec, options.source, recording_name);
+  std::vector<io::PoseSample> poses;
+  switch (r.source) {
+    case PoseSource::kAuto:  // resolved above
+      throw std::logic_error("survey_poses: unresolved pose source");
     case PoseSource::kReference:
       if (rec.reference_poses.empty())
         throw std::runtime_error(recording_name + ": no reference poses (reference_poses.csv) for --poses reference");
-      return rec.reference_poses;
+      poses = rec.reference_poses;
+      break;
     case PoseSource::kTruth:
       if (rec.truth.empty())
         throw std::runtime_error(recording_name + ": no truth poses (truth.csv; a simulation check) for --poses truth");
-      return rec.truth;
-    case PoseSource::kLandmarks:
+      poses = rec.truth;
+      break;
+    case PoseSource::kLandmarks: {
       if (rec.landmarks.size() < 2)
         throw std::runtime_error(recording_name + ": " + std::to_string(rec.landmarks.size()) +
                                  " landmark(s) (landmarks.csv); --poses landmarks needs at least 2");
+      SmoothedTrack t;
       try {
-        return smoothed_poses(smooth_recording(rec, options.landmarks, options.landmarks_pdr));
+        t = smooth_recording(rec, options.landmarks, options.landmarks_pdr);
       } catch (const std::invalid_argument& e) {
         throw std::runtime_error(recording_name + ": --poses landmarks: " + e.what());
       }
-    case PoseSource::kFoot:
+      r.control_points = t.landmarks.size();
+      for (const LandmarkFit& l : t.landmarks)
+        if (l.flagged) r.flagged.push_back({l.t_s, l.p_n_m, l.residual_m.norm()});
+      r.residual_rms_m = t.rms_residual_m;
+      std::vector<double> sig, hsig;
+      for (const SmoothedEpoch& e : t.epochs) {
+        sig.push_back(e.sigma_m);
+        hsig.push_back(e.heading_sigma_rad);
+      }
+      fill_sigmas(sig, hsig, &r);
+      poses = smoothed_poses(t);
+      break;
+    }
+    case PoseSource::kFoot: {
+      PposResult p;
       try {
-        return ppos_poses(rec, options.foot, recording_name).poses;
+        p = ppos_poses(rec, options.foot, recording_name);
       } catch (const std::invalid_argument& e) {
         throw std::runtime_error(recording_name + ": --poses foot: " + e.what());
       }
+      r.control_points = p.control_points.size();
+      double ss = 0;
+      for (std::size_t i = 0; i < p.control_points.size(); ++i) {
+        ss += p.control_points[i].residual_m.squaredNorm();
+        const PposControlPoint& c = p.control_points[i];
+        if (c.flagged) r.flagged.push_back({c.t_s, c.p_n_m, c.residual_m.norm()});
+      }
+      if (!p.control_points.empty()) r.residual_rms_m = std::sqrt(ss / double(p.control_points.size()));
+      fill_sigmas(p.sigma_m, p.heading_sigma_rad, &r);
+      poses = std::move(p.poses);
+      break;
+    }
   }
-  throw std::invalid_argument("survey_poses: unknown pose source");
+  if (report) *report = std::move(r);
+  return poses;
 }
 
 PoseInterpolator::PoseInterpolator(const std::vector<io::PoseSample>& poses, double max_gap_s)

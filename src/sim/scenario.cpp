@@ -253,7 +253,7 @@ void write_scenario(const ScenarioOptions& opt, const fs::path& out_dir, bool ov
   };
   std::vector<Job> jobs;
   if (opt.include_survey) {
-    Rng r = Rng::stream(opt.seed, 100);
+    Rng r = Rng::stream(opt.survey_seed != 0 ? opt.survey_seed : opt.seed, 100);
     SurveyRoute sr = survey_route(world.floor, opt.lane_spacing_m);
     RecordingSpec spec{"survey", &phone_profile(opt.survey_phone), true, sr.control_points_m, 0.05};
     WalkerParams w = random_walker(r);
@@ -272,6 +272,7 @@ void write_scenario(const ScenarioOptions& opt, const fs::path& out_dir, bool ov
   scen["format"] = "mfm-scenario";
   scen["format_version"] = 1;
   scen["seed"] = opt.seed;
+  if (opt.survey_seed != 0) scen["survey_seed"] = opt.survey_seed;
   scen["generator"] = std::string("mfm_sim ") + kVersionString;
   scen["floor"] = {{"outline_m", {world.floor.outline.x0_m, world.floor.outline.y0_m, world.floor.outline.x1_m, world.floor.outline.y1_m}},
                    {"corridor_m", {world.floor.corridor.x0_m, world.floor.corridor.y0_m, world.floor.corridor.x1_m, world.floor.corridor.y1_m}},

@@ -90,6 +90,30 @@ TEST(MapDiff, KnownPerCellDifferencesGiveTheirStatistics) {
   EXPECT_EQ(d.up.max, 0.0);
 }
 
+// Cells of B that hold survey samples and cells that Eq. 6 filled are scored apart.
+TEST(MapDiff, MeasuredAndInterpolatedCellsOfBAreScoredApart) {
+  const auto g = grid(0, 0, 1.0, 5, 2);
+  MagneticMap a(g), b(g);
+  for (int i = 0; i < 10; ++i) {
+    const int ix = i % 5, iy = i / 5;
+    a.set_cell(ix, iy, Eigen::Vector3d(0, 20, -40));
+    const bool measured = ix < 2;  // 4 measured cells off by 1 uT north, 6 interpolated off by 3 uT
+    b.set_cell(ix, iy, Eigen::Vector3d(0, 20 + (measured ? 1.0 : 3.0), -40), measured ? 5 : 0, measured ? 0.5 : 0.0);
+  }
+  const auto d = mfm::map::compare_maps(a, b);
+  ASSERT_EQ(d.b_measured.size(), 10u);
+  EXPECT_EQ(d.measured.cells, 4u);
+  EXPECT_EQ(d.interpolated.cells, 6u);
+  EXPECT_NEAR(d.measured.north.rms, 1.0, 1e-12);
+  EXPECT_NEAR(d.interpolated.north.rms, 3.0, 1e-12);
+  EXPECT_NEAR(d.north.rms, std::sqrt((4 * 1.0 + 6 * 9.0) / 10), 1e-12);
+  for (std::size_t i = 0; i < d.p_xy_m.size(); ++i) EXPECT_EQ(d.b_measured[i] != 0, d.p_xy_m[i].x() < 1.5);
+  // A bare view has no sample counts: no split.
+  const auto dv = mfm::map::compare_maps(a.view(), b.view());
+  EXPECT_TRUE(dv.b_measured.empty());
+  EXPECT_EQ(dv.measured.cells + dv.interpolated.cells, 0u);
+}
+
 TEST(MapDiff, DifferentGridsCompareAtTheReferenceCellCentresInsideB) {
   // A: centres x 0..4, y 0..3 (1 m cells). B: finer and shifted, centres x 0.5..3.5, y -0.25..3.25,
   // so A's centres inside B's hull are x in {1, 2, 3}, y in {0, 1, 2, 3}: 12 cells. B's field is

@@ -132,6 +132,32 @@ TEST(Ppos, DisplacedControlPointIsFlagged) {
   EXPECT_LT(e.rms_m, 0.3);
 }
 
+// The survey-pose entry point picks P-POS for a recording with a foot IMU and control points, and
+// reports the control points, the flagged one (time, point, residual) and the pose sigmas.
+TEST(Ppos, AutoSourceReportsControlPointsAndSigmas) {
+  PposWalk w(2, 31, 25.0);
+  const std::size_t j = w.rec.landmarks.size() / 2;
+  w.rec.landmarks[j].p_n_m += Eigen::Vector2d(1.2, -1.6);
+  mfm::map::SurveyPoseOptions o;  // kAuto
+  mfm::map::SurveyPoseReport rep;
+  const auto poses = mfm::map::survey_poses(w.rec, o, "walk", &rep);
+  EXPECT_EQ(rep.source, mfm::map::PoseSource::kFoot);
+  EXPECT_GT(poses.size(), 1000u);
+  EXPECT_EQ(rep.control_points, w.rec.landmarks.size());
+  ASSERT_EQ(rep.flagged.size(), 1u);
+  EXPECT_EQ(rep.flagged[0].t_s, w.rec.landmarks[j].t_s);
+  EXPECT_GT(rep.flagged[0].residual_m, 1.0);
+  EXPECT_TRUE(std::isfinite(rep.residual_rms_m));
+  EXPECT_GT(rep.sigma_median_m, 0.0);
+  EXPECT_LE(rep.sigma_median_m, rep.sigma_max_m);
+  EXPECT_LT(rep.sigma_max_m, 1.0);
+  EXPECT_GT(rep.heading_sigma_median_rad, 0.0);
+  EXPECT_LE(rep.heading_sigma_median_rad, rep.heading_sigma_max_rad);
+  // Without the foot IMU the same recording falls back to the landmarks.
+  w.rec.foot_imu.clear();
+  EXPECT_EQ(mfm::map::resolve_pose_source(w.rec, mfm::map::PoseSource::kAuto, "walk"), mfm::map::PoseSource::kLandmarks);
+}
+
 TEST(Ppos, RefusesUnusableInputNamingTheRecording) {
   PposWalk w(2, 31, 40.0);
   mfm::io::Recording no_foot = w.rec;

@@ -155,7 +155,14 @@ TEST(BuildMap, SimulatedWalkMatchesTrueField) {
 
 TEST(BuildMap, ErrorsNameTheRecording) {
   const SimulatedWalk s = simulate(2, phone_profile("pixel2"));
-  mfm::map::BuildMapOptions o;  // reference poses: the simulation has none
+  mfm::map::BuildMapOptions o;  // auto: a test walk has no foot IMU, landmarks or reference poses
+  try {
+    (void)mfm::map::build_map({{"walkA", s.rec}}, o);
+    FAIL() << "no error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("walkA: no survey pose source"), std::string::npos) << e.what();
+  }
+  o.poses.source = mfm::map::PoseSource::kReference;
   try {
     (void)mfm::map::build_map({{"walkA", s.rec}}, o);
     FAIL() << "no error";

@@ -47,6 +47,7 @@ struct SurveyRecording {
 struct RecordingReport {
   std::string name;
   std::size_t poses = 0;                 ///< survey poses of the source
+  SurveyPoseReport pose_report;          ///< the source used, control points, flagged points, pose sigmas
   std::size_t mag_samples = 0;           ///< magnetometer samples of the recording
   std::size_t field_samples = 0;         ///< of those, turned into field samples
   std::size_t skipped_outside_span = 0;  ///< outside the poses' span
@@ -62,6 +63,11 @@ struct BuildMapReport {
   RasterStats cells;
   double width_m = 0, depth_m = 0;  ///< of the grid's footprint (nx * cell, ny * cell)
   double area_m2() const { return width_m * depth_m; }
+  double cell_area_m2 = 0;          ///< area of one cell
+  /// Area of the valid (measured + interpolated) and of the measured cells [m2].
+  double valid_area_m2() const { return cell_area_m2 * (cells.measured_cells + cells.interpolated_cells); }
+  double measured_area_m2() const { return cell_area_m2 * cells.measured_cells; }
+  double survey_duration_s = 0;     ///< sum over the recordings of their poses' time span [s]
 };
 
 /// Builds the map of one floor from survey recordings (their fields pooled into one grid).

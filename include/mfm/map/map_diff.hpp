@@ -5,6 +5,7 @@
 
 #include <Eigen/Core>
 #include <cstddef>
+#include <cstdint>
 #include <vector>
 
 #include "mfm/eval/stats.hpp"
@@ -12,6 +13,12 @@
 #include "mfm/map/magnetic_map.hpp"
 
 namespace mfm::map {
+
+/// Error statistics of the four components over a set of cells.
+struct MapDiffStats {
+  std::size_t cells = 0;
+  eval::ErrorStats north, east, up, magnitude;
+};
 
 /// Differences of map B against map A, B - A [uT], on their common cells: the valid cell centres
 /// of A at which B's bilinear lookup (Eq. 20) is Ok. The grids may differ in origin, size and cell.
@@ -32,6 +39,13 @@ struct MapDiff {
   std::vector<double> d_east_uT;
   std::vector<double> d_up_uT;
   std::vector<double> d_magnitude_uT;
+
+  /// Per common cell: 1 if B's cell containing the point holds survey samples (measured), 0 if B's
+  /// value there comes from the empty-cell interpolation (Eq. 6) only. Filled by the MagneticMap
+  /// overloads (a bare view has no sample counts: then empty, and the two subsets below are empty).
+  std::vector<std::uint8_t> b_measured;
+  MapDiffStats measured;      ///< the common cells where B is measured
+  MapDiffStats interpolated;  ///< the common cells where B is interpolated
 };
 
 /// Compares map B against map A (the grids are taken to be in the same ENU frame).

@@ -59,6 +59,10 @@ struct ScenarioOptions {
   std::vector<std::string> test_phones{"pixel2", "pixel3", "mi8", "mate20", "oneplus6t", "galaxy_s6", "galaxy_s10", "honor_v10"};
   int tests_per_phone = 2;
   std::string survey_phone = "pixel2";
+  /// Seed of the survey walk (walker, sensor noise and biases); 0: `seed`. The floor and its field
+  /// always come from `seed`, so surveys with different survey seeds (and phones) walk one field:
+  /// the paper's Table I (maps of one floor from different phones).
+  std::uint64_t survey_seed = 0;
   bool include_survey = true;       ///< write the survey walk (the longest part by far)
   double lane_spacing_m = 1.8;
   double truth_map_cell_m = 0.3;    ///< cell of the true-field map written beside the recordings
