@@ -198,7 +198,8 @@ class GridMapView {
     const Scalar wx[kCorners] = {Scalar(1) - fx, fx};
     const Scalar wy[kCorners] = {Scalar(1) - fy, fy};
     const bool want_gradient = dB_dxy != nullptr;
-    Vec3 corner[kCorners][kCorners];
+    // Value-initialised: GCC 12 at -O3 cannot see that every corner read was written (-Wmaybe-uninitialized).
+    Vec3 corner[kCorners][kCorners] = {{Vec3::Zero(), Vec3::Zero()}, {Vec3::Zero(), Vec3::Zero()}};
     for (int cx = kLo; cx <= kHi; ++cx) {
       for (int cy = kLo; cy <= kHi; ++cy) {
         const bool in_value = wx[cx] != Scalar(0) && wy[cy] != Scalar(0);

@@ -1,0 +1,743 @@
+#pragma once
+/// @file matcher.hpp
+/// Magnetic field matching of an observed profile (mag_profile.hpp, Eq. 17) against the grid map
+/// (grid_map.hpp): the candidate-trajectory search (Eqs. 18-21 and DTW, dtw.hpp), a Gauss-Newton
+/// refinement of the best candidate, and the adaptive noise of the resulting position fix
+/// (Eqs. 23-29) for the integration (Eq. 22).
+///
+/// Frames and signs. n is ENU; positions are (x east, y north) [m]; fields in uT. A candidate is
+/// xi = [dx, dy, dtheta]: translation [m] and rotation [rad] about the vertical, positive
+/// counter-clockwise seen from above (an ENU yaw increment, as rotation_about_up()). With
+/// q_j = r_j - r_0 the PDR position of profile point j relative to the first point,
+///   Eq. 18:  r'_j = R(dtheta) q_j + r_0 + [dx, dy],   R = the 2 x 2 block of rotation_about_up;
+///   Eq. 19:  C'_b_n,j = R3(dtheta) C_b_n,j,            R3 = rotation_about_up(dtheta);
+///   Eq. 20:  B_n,j = map.lookup(r'_j) (bilinear);
+///   Eq. 21:  m_ref_b,j = C'_b_n,j^T B_n,j (reference field in each point's body frame).
+/// The paper writes xi = [dn, de, dtheta] in (north, east) coordinates with the 2-D rotation
+/// acting on (n, e); there a positive dtheta turns north towards east (clockwise from above), so
+/// its dtheta is the negative of ours; Eq. 29 below is rederived for (x, y) = (east, north).
+///
+/// Differential profile. The observed profile holds raw body-frame samples m_b,j = C_n_b,j B_n,j
+/// + b_b + noise with a bias b_b constant in the body frame; both the observed and the reference
+/// profiles are made differential in the body frame (MagDifferentialMode) so that b_b cancels,
+/// then compared by DTW (Sakoe-Chiba band, dtw.hpp). The candidate's score is the normalised DTW
+/// cost [uT^2 per path cell]; the lower the better. The reference is the interpolant at each
+/// point's mean position; the paper's "averaging" of the observed profile is the binning of
+/// mag_profile.hpp, the reference is not smoothed further.
+///
+/// Search. Candidates form a regular grid: translations -nt..nt steps of translation_step_m in x
+/// and y, rotations -nr..nr steps of rotation_step_rad, with the half-widths from the PDR position
+/// covariance and heading sigma (MatchParams). Candidate index i = (itheta * n_t + iy) * n_t + ix
+/// (n_t = 2 nt + 1). score_candidate() is const and uses only the caller's workspace, so index
+/// ranges can be scored on several threads (one workspace each; threads live in the library, not
+/// here). search() scores a range; merge_search_results() combines partial results so that the
+/// outcome is the same for any split: the best is the lowest score, ties to the lowest index.
+/// A candidate with too few points on valid map cells (min_valid_fraction) is skipped. Early
+/// abandon (dtw.hpp) uses the range's running second-best score as the threshold: an abandoned
+/// candidate is provably worse than two others, so best and second-best do not depend on it.
+/// The second-best score is the runner-up over all other candidates, neighbours of the best
+/// included (a measure of the score's sharpness, not of a separate ambiguous match).
+///
+/// Refinement. Gauss-Newton on xi from the best candidate, minimising the sum over the profile of
+/// |d_obs,j - d_ref,j(xi)|^2, the point-by-point squared difference of the differential profiles
+/// (no DTW), with the analytic Jacobian: d m_ref_b,j / d xi = C_n_b,j (dR3^T/dtheta B_n e_3^T
+/// + R3^T dB_n/dxy dr'_j/dxi), dB_n/dxy from GridMapView::lookup (Eqs. 27-28) and
+///   Eq. 29 (ENU):  dr'_j/dxi = [1 0 -s qx - c qy; 0 1 c qx - s qy],  c, s = cos, sin(dtheta).
+/// The term dR3^T/dtheta B_n, the turn of the reference field into the rotated body frame, is not
+/// in the paper's Jacobian (its Eq. 26 is in n); it is included here. The step stops when it is
+/// small, when it would leave the valid map, or when it would raise the cost (keeping the previous
+/// xi).
+///
+/// Noise (Eqs. 23-26). H stacks per profile point the n-frame block H_j = dB_n/dxy dr'_j/dxi
+/// (Eq. 26, 3 x 3). sigma0 = sqrt(sum_j |e_j|^2 / k) over the k residual vectors e_j of the
+/// refined differential profiles: the RMS form (NOTES.md; Eq. 24 as printed has no square),
+/// taken on the bias-free differential profiles because the n-frame residual of Eq. 24 would hold
+/// the magnetometer bias. For white sample noise a successive difference has twice the variance of
+/// a sample; no correction is made, so sigma0 is conservative by up to sqrt(2). sigma0 is floored
+/// at sigma0_floor_uT (the magnetometer's noise). The covariance of xi is (H^T H)^-1 sigma0^2
+/// (Eq. 23 as printed has a transpose and sigma0 unsquared; NOTES.md). Directions of H^T H whose
+/// eigenvalue is below min_information get the variance unobservable_variance instead and the
+/// status is NotObservable: a flat field gives a huge, finite covariance, never a confident fix.
+///
+/// Core header: fixed-size Eigen and std::array storage, no allocation, exceptions, I/O or threads.
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+
+#include <Eigen/Core>
+#include <Eigen/Eigenvalues>
+
+#include "mfm/dtw.hpp"
+#include "mfm/frames.hpp"
+#include "mfm/grid_map.hpp"
+#include "mfm/heading_prior.hpp"
+#include "mfm/mag_profile.hpp"
+#include "mfm/types.hpp"
+
+namespace mfm {
+
+namespace match {
+/// Offsets of xi = [dx, dy, dtheta].
+constexpr int kDx = 0, kDy = 1, kDtheta = 2, kXiDim = 3;
+/// Fewest profile points a candidate must keep on the map (two differences at least).
+constexpr int kMinUsablePoints = 3;
+}  // namespace match
+
+/// How the body-frame profiles are made differential before they are compared.
+enum class MagDifferentialMode {
+  Successive,   ///< d_j = m_j - m_{j-1}, j = 1..k-1 (k - 1 vectors)
+  MeanRemoved,  ///< d_j = m_j - mean(m), j = 0..k-1 (k vectors)
+  None          ///< d_j = m_j: the raw body-frame field, bias included (for comparison only)
+};
+
+template <class Scalar_>
+struct MatchParams {
+  using Scalar = Scalar_;
+  /// Search half-widths: translation clamp(k_sigma sqrt(lambda_max(P_xy)), min, max), rotation
+  /// clamp(k_sigma heading_sigma, min, max).
+  Scalar k_sigma = Scalar(3);
+  Scalar min_halfwidth_m = Scalar(1);
+  Scalar max_halfwidth_m = Scalar(10);
+  Scalar translation_step_m = Scalar(0.3);  ///< one map cell
+  Scalar min_rotation_halfwidth_rad = Scalar(2) * kDegToRad<Scalar>;
+  Scalar max_rotation_halfwidth_rad = Scalar(20) * kDegToRad<Scalar>;
+  Scalar rotation_step_rad = Scalar(1) * kDegToRad<Scalar>;
+  /// Sakoe-Chiba half-width as a fraction of the compared sequences' length (rounded up).
+  Scalar dtw_band_fraction = Scalar(0.15);
+  MagDifferentialMode differential = MagDifferentialMode::Successive;
+  /// Fraction of the profile points that must lie on valid map cells, else the candidate is
+  /// skipped (1: every point). Points off the map are left out of both sequences.
+  Scalar min_valid_fraction = Scalar(1);
+  int min_points = 10;        ///< fewer profile points: ProfileTooShort
+  bool early_abandon = true;  ///< abandon hopeless candidates in search() (never changes the result)
+
+  int gn_max_iterations = 5;                         ///< Gauss-Newton iterations at most (0: no refinement)
+  Scalar gn_step_tol_m = Scalar(1e-3);               ///< stop once |d(dx, dy)| is below this [m] ...
+  Scalar gn_step_tol_rad = Scalar(1e-4);             ///< ... and |d dtheta| below this [rad]
+
+  Scalar sigma0_floor_uT = Scalar(1);                ///< lower bound of sigma0 (magnetometer noise) [uT]
+  /// Smallest eigenvalue of H^T H (Eq. 26's H) still taken as observable [uT^2/m^2; the
+  /// rotation's direction mixes in uT^2/rad^2].
+  Scalar min_information = Scalar(1);
+  /// Variance given to unobservable directions of xi [m^2 (rad^2 along dtheta)].
+  Scalar unobservable_variance = Scalar(1e4);
+
+  /// True if every step, width, fraction and threshold is positive (or in range) and finite.
+  bool is_valid() const {
+    using std::isfinite;
+    const auto pos = [](Scalar v) { return v > Scalar(0) && isfinite(v); };
+    return pos(k_sigma) && pos(min_halfwidth_m) && pos(max_halfwidth_m) && min_halfwidth_m <= max_halfwidth_m &&
+           pos(translation_step_m) && min_rotation_halfwidth_rad >= Scalar(0) &&
+           isfinite(min_rotation_halfwidth_rad) && isfinite(max_rotation_halfwidth_rad) &&
+           min_rotation_halfwidth_rad <= max_rotation_halfwidth_rad && pos(rotation_step_rad) &&
+           dtw_band_fraction >= Scalar(0) && isfinite(dtw_band_fraction) && min_valid_fraction > Scalar(0) &&
+           min_valid_fraction <= Scalar(1) && min_points >= match::kMinUsablePoints && gn_max_iterations >= 0 &&
+           gn_step_tol_m >= Scalar(0) && gn_step_tol_rad >= Scalar(0) && pos(sigma0_floor_uT) &&
+           pos(min_information) && pos(unobservable_variance);
+  }
+};
+
+enum class MatchStatus {
+  Ok,
+  ProfileTooShort,   ///< fewer than MatchParams::min_points profile points
+  NoValidCandidate,  ///< every candidate left the valid map (or none was searched)
+  NotObservable,     ///< a fix was found but H^T H is (nearly) singular: its covariance is inflated
+  InvalidInput       ///< invalid parameters, non-finite profile values, or too many candidates
+};
+
+/// Outcome of score_candidate().
+enum class CandidateStatus {
+  Scored,     ///< score is the normalised DTW cost
+  LeftMap,    ///< too few points on valid map cells: skipped, score +inf
+  Abandoned,  ///< on the map but abandoned early (worse than the threshold), score +inf
+  BadIndex    ///< index outside [0, candidate_count()), or the matcher is not prepared
+};
+
+template <class Scalar>
+struct CandidateScore {
+  CandidateStatus status = CandidateStatus::BadIndex;
+  Scalar score = std::numeric_limits<Scalar>::infinity();
+};
+
+/// Partial result of a search over a range of candidates.
+template <class Scalar>
+struct MatchSearchResult {
+  int best_index = -1;                                          ///< -1: none scored
+  Scalar best_score = std::numeric_limits<Scalar>::infinity();
+  Scalar second_score = std::numeric_limits<Scalar>::infinity();  ///< best score of all other candidates
+  int evaluated = 0;  ///< candidates on the valid map (scored or abandoned)
+  int skipped = 0;    ///< candidates that left the valid map
+  /// Of the evaluated, those abandoned early. Informative only: unlike every other field it
+  /// depends on how the range was split (the threshold is each piece's running second-best).
+  int abandoned = 0;
+};
+
+namespace detail {
+/// Strict order of (score, index): lower score first, then lower index; no candidate (-1) last.
+template <class Scalar>
+bool match_better(Scalar score_a, int index_a, Scalar score_b, int index_b) {
+  if (index_b < 0) return index_a >= 0;
+  if (index_a < 0) return false;
+  if (score_a < score_b) return true;
+  if (score_b < score_a) return false;
+  return index_a < index_b;
+}
+}  // namespace detail
+
+/// Combines the results of two disjoint candidate ranges. Associative and commutative (apart from
+/// the informative `abandoned` count, which is summed): merging the pieces of any split of a range
+/// in any order gives the result of searching the whole range at once.
+template <class Scalar>
+MatchSearchResult<Scalar> merge_search_results(const MatchSearchResult<Scalar>& a, const MatchSearchResult<Scalar>& b) {
+  MatchSearchResult<Scalar> r;
+  const bool a_wins = detail::match_better(a.best_score, a.best_index, b.best_score, b.best_index);
+  const MatchSearchResult<Scalar>& win = a_wins ? a : b;
+  const MatchSearchResult<Scalar>& lose = a_wins ? b : a;
+  r.best_index = win.best_index;
+  r.best_score = win.best_score;
+  r.second_score = std::min(std::min(win.second_score, lose.second_score), lose.best_score);
+  r.evaluated = a.evaluated + b.evaluated;
+  r.skipped = a.skipped + b.skipped;
+  r.abandoned = a.abandoned + b.abandoned;
+  return r;
+}
+
+/// Adds one scored candidate to a partial result (scored candidates only; +inf scores count).
+template <class Scalar>
+void add_scored_candidate(MatchSearchResult<Scalar>& r, int index, Scalar score) {
+  if (detail::match_better(score, index, r.best_score, r.best_index)) {
+    if (r.best_index >= 0) r.second_score = std::min(r.second_score, r.best_score);
+    r.best_index = index;
+    r.best_score = score;
+  } else {
+    r.second_score = std::min(r.second_score, score);
+  }
+}
+
+/// The matching's answer.
+template <class Scalar>
+struct MatchResult {
+  using Mat2 = Eigen::Matrix<Scalar, 2, 2>;
+  MatchStatus status = MatchStatus::InvalidInput;
+  /// Matched position of the last profile point (the current position fix) and of the first
+  /// [m, x east, y north]; t_last_s is the time of the last point's middle sample [s].
+  Vec2<Scalar> p_last_xy_m = Vec2<Scalar>::Zero();
+  Vec2<Scalar> p_first_xy_m = Vec2<Scalar>::Zero();
+  Scalar t_last_s = Scalar(0);
+  Vec3<Scalar> xi = Vec3<Scalar>::Zero();       ///< refined [dx, dy] [m], dtheta [rad]
+  Vec3<Scalar> xi_grid = Vec3<Scalar>::Zero();  ///< best grid candidate before refinement
+  int best_index = -1;
+  Scalar best_score = std::numeric_limits<Scalar>::infinity();    ///< normalised DTW cost [uT^2]
+  Scalar second_score = std::numeric_limits<Scalar>::infinity();
+  int candidate_count = 0;
+  int candidates_evaluated = 0;
+  int candidates_skipped = 0;
+  int candidates_abandoned = 0;  ///< informative (see MatchSearchResult::abandoned)
+  Scalar translation_halfwidth_m = Scalar(0);
+  Scalar rotation_halfwidth_rad = Scalar(0);
+  int gn_iterations = 0;               ///< accepted Gauss-Newton steps
+  Scalar rms_before_uT = Scalar(0);    ///< RMS differential residual at the grid candidate [uT]
+  Scalar sigma0_raw_uT = Scalar(0);    ///< RMS differential residual at xi, before the floor [uT]
+  Scalar sigma0_uT = Scalar(0);        ///< sigma0 used (floored) [uT]
+  int residual_count = 0;              ///< k, residual vectors behind sigma0
+  /// Eigenvalues of H^T H, ascending [uT^2/m^2, mixed with uT^2/rad^2].
+  Vec3<Scalar> information_eigenvalues = Vec3<Scalar>::Zero();
+  Scalar condition_number = std::numeric_limits<Scalar>::infinity();  ///< largest / smallest eigenvalue
+  Mat3<Scalar> P_xi = Mat3<Scalar>::Zero();  ///< covariance of xi (Eq. 23)
+  /// The 2 x 2 translation block of P_xi: the MFM position noise of Eq. 22 [m^2].
+  Mat2 R_xy_m2 = Mat2::Zero();
+  /// Covariance of p_last_xy_m itself, A P_xi A^T with A = dr'_last/dxi: also holds the rotation's
+  /// lever arm over the profile [m^2].
+  Mat2 R_last_xy_m2 = Mat2::Zero();
+};
+
+/// Scratch storage of one scoring thread.
+template <class Scalar, int PointCapacity>
+struct MatchWorkspace {
+  DtwWorkspace<Scalar, PointCapacity> dtw;
+  std::array<Vec3<Scalar>, PointCapacity> obs_points{};  ///< observed body fields of the used points
+  std::array<Vec3<Scalar>, PointCapacity> ref_points{};  ///< reference body fields of the used points
+  std::array<Vec3<Scalar>, PointCapacity> obs_seq{};     ///< differential observed sequence
+  std::array<Vec3<Scalar>, PointCapacity> ref_seq{};     ///< differential reference sequence
+  std::array<Mat3<Scalar>, PointCapacity> ref_jac{};     ///< d ref_points / d xi
+  std::array<Mat3<Scalar>, PointCapacity> seq_jac{};     ///< d ref_seq / d xi
+  std::array<int, PointCapacity> used{};                 ///< profile indices of the used points
+};
+
+/// The matcher of one profile against one map. prepare() copies the profile and sets up the
+/// candidate grid; afterwards every method is const (safe to call concurrently with separate
+/// workspaces). The map's storage must outlive the matcher's use.
+template <class Scalar_, int PointCapacity = 64>
+class MagMatcher {
+ public:
+  using Scalar = Scalar_;
+  using Vec2 = mfm::Vec2<Scalar>;
+  using Vec3 = mfm::Vec3<Scalar>;
+  using Mat3 = mfm::Mat3<Scalar>;
+  using Mat2 = Eigen::Matrix<Scalar, 2, 2>;
+  using Mat23 = Eigen::Matrix<Scalar, 2, 3>;
+  using Mat32 = Eigen::Matrix<Scalar, 3, 2>;
+  using Workspace = MatchWorkspace<Scalar, PointCapacity>;
+  using Point = MagProfilePoint<Scalar>;
+  static_assert(PointCapacity >= match::kMinUsablePoints, "MagMatcher needs room for a few points");
+  static constexpr int kPointCapacity = PointCapacity;
+  /// Largest candidate grid accepted by prepare().
+  static constexpr std::int64_t kMaxCandidates = std::int64_t(1) << 28;
+
+  /// Sets up a match: `points[0..count-1]` (oldest first; if count exceeds PointCapacity, the
+  /// newest PointCapacity are used), the map, the PDR position covariance P_xy_m2 [m^2] and heading
+  /// sigma [rad] that set the search half-widths (non-finite values give the largest ones).
+  /// Returns Ok, ProfileTooShort or InvalidInput.
+  MatchStatus prepare(const GridMapView<Scalar>& map, const Point* points, int count, const Mat2& P_xy_m2,
+                      Scalar heading_sigma_rad, const MatchParams<Scalar>& params) {
+    using std::ceil;
+    using std::floor;
+    using std::isfinite;
+    using std::sqrt;
+    map_ = map;
+    params_ = params;
+    k_ = 0;
+    count_ = 0;
+    status_ = MatchStatus::InvalidInput;
+    if (!params.is_valid() || (count > 0 && points == nullptr)) return status_;
+    if (count < params.min_points) return status_ = MatchStatus::ProfileTooShort;
+    const int first = count > PointCapacity ? count - PointCapacity : 0;
+    const int k = count - first;
+    for (int j = 0; j < k; ++j) {
+      const Point& pt = points[first + j];
+      if (!pt.p_xy_m.allFinite() || !pt.C_b_n.allFinite() || !pt.m_b_uT.allFinite()) return status_;
+    }
+    r0_ = points[first].p_xy_m;
+    for (int j = 0; j < k; ++j) {
+      const Point& pt = points[first + j];
+      q_[static_cast<std::size_t>(j)] = pt.p_xy_m - r0_;
+      C_n_b_[static_cast<std::size_t>(j)] = pt.C_b_n.transpose();
+      m_obs_[static_cast<std::size_t>(j)] = pt.m_b_uT;
+    }
+    t_last_s_ = points[count - 1].t_mid_s;
+    k_ = k;
+    n_obs_full_ = differential(params_.differential, m_obs_.data(), k_, obs_full_.data());
+    max_invalid_ = k_ - static_cast<int>(ceil(params_.min_valid_fraction * Scalar(k_) - Scalar(1e-6)));
+    if (max_invalid_ < 0) max_invalid_ = 0;
+    if (max_invalid_ > k_ - match::kMinUsablePoints) max_invalid_ = std::max(0, k_ - match::kMinUsablePoints);
+
+    // Translation half-width from the largest eigenvalue of the position covariance.
+    const Scalar a = P_xy_m2(0, 0), d = P_xy_m2(1, 1), b = Scalar(0.5) * (P_xy_m2(0, 1) + P_xy_m2(1, 0));
+    const Scalar half_diff = Scalar(0.5) * (a - d);
+    const Scalar lambda_max = Scalar(0.5) * (a + d) + sqrt(half_diff * half_diff + b * b);
+    Scalar hw_t = params_.max_halfwidth_m;
+    if (isfinite(lambda_max) && lambda_max >= Scalar(0)) hw_t = params_.k_sigma * sqrt(lambda_max);
+    hw_t = std::min(std::max(hw_t, params_.min_halfwidth_m), params_.max_halfwidth_m);
+    Scalar hw_r = params_.max_rotation_halfwidth_rad;
+    if (isfinite(heading_sigma_rad) && heading_sigma_rad >= Scalar(0)) hw_r = params_.k_sigma * heading_sigma_rad;
+    hw_r = std::min(std::max(hw_r, params_.min_rotation_halfwidth_rad), params_.max_rotation_halfwidth_rad);
+    translation_halfwidth_m_ = hw_t;
+    rotation_halfwidth_rad_ = hw_r;
+    // Steps that fit in the half-width (a ratio within 1e-4 of an integer counts as that integer).
+    const Scalar nt = floor(hw_t / params_.translation_step_m + Scalar(1e-4));
+    const Scalar nr = floor(hw_r / params_.rotation_step_rad + Scalar(1e-4));
+    if (!(nt < Scalar(1 << 14)) || !(nr < Scalar(1 << 14))) return status_;
+    nt_half_ = static_cast<int>(nt);
+    nr_half_ = static_cast<int>(nr);
+    n_t_ = 2 * nt_half_ + 1;
+    n_r_ = 2 * nr_half_ + 1;
+    const std::int64_t total = std::int64_t(n_t_) * n_t_ * n_r_;
+    if (total > kMaxCandidates) return status_;
+    count_ = static_cast<int>(total);
+    return status_ = MatchStatus::Ok;
+  }
+
+  /// prepare() from any profile with point_count() and point(i) (oldest first), e.g.
+  /// MagProfileBuffer. Copies the newest PointCapacity points at most.
+  template <class Profile>
+  MatchStatus prepare(const GridMapView<Scalar>& map, const Profile& profile, const Mat2& P_xy_m2,
+                      Scalar heading_sigma_rad, const MatchParams<Scalar>& params) {
+    const int n = profile.point_count();
+    const int first = n > PointCapacity ? n - PointCapacity : 0;
+    for (int i = first; i < n; ++i) staging_[static_cast<std::size_t>(i - first)] = profile.point(i);
+    return prepare(map, staging_.data(), n - first, P_xy_m2, heading_sigma_rad, params);
+  }
+
+  MatchStatus prepared_status() const { return status_; }
+  const MatchParams<Scalar>& params() const { return params_; }
+  int point_count() const { return k_; }
+  /// Number of candidates (0 unless prepare() returned Ok).
+  int candidate_count() const { return count_; }
+  Scalar translation_halfwidth_m() const { return translation_halfwidth_m_; }
+  Scalar rotation_halfwidth_rad() const { return rotation_halfwidth_rad_; }
+  /// Candidates per translation axis (2 nt + 1) and rotations (2 nr + 1).
+  int translation_steps() const { return n_t_; }
+  int rotation_steps() const { return n_r_; }
+
+  /// xi = [dx, dy, dtheta] of candidate `index` (see the file comment for the order).
+  Vec3 candidate_xi(int index) const {
+    const int per_theta = n_t_ * n_t_;
+    const int it = index / per_theta;
+    const int rem = index - it * per_theta;
+    const int iy = rem / n_t_;
+    const int ix = rem - iy * n_t_;
+    return Vec3(Scalar(ix - nt_half_) * params_.translation_step_m, Scalar(iy - nt_half_) * params_.translation_step_m,
+                Scalar(it - nr_half_) * params_.rotation_step_rad);
+  }
+
+  /// Eq. 18: candidate position r'_j(xi) of profile point j [m], and optionally Eq. 29,
+  /// dr'_j/dxi (2 x 3). Precondition: 0 <= j < point_count().
+  Vec2 candidate_position_xy_m(const Vec3& xi, int j, Mat23* dr_dxi = nullptr) const {
+    const Mat3 R3 = rotation_about_up<Scalar>(xi[match::kDtheta]);
+    const Vec2& q = q_[static_cast<std::size_t>(j)];
+    if (dr_dxi != nullptr) {
+      dr_dxi->template leftCols<2>().setIdentity();
+      dr_dxi->col(match::kDtheta) = dR2_dtheta(R3) * q;
+    }
+    return R3.template topLeftCorner<2, 2>() * q + r0_ + xi.template head<2>();
+  }
+
+  /// Eqs. 19-21: reference field of profile point j in its candidate body frame,
+  /// m_ref_b = (R3(dtheta) C_b_n,j)^T B_n(r'_j) [uT], and optionally its Jacobian d m_ref_b / d xi
+  /// (3 x 3: map gradient through Eq. 29, plus the turn of the body frame with dtheta).
+  MapLookupStatus reference_field_b(const Vec3& xi, int j, Vec3* m_ref_b_uT, Mat3* dm_dxi = nullptr) const {
+    const Mat3 R3 = rotation_about_up<Scalar>(xi[match::kDtheta]);
+    return reference_field_b(R3, xi, j, m_ref_b_uT, dm_dxi, nullptr);
+  }
+
+  /// Eq. 26: the n-frame block H_j = dB_n/dxy(r'_j) dr'_j/dxi (3 x 3) of profile point j.
+  MapLookupStatus eq26_block(const Vec3& xi, int j, Mat3* H_j) const {
+    Mat23 dr_dxi;
+    const Vec2 r = candidate_position_xy_m(xi, j, &dr_dxi);
+    Vec3 B;
+    Mat32 G;
+    const MapLookupStatus s = map_.lookup(r, &B, &G);
+    if (s == MapLookupStatus::Ok) *H_j = G * dr_dxi;
+    return s;
+  }
+
+  /// Scores candidate `index`: its reference profile (Eqs. 18-21), both profiles differential,
+  /// normalised DTW cost. `abandon_above`: early-abandon threshold on the score (+inf: none).
+  CandidateScore<Scalar> score_candidate(int index, Workspace& ws,
+                                         Scalar abandon_above = std::numeric_limits<Scalar>::infinity()) const {
+    using std::ceil;
+    CandidateScore<Scalar> out;
+    if (status_ != MatchStatus::Ok || index < 0 || index >= count_) return out;
+    const Vec3 xi = candidate_xi(index);
+    const Mat3 R3 = rotation_about_up<Scalar>(xi[match::kDtheta]);
+    const Mat3 R3t = R3.transpose();
+    const Eigen::Matrix<Scalar, 2, 2> R2 = R3.template topLeftCorner<2, 2>();
+    const Vec2 offset = r0_ + xi.template head<2>();
+    int used = 0, invalid = 0;
+    for (int j = 0; j < k_; ++j) {
+      const std::size_t sj = static_cast<std::size_t>(j);
+      const Vec2 r = R2 * q_[sj] + offset;
+      Vec3 B;
+      if (map_.lookup(r, &B) != MapLookupStatus::Ok) {
+        if (++invalid > max_invalid_) {
+          out.status = CandidateStatus::LeftMap;
+          return out;
+        }
+        continue;
+      }
+      ws.ref_points[static_cast<std::size_t>(used)] = C_n_b_[sj] * (R3t * B);
+      ws.used[static_cast<std::size_t>(used)] = j;
+      ++used;
+    }
+    if (used < match::kMinUsablePoints) {
+      out.status = CandidateStatus::LeftMap;
+      return out;
+    }
+    const Vec3* obs = obs_full_.data();
+    int n_obs = n_obs_full_;
+    if (invalid > 0) {  // the observed sequence of the points on the map only
+      for (int u = 0; u < used; ++u)
+        ws.obs_points[static_cast<std::size_t>(u)] = m_obs_[static_cast<std::size_t>(ws.used[static_cast<std::size_t>(u)])];
+      n_obs = differential(params_.differential, ws.obs_points.data(), used, ws.obs_seq.data());
+      obs = ws.obs_seq.data();
+    }
+    const int n_ref = differential(params_.differential, ws.ref_points.data(), used, ws.ref_seq.data());
+    const int band = static_cast<int>(ceil(params_.dtw_band_fraction * Scalar(n_ref)));
+    const DtwResult<Scalar> d = dtw(obs, n_obs, ws.ref_seq.data(), n_ref, band, ws.dtw, abandon_above);
+    out.status = d.abandoned ? CandidateStatus::Abandoned : CandidateStatus::Scored;
+    out.score = d.cost;
+    return out;
+  }
+
+  /// Scores candidates [begin, end) (clamped to the candidate range) on this thread.
+  MatchSearchResult<Scalar> search(int begin, int end, Workspace& ws) const {
+    MatchSearchResult<Scalar> r;
+    if (status_ != MatchStatus::Ok) return r;
+    begin = std::max(begin, 0);
+    end = std::min(end, count_);
+    for (int i = begin; i < end; ++i) {
+      const Scalar threshold = params_.early_abandon ? r.second_score : std::numeric_limits<Scalar>::infinity();
+      const CandidateScore<Scalar> c = score_candidate(i, ws, threshold);
+      switch (c.status) {
+        case CandidateStatus::Scored:
+          ++r.evaluated;
+          add_scored_candidate(r, i, c.score);
+          break;
+        case CandidateStatus::Abandoned:
+          ++r.evaluated;
+          ++r.abandoned;
+          break;
+        case CandidateStatus::LeftMap:
+          ++r.skipped;
+          break;
+        case CandidateStatus::BadIndex:
+          break;
+      }
+    }
+    return r;
+  }
+
+  /// Every candidate on this thread.
+  MatchSearchResult<Scalar> search(Workspace& ws) const { return search(0, count_, ws); }
+
+  /// Refines the search's best candidate (Gauss-Newton) and computes the fix's noise (Eqs. 23-29).
+  MatchResult<Scalar> finish(const MatchSearchResult<Scalar>& s, Workspace& ws) const {
+    using std::abs;
+    using std::max;
+    using std::sqrt;
+    MatchResult<Scalar> res;
+    res.status = status_;
+    res.candidate_count = count_;
+    res.translation_halfwidth_m = translation_halfwidth_m_;
+    res.rotation_halfwidth_rad = rotation_halfwidth_rad_;
+    res.candidates_evaluated = s.evaluated;
+    res.candidates_skipped = s.skipped;
+    res.candidates_abandoned = s.abandoned;
+    res.best_index = s.best_index;
+    res.best_score = s.best_score;
+    res.second_score = s.second_score;
+    if (status_ != MatchStatus::Ok) return res;
+    if (s.best_index < 0 || s.best_index >= count_) {
+      res.status = MatchStatus::NoValidCandidate;
+      return res;
+    }
+    res.t_last_s = t_last_s_;
+    Vec3 xi = candidate_xi(s.best_index);
+    res.xi_grid = xi;
+
+    // Points of the refinement: those whose value and gradient can be looked up at the start.
+    std::array<int, PointCapacity> used_points{};
+    int n_used = 0;
+    for (int j = 0; j < k_; ++j) {
+      Vec3 m;
+      Mat3 J;
+      if (reference_field_b(xi, j, &m, &J) == MapLookupStatus::Ok) used_points[static_cast<std::size_t>(n_used++)] = j;
+    }
+
+    Scalar cost = Scalar(0);
+    int n_res = 0;
+    Mat3 JtJ;
+    Vec3 g;
+    bool have_problem = n_used >= match::kMinUsablePoints &&
+                        gn_evaluate(xi, used_points.data(), n_used, ws, &cost, &JtJ, &g, &n_res);
+    if (have_problem) {
+      res.rms_before_uT = sqrt(cost / Scalar(n_res));
+      for (int it = 0; it < params_.gn_max_iterations; ++it) {
+        Vec3 delta;
+        if (!solve_normal_equations(JtJ, g, &delta)) break;
+        const Vec3 xi_new = xi + delta;
+        Scalar cost_new = Scalar(0);
+        int n_new = 0;
+        Mat3 JtJ_new;
+        Vec3 g_new;
+        if (!gn_evaluate(xi_new, used_points.data(), n_used, ws, &cost_new, &JtJ_new, &g_new, &n_new)) break;
+        if (!(cost_new <= cost)) break;
+        xi = xi_new;
+        cost = cost_new;
+        JtJ = JtJ_new;
+        g = g_new;
+        n_res = n_new;
+        ++res.gn_iterations;
+        if (delta.template head<2>().norm() < params_.gn_step_tol_m && abs(delta[match::kDtheta]) < params_.gn_step_tol_rad)
+          break;
+      }
+    }
+    res.xi = xi;
+    Mat23 A_last;
+    res.p_last_xy_m = candidate_position_xy_m(xi, k_ - 1, &A_last);
+    res.p_first_xy_m = candidate_position_xy_m(xi, 0);
+
+    // Noise (Eqs. 23-26).
+    Mat3 HtH = Mat3::Zero();
+    int n_h = 0;
+    for (int u = 0; u < n_used; ++u) {
+      Mat3 Hj;
+      if (eq26_block(xi, used_points[static_cast<std::size_t>(u)], &Hj) != MapLookupStatus::Ok) continue;
+      HtH.noalias() += Hj.transpose() * Hj;
+      ++n_h;
+    }
+    res.residual_count = have_problem ? n_res : 0;
+    res.sigma0_raw_uT = have_problem ? sqrt(cost / Scalar(n_res)) : Scalar(0);
+    res.sigma0_uT = max(res.sigma0_raw_uT, params_.sigma0_floor_uT);
+    const Scalar var0 = res.sigma0_uT * res.sigma0_uT;
+    Eigen::SelfAdjointEigenSolver<Mat3> es;
+    bool observable = false;
+    Vec3 lambda = Vec3::Zero();
+    Mat3 V = Mat3::Identity();
+    if (n_h > 0 && HtH.allFinite()) {
+      es.compute(HtH);
+      if (es.info() == Eigen::Success) {
+        lambda = es.eigenvalues();
+        V = es.eigenvectors();
+        observable = have_problem && lambda[0] >= params_.min_information;
+      }
+    }
+    res.information_eigenvalues = lambda;
+    res.condition_number = lambda[0] > Scalar(0) ? lambda[2] / lambda[0] : std::numeric_limits<Scalar>::infinity();
+    const Scalar unobservable = max(params_.unobservable_variance, var0 / params_.min_information);
+    Vec3 c;
+    for (int i = 0; i < match::kXiDim; ++i)
+      c[i] = (have_problem && lambda[i] >= params_.min_information) ? var0 / lambda[i] : unobservable;
+    res.P_xi = V * c.asDiagonal() * V.transpose();
+    res.P_xi = (Scalar(0.5) * (res.P_xi + res.P_xi.transpose())).eval();
+    res.R_xy_m2 = res.P_xi.template topLeftCorner<2, 2>();
+    res.R_last_xy_m2 = A_last * res.P_xi * A_last.transpose();
+    res.R_last_xy_m2 = (Scalar(0.5) * (res.R_last_xy_m2 + res.R_last_xy_m2.transpose())).eval();
+    res.status = observable ? MatchStatus::Ok : MatchStatus::NotObservable;
+    return res;
+  }
+
+  /// search() over every candidate, then finish().
+  MatchResult<Scalar> match(Workspace& ws) const {
+    if (status_ != MatchStatus::Ok) {
+      MatchResult<Scalar> r;
+      r.status = status_;
+      return r;
+    }
+    return finish(search(ws), ws);
+  }
+
+  /// The refinement's objective at xi over the given profile points (indices into the profile, in
+  /// order): cost = sum_j |d_obs,j - d_ref,j(xi)|^2 [uT^2], its Gauss-Newton normal matrix
+  /// JtJ = sum J_j^T J_j and g = sum J_j^T e_j (J_j = d d_ref,j / d xi, e_j the residual), and the
+  /// number of residual vectors. Returns false if a point's value or gradient cannot be looked up.
+  bool gn_evaluate(const Vec3& xi, const int* points, int n_points, Workspace& ws, Scalar* cost, Mat3* JtJ, Vec3* g,
+                   int* n_residuals) const {
+    const Mat3 R3 = rotation_about_up<Scalar>(xi[match::kDtheta]);
+    const Mat3 dR3t = dR3_dtheta(R3).transpose();
+    for (int u = 0; u < n_points; ++u) {
+      const int j = points[u];
+      const std::size_t su = static_cast<std::size_t>(u);
+      if (reference_field_b(R3, xi, j, &ws.ref_points[su], &ws.ref_jac[su], &dR3t) != MapLookupStatus::Ok) return false;
+      ws.obs_points[su] = m_obs_[static_cast<std::size_t>(j)];
+    }
+    const int n = differential(params_.differential, ws.obs_points.data(), n_points, ws.obs_seq.data());
+    differential(params_.differential, ws.ref_points.data(), n_points, ws.ref_seq.data());
+    differential(params_.differential, ws.ref_jac.data(), n_points, ws.seq_jac.data());
+    Scalar c = Scalar(0);
+    Mat3 A = Mat3::Zero();
+    Vec3 b = Vec3::Zero();
+    for (int i = 0; i < n; ++i) {
+      const std::size_t si = static_cast<std::size_t>(i);
+      const Vec3 e = ws.obs_seq[si] - ws.ref_seq[si];
+      const Mat3& J = ws.seq_jac[si];
+      c += e.squaredNorm();
+      A.noalias() += J.transpose() * J;
+      b.noalias() += J.transpose() * e;
+    }
+    *cost = c;
+    *JtJ = A;
+    *g = b;
+    *n_residuals = n;
+    return true;
+  }
+
+  /// Applies a differential mode to in[0..n-1] (Vec3 values or Mat3 Jacobians), writing out[];
+  /// returns the output length (n - 1 for Successive, else n).
+  template <class T>
+  static int differential(MagDifferentialMode mode, const T* in, int n, T* out) {
+    switch (mode) {
+      case MagDifferentialMode::Successive:
+        for (int i = 1; i < n; ++i) out[i - 1] = in[i] - in[i - 1];
+        return n > 0 ? n - 1 : 0;
+      case MagDifferentialMode::MeanRemoved: {
+        T mean = T::Zero();
+        for (int i = 0; i < n; ++i) mean += in[i];
+        if (n > 0) mean /= Scalar(n);
+        for (int i = 0; i < n; ++i) out[i] = in[i] - mean;
+        return n;
+      }
+      case MagDifferentialMode::None:
+        break;
+    }
+    for (int i = 0; i < n; ++i) out[i] = in[i];
+    return n;
+  }
+
+ private:
+  /// d R / d dtheta of the 2 x 2 rotation block, from R3 = rotation_about_up(dtheta).
+  static Eigen::Matrix<Scalar, 2, 2> dR2_dtheta(const Mat3& R3) {
+    const Scalar c = R3(0, 0), s = R3(1, 0);
+    Eigen::Matrix<Scalar, 2, 2> D;
+    D << -s, -c, c, -s;
+    return D;
+  }
+  static Mat3 dR3_dtheta(const Mat3& R3) {
+    Mat3 D = Mat3::Zero();
+    D.template topLeftCorner<2, 2>() = dR2_dtheta(R3);
+    return D;
+  }
+
+  MapLookupStatus reference_field_b(const Mat3& R3, const Vec3& xi, int j, Vec3* m_ref_b_uT, Mat3* dm_dxi,
+                                    const Mat3* dR3t_in) const {
+    const std::size_t sj = static_cast<std::size_t>(j);
+    const Vec2& q = q_[sj];
+    const Vec2 r = R3.template topLeftCorner<2, 2>() * q + r0_ + xi.template head<2>();
+    const Mat3 R3t = R3.transpose();
+    const Mat3& Cnb = C_n_b_[sj];
+    Vec3 B;
+    if (dm_dxi == nullptr) {
+      const MapLookupStatus s = map_.lookup(r, &B);
+      if (s == MapLookupStatus::Ok) *m_ref_b_uT = Cnb * (R3t * B);
+      return s;
+    }
+    Mat32 G;
+    const MapLookupStatus s = map_.lookup(r, &B, &G);
+    if (s != MapLookupStatus::Ok) return s;
+    const Mat3 dR3t = dR3t_in != nullptr ? *dR3t_in : Mat3(dR3_dtheta(R3).transpose());
+    const Vec2 dr_dtheta = dR2_dtheta(R3) * q;  // Eq. 29, third column
+    const Mat3 CR = Cnb * R3t;
+    *m_ref_b_uT = CR * B;
+    dm_dxi->template leftCols<2>() = CR * G;
+    dm_dxi->col(match::kDtheta) = Cnb * (dR3t * B) + CR * (G * dr_dtheta);
+    return MapLookupStatus::Ok;
+  }
+
+  /// Gauss-Newton step delta = JtJ^-1 g by eigen-decomposition; false if JtJ is (numerically)
+  /// singular or the step is not finite.
+  static bool solve_normal_equations(const Mat3& JtJ, const Vec3& g, Vec3* delta) {
+    if (!JtJ.allFinite() || !g.allFinite()) return false;
+    Eigen::SelfAdjointEigenSolver<Mat3> es(JtJ);
+    if (es.info() != Eigen::Success) return false;
+    const Vec3 lambda = es.eigenvalues();
+    const Scalar tiny = Scalar(1e3) * std::numeric_limits<Scalar>::epsilon() * lambda[2];
+    if (!(lambda[2] > Scalar(0)) || !(lambda[0] > tiny)) return false;
+    const Vec3 v = es.eigenvectors().transpose() * g;
+    *delta = es.eigenvectors() * v.cwiseQuotient(lambda);
+    return delta->allFinite();
+  }
+
+  GridMapView<Scalar> map_{};
+  MatchParams<Scalar> params_{};
+  MatchStatus status_ = MatchStatus::InvalidInput;
+  int k_ = 0;  ///< profile points
+  Vec2 r0_ = Vec2::Zero();
+  std::array<Vec2, PointCapacity> q_{};      ///< r_j - r_0 [m]
+  std::array<Mat3, PointCapacity> C_n_b_{};  ///< (C_b_n,j)^T
+  std::array<Vec3, PointCapacity> m_obs_{};  ///< observed body-frame field [uT]
+  std::array<Vec3, PointCapacity> obs_full_{};  ///< differential observed sequence, all points
+  int n_obs_full_ = 0;
+  int max_invalid_ = 0;  ///< points a candidate may lose to invalid cells
+  Scalar t_last_s_ = Scalar(0);
+  Scalar translation_halfwidth_m_ = Scalar(0);
+  Scalar rotation_halfwidth_rad_ = Scalar(0);
+  int nt_half_ = 0, nr_half_ = 0, n_t_ = 1, n_r_ = 1;
+  int count_ = 0;
+  std::array<Point, PointCapacity> staging_{};  ///< copy of a profile for the generic prepare()
+};
+
+}  // namespace mfm
