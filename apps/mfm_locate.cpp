@@ -1,6 +1,7 @@
-// mfm_locate: positions a phone recording. Reads only the phone's own sensor streams (never
-// landmarks, control points, reference poses or truth). Today: --mode pdr (Section V-A); the
-// matching modes join with the magnetic matching.
+// mfm_locate: positions a phone recording. Reads only the phone's own sensor streams and the map
+// (never landmarks, control points, reference poses or truth): the PDR (Section V-A), magnetic
+// matching (V-B) and their integration (V-C) in the paper's four modes (match/mfm_run.hpp).
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <optional>
@@ -10,6 +11,8 @@
 #include "app_main.hpp"
 #include "mfm/frames.hpp"
 #include "mfm/io/recording.hpp"
+#include "mfm/map/magnetic_map.hpp"
+#include "mfm/match/mfm_run.hpp"
 #include "mfm/pdr/pdr_run.hpp"
 #include "mfm/version.hpp"
 
@@ -40,15 +43,59 @@ std::vector<double> parse_numbers(const std::string& s, const char* what) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App cli{"Position a phone recording: PDR (Section V-A) over its accelerometer and gyroscope; writes a trajectory CSV."};
+  CLI::App cli{"Position a phone recording: PDR (Section V-A) and magnetic field matching against a map (V-B, V-C); "
+               "writes a trajectory CSV."};
   cli.set_version_flag("--version", mfm::kVersionString);
-  std::string rec_dir, out, mode = "pdr", init, heading_source = "auto", step_model;
+  std::string rec_dir, out, mode = "amfm-pdr", init, heading_source = "auto", step_model, map_file;
+  mfm::match::MfmRunOptions mo;
   std::optional<double> init_time;
   double init_sigma = 1.0, heading_sigma_deg = 5.0, prior_sigma_deg = 20.0, declination_deg = 0.0, rate_hz = 10.0;
   bool force = false;
   cli.add_option("recording", rec_dir, "Recording directory (acc.csv, gyro.csv, mag.csv, meta.json, ...)")->required();
   cli.add_option("--out", out, "Trajectory CSV to write (docs/formats.md, \"Trajectory file\")")->required();
-  cli.add_option("--mode", mode, "pdr: inertial PDR only")->check(CLI::IsMember({"pdr"}))->capture_default_str();
+  cli.add_option("--mode", mode,
+                 "pdr: inertial PDR only; mfm: matching on the PDR profile, no feedback; mfm-pdr: matches fed back "
+                 "with a fixed noise; amfm-pdr: fed back with the adaptive noise of Eqs. 23-26")
+      ->check(CLI::IsMember({"pdr", "mfm", "mfm-pdr", "amfm-pdr"}))
+      ->capture_default_str();
+  cli.add_option("--map", map_file, "Magnetic map (mfm_map build); needed by every mode but pdr");
+  std::string match_log;
+  cli.add_option("--match-log", match_log, "Also write every matching attempt to this CSV (docs/formats.md)");
+  cli.add_option("--threads", mo.threads, "Threads of the candidate search (0: the machine's)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  cli.add_option("--match-interval", mo.match_interval_m, "Walking between matching attempts [m]")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cli.add_option("--profile-length", mo.profile.length_m, "Length of the matched profile [m]")
+      ->check(CLI::Range(2.0, 19.0))
+      ->capture_default_str();
+  cli.add_option("--dtw-band", mo.match.dtw_band_fraction, "DTW band half-width as a fraction of the profile")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  double translation_step = mo.match.translation_step_m, rotation_step_deg = mo.match.rotation_step_rad * mfm::kRadToDeg<double>;
+  cli.add_option("--search-step", translation_step, "Translation step of the candidate grid [m]")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cli.add_option("--search-rotation-step", rotation_step_deg, "Rotation step of the candidate grid [deg]")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cli.add_option("--min-valid", mo.match.min_valid_fraction,
+                 "Fraction of the profile a candidate must have on valid map cells")
+      ->check(CLI::Range(0.1, 1.0))
+      ->capture_default_str();
+  cli.add_option("--fixed-sigma", mo.fixed_sigma_m, "mfm-pdr: the fixed noise of a match [m]")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cli.add_option("--min-sigma", mo.min_sigma_m, "amfm-pdr: floor of the adaptive match noise [m]")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cli.add_option("--noise-scale", mo.adaptive_noise_scale, "amfm-pdr: factor on the Eqs. 23-26 match sigma")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cli.add_option("--gate", mo.gate_nis, "Reject a match whose normalised innovation squared exceeds this (0: no gate)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   cli.add_option("--init", init,
                  "Start X,Y[,HEADING]: position [m, x east, y north] and optionally the walking heading [deg, "
                  "compass: clockwise from north]. Default 0,0 and the heading from the phone");
@@ -69,7 +116,12 @@ int main(int argc, char** argv) {
   cli.add_flag("--force", force, "Replace the output file if it exists");
 
   return mfm::app::guarded_main("mfm_locate", cli, argc, argv, [&] {
-    mfm::pdr::PdrRunOptions o;
+    mfm::pdr::PdrRunOptions& o = mo.pdr;
+    mo.mode = mfm::match::parse_locate_mode(mode);
+    mo.match.translation_step_m = translation_step;
+    mo.match.rotation_step_rad = rotation_step_deg * mfm::kDegToRad<double>;
+    if (mo.mode != mfm::match::LocateMode::kPdr && map_file.empty())
+      throw std::runtime_error("--mode " + mode + " needs --map MAP (or --mode pdr)");
     if (!init.empty()) {
       const auto v = parse_numbers(init, "--init");
       if (v.size() != 2 && v.size() != 3) throw std::runtime_error("--init: give X,Y or X,Y,HEADING");
@@ -93,10 +145,27 @@ int main(int argc, char** argv) {
                                                           : mfm::pdr::HeadingSource::Auto;
     o.output_rate_hz = rate_hz;
     if (std::filesystem::exists(out) && !force) throw std::runtime_error(out + ": already exists (use --force to replace it)");
+    if (!match_log.empty() && std::filesystem::exists(match_log) && !force)
+      throw std::runtime_error(match_log + ": already exists (use --force to replace it)");
 
     const auto rec = mfm::io::read_recording(rec_dir);
-    const auto track = mfm::pdr::run_pdr(rec, o);
+    std::optional<mfm::map::MagneticMap> map;
+    if (mo.mode != mfm::match::LocateMode::kPdr) {
+      map = mfm::map::read_map(map_file);
+      if (rec.meta.origin && map->meta.origin) {
+        const auto& a = *rec.meta.origin;
+        const auto& b = *map->meta.origin;
+        if (a.lat_deg != b.lat_deg || a.lon_deg != b.lon_deg || a.height_m != b.height_m)
+          throw std::runtime_error(map_file + ": the map's geodetic origin differs from the recording's (different local frames)");
+      }
+    }
+    const mfm::map::MagneticMap empty_map;
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto res = mfm::match::run_mfm(rec, map ? *map : empty_map, mo);
+    const double run_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const auto& track = res.track;
     mfm::pdr::write_track_csv(track, out, mode, rec.meta.origin, force);
+    if (!match_log.empty()) mfm::match::write_match_events_csv(res.events, match_log, force);
 
     double dist = 0;
     for (std::size_t i = 1; i < track.epochs.size(); ++i)
@@ -109,5 +178,16 @@ int main(int argc, char** argv) {
                  mfm::compass_from_enu_yaw(track.start_heading_rad) * mfm::kRadToDeg<double>, track.heading_source.c_str(),
                  c.steps, c.forward_updates, c.gaps, c.gap_time_s, dist,
                  track.epochs.empty() ? 1.0 : track.epochs.back().step_scale, track.epochs.size(), out.c_str());
+    if (mo.mode != mfm::match::LocateMode::kPdr) {
+      const auto& m = res.counters;
+      const double span = track.epochs.empty() ? 0.0 : track.epochs.back().t_s - track.epochs.front().t_s;
+      std::fprintf(stderr,
+                   "mfm_locate: %s: %ld matching attempts, %ld fixes, %ld rejected by the gate, %ld off the map, %ld "
+                   "flat field, %ld too short, %ld failed; %ld candidates, %.2f s searching; run %.2f s for %.1f s of "
+                   "walk (real-time factor %.1f)\n",
+                   mode.c_str(), m.attempts, m.fixes, m.rejected_gate, m.no_valid_candidate, m.not_observable,
+                   m.profile_too_short, m.other_failures, m.candidates, m.search_s, run_s, span,
+                   run_s > 0 ? span / run_s : 0.0);
+    }
   });
 }

@@ -1,33 +1,68 @@
-# mfm_locate --mode pdr end to end on a small simulated scenario: exit codes 0 / 1 / 2, no partial
-# output on bad input, the trajectory file is what mfm_eval reads.
+# mfm_locate end to end on a small simulated scenario: --mode pdr and the matching modes on the
+# scenario's true-field map; exit codes 0 / 1 / 2, no partial output on bad input, the trajectory
+# file is what mfm_eval reads.
 include(${CMAKE_CURRENT_LIST_DIR}/cli_common.cmake)
 macro(run expect_code)
   expect_exit(${expect_code} ${ARGN})
 endmacro()
+function(expect_one_line_error pattern)  # a function: the pattern's escapes are kept as written
+  string(STRIP "${err}" e)
+  if(NOT e MATCHES "^mfm_locate: error: .*${pattern}" OR e MATCHES "\n")
+    message(FATAL_ERROR "unexpected error message: '${e}' (expected '${pattern}')")
+  endif()
+endfunction()
 file(REMOVE_RECURSE ${WORK})
 run(0 ${SIM} scenario --out ${WORK}/scen --no-survey --phones pixel2 --tests-per-phone 1)
 set(rec ${WORK}/scen/tests/pixel2_walk1)
 run(0 ${LOCATE} --help)
 run(2 ${LOCATE})
 run(2 ${LOCATE} ${rec} --out ${WORK}/t.csv --mode teleport)
-run(1 ${LOCATE} ${rec} --out ${WORK}/t.csv --init 1,2,3,4)
-run(1 ${LOCATE} ${rec} --out ${WORK}/t.csv --init 1,abc)
-run(1 ${LOCATE} ${WORK}/no_such_recording --out ${WORK}/t.csv)
-run(1 ${LOCATE} ${rec} --out ${WORK}/t.csv --init-time 99999)
-run(1 ${LOCATE} ${rec} --out ${WORK}/t.csv --heading-source orientation)  # the simulated phone has none
+run(1 ${LOCATE} ${rec} --out ${WORK}/t.csv --mode pdr --init 1,2,3,4)
+run(1 ${LOCATE} ${rec} --out ${WORK}/t.csv --mode pdr --init 1,abc)
+run(1 ${LOCATE} ${WORK}/no_such_recording --out ${WORK}/t.csv --mode pdr)
+run(1 ${LOCATE} ${rec} --out ${WORK}/t.csv)  # the default mode (amfm-pdr) needs a map
+expect_one_line_error("--mode amfm-pdr needs --map")
+run(1 ${LOCATE} ${rec} --out ${WORK}/t.csv --map ${WORK}/no_such_map.json)
+expect_one_line_error("no_such_map\\.json")
+run(1 ${LOCATE} ${rec} --out ${WORK}/t.csv --mode pdr --init-time 99999)
+run(1 ${LOCATE} ${rec} --out ${WORK}/t.csv --mode pdr --heading-source orientation)  # the simulated phone has none
 if(EXISTS ${WORK}/t.csv)
   message(FATAL_ERROR "partial output after an error")
 endif()
-run(0 ${LOCATE} ${rec} --out ${WORK}/t.csv --init 10,20,90 --init-time 4)
+run(0 ${LOCATE} ${rec} --out ${WORK}/t.csv --mode pdr --init 10,20,90 --init-time 4)
 file(STRINGS ${WORK}/t.csv lines)
 list(GET lines 0 header)
-if(NOT header MATCHES "^t_s,x_m,y_m,lat_deg,lon_deg,heading_deg,heading_sigma_deg,sigma_m,step_scale,mode,motion$")
+if(NOT header MATCHES "^t_s,x_m,y_m,lat_deg,lon_deg,heading_deg,heading_sigma_deg,sigma_m,step_scale,mode,motion,match,match_score$")
   message(FATAL_ERROR "unexpected header: ${header}")
 endif()
 list(GET lines 1 first)
 if(NOT first MATCHES "^4[.0-9]*,10,20,")
   message(FATAL_ERROR "the first epoch is not the start given: ${first}")
 endif()
-run(1 ${LOCATE} ${rec} --out ${WORK}/t.csv)  # exists, no --force
-run(0 ${LOCATE} ${rec} --out ${WORK}/t.csv --force --heading-source magnetometer --rate 2)
+run(1 ${LOCATE} ${rec} --out ${WORK}/t.csv --mode pdr)  # exists, no --force
+run(0 ${LOCATE} ${rec} --out ${WORK}/t.csv --mode pdr --force --heading-source magnetometer --rate 2)
 run(0 ${EVAL} traj --rec ${rec} --traj ${WORK}/t.csv)
+
+# Matching modes on the scenario's true-field map: every epoch says what the matching did, and
+# the attempts are logged.
+foreach(mode mfm mfm-pdr amfm-pdr)
+  run(0 ${LOCATE} ${rec} --out ${WORK}/m_${mode}.csv --mode ${mode} --map ${WORK}/scen/truth_map.json
+      --init 10,20,90 --init-time 4 --threads 2 --match-log ${WORK}/m_${mode}_log.csv)
+  if(NOT err MATCHES "matching attempts")
+    message(FATAL_ERROR "no matching summary: ${err}")
+  endif()
+  file(STRINGS ${WORK}/m_${mode}.csv lines)
+  list(LENGTH lines n)
+  list(REMOVE_AT lines 0)
+  foreach(l ${lines})
+    if(NOT l MATCHES ",${mode},[a-z]+,(matched|coasting|waiting|rejected|off-map|flat|failed),[-0-9.e]*$")
+      message(FATAL_ERROR "bad match column: ${l}")
+    endif()
+  endforeach()
+  file(STRINGS ${WORK}/m_${mode}_log.csv log)
+  list(GET log 0 h)
+  if(NOT h MATCHES "^t_s,status,accepted,fix_x_m,fix_y_m,")
+    message(FATAL_ERROR "unexpected match log header: ${h}")
+  endif()
+  run(0 ${EVAL} traj --rec ${rec} --traj ${WORK}/m_${mode}.csv)
+endforeach()

@@ -76,10 +76,12 @@ double phone_heading(const io::Recording& rec, const std::vector<HeadingHistory>
   return wrap_pi(history.back().psi_pdr + std::atan2(s, c));
 }
 
-PdrTrackEpoch snapshot(const Pdrd& pdr, double t, PdrMotion motion) {
+PdrTrackEpoch snapshot(const Pdrd& pdr, double t, PdrMotion motion, const EpochNote& note) {
   PdrTrackEpoch e;
   e.t_s = t;
   e.p_n_m = pdr.position_n_m();
+  e.p_n_m.head<2>() += note.offset_xy_m;
+  e.note = note;
   double psi = std::numeric_limits<double>::quiet_NaN(), sig = std::numeric_limits<double>::quiet_NaN();
   pdr.heading_rad(&psi);
   pdr.heading_sigma_rad(&sig);
@@ -106,7 +108,7 @@ const char* motion_name(PdrMotion m) {
   return "unknown";
 }
 
-PdrTrack run_pdr(const io::Recording& rec, const PdrRunOptions& o) {
+PdrTrack run_pdr(const io::Recording& rec, const PdrRunOptions& o, const EpochHook& hook) {
   if (rec.acc_mps2.empty() || rec.gyro_radps.empty())
     throw std::invalid_argument("the recording needs accelerometer and gyroscope samples");
   if (!(o.output_rate_hz > 0) || !std::isfinite(o.output_rate_hz))
@@ -128,6 +130,8 @@ PdrTrack run_pdr(const io::Recording& rec, const PdrRunOptions& o) {
   double next_output_t = 0;
   const double output_dt = 1.0 / o.output_rate_hz;
 
+  EpochNote note;                       // the hook's latest
+  std::optional<EpochNote> held;        // an event note waiting for the next output epoch
   std::vector<HeadingHistory> history;  // epochs of the last heading_prior_window_s before the start
   std::size_t history_begin = 0;
   auto on_epoch = [&](const ImuEpoch<double>& e) {
@@ -164,8 +168,19 @@ PdrTrack run_pdr(const io::Recording& rec, const PdrRunOptions& o) {
       track.start_time_s = e.t_s;
       next_output_t = e.t_s;
     }
+    if (hook) {
+      note.event = false;
+      hook(pdr, e.t_s, r.motion, &note);
+      if (note.event) held = note;
+    }
     if (e.t_s + 1e-9 >= next_output_t) {
-      track.epochs.push_back(snapshot(pdr, e.t_s, r.motion));
+      EpochNote out = note;
+      if (held) {  // the event's state and score, with the current offset
+        out.match = held->match;
+        out.match_score = held->match_score;
+        held.reset();
+      }
+      track.epochs.push_back(snapshot(pdr, e.t_s, r.motion, out));
       while (next_output_t <= e.t_s + 1e-9) next_output_t += output_dt;
     }
   };
@@ -200,7 +215,7 @@ void write_track_csv(const PdrTrack& track, const std::filesystem::path& path, c
   out << std::setprecision(10);
   out << "t_s,x_m,y_m,";
   if (origin) out << "lat_deg,lon_deg,";
-  out << "heading_deg,heading_sigma_deg,sigma_m,step_scale,mode,motion\n";
+  out << "heading_deg,heading_sigma_deg,sigma_m,step_scale,mode,motion,match,match_score\n";
   std::optional<GeographicLib::LocalCartesian> enu;
   if (origin) enu.emplace(origin->lat_deg, origin->lon_deg, origin->height_m);
   for (const auto& e : track.epochs) {
@@ -211,7 +226,10 @@ void write_track_csv(const PdrTrack& track, const std::filesystem::path& path, c
       out << std::setprecision(12) << lat << ',' << lon << ',' << std::setprecision(10);
     }
     out << compass_from_enu_yaw(e.heading_rad) * kRadToDeg<double> << ',' << e.heading_sigma_rad * kRadToDeg<double>
-        << ',' << e.sigma_m << ',' << e.step_scale << ',' << mode_name << ',' << motion_name(e.motion) << '\n';
+        << ',' << e.sigma_m << ',' << e.step_scale << ',' << mode_name << ',' << motion_name(e.motion) << ','
+        << e.note.match << ',';
+    if (std::isfinite(e.note.match_score)) out << e.note.match_score;
+    out << '\n';
   }
   io::write_file_atomic(path, out.str());
 }

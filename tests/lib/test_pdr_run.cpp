@@ -142,7 +142,7 @@ TEST(PdrRun, TrajectoryFileReadsBack) {
   const std::string text = io::read_text_file(path);
   EXPECT_EQ(text.substr(0, text.find('\n')),
             std::string(r.rec.meta.origin ? "t_s,x_m,y_m,lat_deg,lon_deg," : "t_s,x_m,y_m,") +
-                "heading_deg,heading_sigma_deg,sigma_m,step_scale,mode,motion");
+                "heading_deg,heading_sigma_deg,sigma_m,step_scale,mode,motion,match,match_score");
   EXPECT_THROW(pdr::write_track_csv(r.track, path, "pdr", r.rec.meta.origin, false), std::runtime_error);
 }
 

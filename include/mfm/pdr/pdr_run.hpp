@@ -6,6 +6,8 @@
 
 #include <Eigen/Core>
 #include <filesystem>
+#include <functional>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -44,6 +46,21 @@ struct PdrRunOptions {
   double output_rate_hz = 10.0;   ///< rate of the output epochs (at most the IMU rate)
 };
 
+/// What a layer on top of the PDR (the magnetic matching, match/mfm_run.hpp) says of an epoch.
+struct EpochNote {
+  std::string match = "none";  ///< match state at this epoch (e.g. "matched", "coasting"); "none": no matching
+  double match_score = std::numeric_limits<double>::quiet_NaN();  ///< of the latest match (DTW cost) [uT^2]
+  /// Added to the PDR position in the output (the mfm mode's matched position without feedback).
+  Eigen::Vector2d offset_xy_m = Eigen::Vector2d::Zero();
+  /// The note reports an event of this epoch (a match attempt): it reaches the next output epoch
+  /// even if this epoch is not output (the output rate is below the IMU rate).
+  bool event = false;
+};
+
+/// Called at every IMU epoch from the start on, after the PDR has taken it and before the output
+/// snapshot; may update the PDR (e.g. Pdr::apply_position_fix) and fills the note of the epoch.
+using EpochHook = std::function<void(Pdrd& pdr, double t_s, PdrMotion motion, EpochNote* note)>;
+
 /// One output epoch.
 struct PdrTrackEpoch {
   double t_s = 0;
@@ -55,6 +72,7 @@ struct PdrTrackEpoch {
   double step_scale = 1;         ///< the filter's step-length scale s
   Eigen::Matrix3d C_b_n = Eigen::Matrix3d::Identity();  ///< the filter's attitude, body (phone) to n
   PdrMotion motion = PdrMotion::Aligning;
+  EpochNote note;                ///< from the epoch hook (defaults without one)
 };
 
 struct PdrTrack {
@@ -70,14 +88,16 @@ struct PdrTrack {
 /// Runs the PDR over `rec`. Throws std::invalid_argument on an unusable recording (no accelerometer
 /// or gyroscope samples, start time outside the recording, the phone never aligned, no heading
 /// source when one is needed) with a message naming the cause.
-PdrTrack run_pdr(const io::Recording& rec, const PdrRunOptions& options);
+/// `hook` (may be empty) is called at every epoch from the start on (see EpochHook); the output
+/// epochs carry its latest note, their position offset by the note's offset_xy_m.
+PdrTrack run_pdr(const io::Recording& rec, const PdrRunOptions& options, const EpochHook& hook = {});
 
 /// The name of a motion state in files ("aligning", "still", "walking", "moving").
 const char* motion_name(PdrMotion m);
 
 /// Writes the trajectory CSV (docs/formats.md, "Trajectory file"): t_s, x_m, y_m, then lat_deg,
 /// lon_deg if `origin` is given, heading_deg (compass, clockwise from north), heading_sigma_deg,
-/// sigma_m, step_scale, mode (`mode_name`), motion. Atomic; an existing file is an error unless
+/// sigma_m, step_scale, mode (`mode_name`), motion, match, match_score. Atomic; an existing file is an error unless
 /// `overwrite`.
 void write_track_csv(const PdrTrack& track, const std::filesystem::path& path, const std::string& mode_name,
                      const std::optional<io::GeodeticOrigin>& origin, bool overwrite);

@@ -1,0 +1,124 @@
+#pragma once
+/// @file match/mfm_run.hpp
+/// Magnetic field matching over a whole recording and its integration with the PDR (paper
+/// Sections V-B and V-C): what `mfm_locate --mode mfm|mfm-pdr|amfm-pdr` runs.
+///
+/// Per IMU epoch (pdr/pdr_run.hpp's hook): the magnetometer samples up to the epoch go into the
+/// observed profile (mag_profile.hpp, Eq. 17) with the PDR's attitude and its *relative* position
+/// (the PDR's increments, the jumps of position fixes left out, so the profile keeps the walk's
+/// shape). Every `match_interval_m` of walking once the profile is full, the profile is anchored
+/// at the PDR's current position (its last point moved onto it) and matched (matcher.hpp: the
+/// candidate search on `threads` threads, refinement, Eqs. 23-26 noise). The fix is the matched
+/// position of the current epoch: the refined xi applied to the current relative position.
+///
+/// Modes (the paper's four, Section VI-C):
+/// - `pdr`: no matching.
+/// - `mfm`: matching on the PDR's profile, no feedback; the output is the latest fix carried on by
+///   the PDR's displacement since (an offset added to the PDR position).
+/// - `mfm-pdr`: the fix feeds the filter (Eq. 22) with a fixed noise `fixed_sigma_m`.
+/// - `amfm-pdr`: the fix feeds the filter with the adaptive noise of Eqs. 23-26 (the matched
+///   point's covariance, rotation lever arm included), floored at `min_sigma_m`.
+/// A fix whose innovation is inconsistent with the PDR (normalised innovation squared above
+/// `gate_nis`, chi-square with 2 degrees of freedom) is rejected and counted; in `mfm` the same
+/// test is made against the output position. Each output epoch says whether it was matched, is
+/// coasting on the PDR since the last fix, or why matching was skipped.
+///
+/// Reads only the phone's own streams (acc, gyro, mag, and orientation for the heading prior) and
+/// the map; never landmarks, control points, reference poses or truth.
+
+#include <Eigen/Core>
+#include <cstddef>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "mfm/io/recording.hpp"
+#include "mfm/map/magnetic_map.hpp"
+#include "mfm/mag_profile.hpp"
+#include "mfm/matcher.hpp"
+#include "mfm/pdr/pdr_run.hpp"
+
+namespace mfm::match {
+
+/// The positioning modes of mfm_locate.
+enum class LocateMode { kPdr, kMfm, kMfmPdr, kAmfmPdr };
+
+/// "pdr", "mfm", "mfm-pdr", "amfm-pdr".
+std::string locate_mode_name(LocateMode mode);
+/// Throws std::invalid_argument listing the names.
+LocateMode parse_locate_mode(const std::string& name);
+
+/// Profile points the matcher holds: 13 m of walking in 0.3 m bins is 44.
+inline constexpr int kProfileCapacity = 64;
+
+struct MfmRunOptions {
+  pdr::PdrRunOptions pdr;
+  LocateMode mode = LocateMode::kAmfmPdr;
+  MagProfileParams<double> profile;  ///< length 13 m (the paper's), bins of 0.3 m
+  MatchParams<double> match;
+  double match_interval_m = 2.0;     ///< walking between matching attempts [m]
+  double fixed_sigma_m = 1.0;        ///< mfm-pdr: the fixed MFM position noise [m]
+  double min_sigma_m = 0.1;          ///< amfm-pdr: floor of the adaptive noise per axis [m]
+  /// amfm-pdr: the Eqs. 23-26 sigma is multiplied by this (Eq. 23 takes the profile's residuals
+  /// as independent, and neighbouring 0.3 m bins are not; successive fixes share most of their
+  /// profile). 6 was chosen on the seed-2 simulated scenario, where the fixes' errors were 6-7
+  /// times the unscaled sigma (docs/results.md); 1 is the paper's formula.
+  double adaptive_noise_scale = 6.0;
+  double gate_nis = 13.82;           ///< chi-square 2 dof, 99.9 %; 0: no gate
+  int threads = 0;                   ///< candidate-search threads; 0: the machine's
+};
+
+/// Counts of what the matching did.
+struct MfmCounters {
+  long attempts = 0;        ///< profiles matched (prepare + search)
+  long fixes = 0;           ///< accepted fixes
+  long rejected_gate = 0;   ///< fixes refused by the gate
+  long profile_too_short = 0;
+  long no_valid_candidate = 0;  ///< every candidate left the valid map: skipped, not guessed
+  long not_observable = 0;      ///< the map's gradients do not fix the position (flat field)
+  long other_failures = 0;      ///< prepare/update refused the input (reported, not used)
+  long candidates = 0;          ///< scored over all attempts
+  double search_s = 0;          ///< wall time in the candidate search and refinement [s]
+};
+
+/// One matching attempt, for logs and for scoring the matches themselves.
+struct MatchEvent {
+  double t_s = 0;
+  MatchStatus status = MatchStatus::InvalidInput;
+  bool accepted = false;                              ///< the fix was used (passed the gate)
+  Eigen::Vector2d fix_xy_m = Eigen::Vector2d::Zero();  ///< the matched current position (Ok only)
+  Eigen::Vector2d prior_xy_m = Eigen::Vector2d::Zero();  ///< the output position before the fix
+  Eigen::Matrix2d R_xy_m2 = Eigen::Matrix2d::Zero();   ///< the noise given to the fix
+  Eigen::Matrix2d P_prior_xy_m2 = Eigen::Matrix2d::Zero();  ///< the prior's covariance (search window)
+  double nis = 0;                                     ///< normalised innovation squared
+  double best_score = 0, second_score = 0;            ///< DTW costs [uT^2]
+  double sigma0_uT = 0;
+  Eigen::Vector3d xi = Eigen::Vector3d::Zero();       ///< dx, dy [m], dtheta [rad]
+  int candidates = 0;
+};
+
+struct MfmRunResult {
+  pdr::PdrTrack track;
+  MfmCounters counters;
+  std::vector<MatchEvent> events;
+};
+
+/// Writes the match events as CSV: t_s, status, accepted, fix_x_m, fix_y_m, prior_x_m, prior_y_m,
+/// fix_sigma_m (sqrt of the largest eigenvalue of R), prior_sigma_m, nis, best_score, second_score,
+/// sigma0_uT, dx_m, dy_m, dtheta_deg, candidates. Atomic; an existing file is an error unless `overwrite`.
+void write_match_events_csv(const std::vector<MatchEvent>& events, const std::filesystem::path& path, bool overwrite);
+
+/// "ok", "profile-too-short", "off-map", "flat", "invalid".
+const char* match_status_name(MatchStatus s);
+
+/// Runs the PDR over `rec` with the magnetic matching of `options.mode` against `map`. Throws
+/// std::invalid_argument as run_pdr(), and for bad options or a map that cannot be matched (a
+/// grid smaller than 2 x 2 cells).
+MfmRunResult run_mfm(const io::Recording& rec, const map::MagneticMap& map, const MfmRunOptions& options);
+
+/// The multithreaded candidate search of a prepared matcher: the candidates split into contiguous
+/// ranges, one per thread, merged with merge_search_results(); the result does not depend on the
+/// thread count. `threads` <= 1 searches on the calling thread.
+MatchSearchResult<double> parallel_search(const MagMatcher<double, kProfileCapacity>& matcher, int threads);
+
+}  // namespace mfm::match

@@ -1,0 +1,180 @@
+// Magnetic matching over whole recordings and its integration with the PDR (match/mfm_run.hpp):
+// a simulated walk located on a map of its floor's true field (a map with no survey error, so the
+// test is about the matching and the integration), in the four modes; the multithreaded search
+// against the single-threaded one; the trajectory's match columns; bad input.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "mfm/frames.hpp"
+#include "mfm/map/magnetic_map.hpp"
+#include "mfm/match/mfm_run.hpp"
+#include "mfm/sim/scenario.hpp"
+
+namespace {
+
+using namespace mfm;
+
+struct SimCase {
+  io::Recording rec;
+  map::MagneticMap map;
+  io::PoseSample start;
+};
+
+/// A test walk of the default world (seed-fixed walker) and the true field of that world sampled
+/// on 0.3 m cells at the walker's phone height.
+SimCase sim_case(std::uint64_t seed) {
+  SimCase c;
+  const sim::World world = sim::default_world(seed);
+  sim::Rng rng(seed * 11 + 3);
+  const sim::WalkPlan plan = sim::test_route(world.floor, rng);
+  const sim::WalkerParams walker = sim::random_walker(rng);
+  const sim::Walk walk(plan, walker, rng);
+  sim::RecordingSpec spec{"test", &sim::phone_profile("mi8"), false, {}, 0.0};
+  c.rec = sim::simulate_recording(world, walk, spec, rng);
+  GridGeometry<double> g;
+  g.cell_m = 0.3;
+  g.x0_m = world.floor.outline.x0_m + 0.15;
+  g.y0_m = world.floor.outline.y0_m + 0.15;
+  g.nx = static_cast<int>(world.floor.outline.width() / g.cell_m);
+  g.ny = static_cast<int>(world.floor.outline.depth() / g.cell_m);
+  const double h = walker.phone_height_m;
+  c.map = map::sample_map_from_field(g, [&](const Eigen::Vector2d& p) {
+    return world.field.field(Eigen::Vector3d(p.x(), p.y(), h));
+  });
+  std::size_t k = 0;
+  while (c.rec.truth[k].t_s < 4.0) ++k;
+  c.start = c.rec.truth[k];
+  return c;
+}
+
+match::MfmRunOptions options_from_truth(const SimCase& c, match::LocateMode mode) {
+  match::MfmRunOptions o;
+  o.mode = mode;
+  o.pdr.start_time_s = c.start.t_s;
+  o.pdr.start_xy_m = c.start.p_n_m.head<2>();
+  o.pdr.start_sigma_m = 1.0;
+  double psi0 = 0;
+  EXPECT_TRUE(device_heading<double>(c.start.q_b_n.toRotationMatrix(), &psi0));
+  o.pdr.start_heading_rad = psi0;
+  o.pdr.start_heading_sigma_rad = 5.0 * kDegToRad<double>;
+  o.threads = 2;
+  return o;
+}
+
+/// RMS horizontal error of the output epochs against the truth.
+double rms_error(const pdr::PdrTrack& track, const io::Recording& rec) {
+  double se = 0;
+  std::size_t j = 0, n = 0;
+  for (const auto& e : track.epochs) {
+    while (j + 1 < rec.truth.size() && rec.truth[j + 1].t_s <= e.t_s) ++j;
+    se += (e.p_n_m.head<2>() - rec.truth[j].p_n_m.head<2>()).squaredNorm();
+    ++n;
+  }
+  return std::sqrt(se / double(n));
+}
+
+TEST(MfmRun, ModeNamesRoundTrip) {
+  for (const char* n : {"pdr", "mfm", "mfm-pdr", "amfm-pdr"})
+    EXPECT_EQ(match::locate_mode_name(match::parse_locate_mode(n)), n);
+  EXPECT_THROW(match::parse_locate_mode("teleport"), std::invalid_argument);
+}
+
+// Measured (seed 5): PDR RMS 7.71 m; amfm-pdr 1.06 m, 75 attempts, 75 fixes. The bounds leave room for other
+// library versions, not for a matching that does not work.
+TEST(MfmRun, MatchingOnTheTrueFieldBeatsThePdr) {
+  const SimCase c = sim_case(5);
+  const auto pdr = match::run_mfm(c.rec, c.map, options_from_truth(c, match::LocateMode::kPdr));
+  const auto amfm = match::run_mfm(c.rec, c.map, options_from_truth(c, match::LocateMode::kAmfmPdr));
+  const double e_pdr = rms_error(pdr.track, c.rec), e_amfm = rms_error(amfm.track, c.rec);
+  std::printf("[ info     ] PDR RMS %.2f m; amfm-pdr RMS %.2f m, %ld attempts, %ld fixes, %ld rejected\n", e_pdr, e_amfm,
+              amfm.counters.attempts, amfm.counters.fixes, amfm.counters.rejected_gate);
+  EXPECT_TRUE(pdr.events.empty());
+  EXPECT_EQ(pdr.counters.attempts, 0);
+  EXPECT_GT(amfm.counters.attempts, 10);
+  EXPECT_GT(amfm.counters.fixes, amfm.counters.attempts / 2);
+  EXPECT_EQ(static_cast<long>(amfm.events.size()), amfm.counters.attempts);
+  EXPECT_LT(e_amfm, 1.5);
+  EXPECT_LT(e_amfm, 0.7 * e_pdr);
+  // The output says per epoch what the matching did; a fix reaches the 10 Hz output.
+  long matched = 0, coasting = 0;
+  for (const auto& e : amfm.track.epochs) {
+    matched += e.note.match == "matched";
+    coasting += e.note.match == "coasting";
+    EXPECT_TRUE(e.note.match == "matched" || e.note.match == "coasting" || e.note.match == "waiting" ||
+                e.note.match == "rejected" || e.note.match == "off-map" || e.note.match == "flat" ||
+                e.note.match == "failed")
+        << e.note.match;
+  }
+  EXPECT_EQ(matched, amfm.counters.fixes);
+  EXPECT_GT(coasting, matched);
+  for (const auto& e : pdr.track.epochs) EXPECT_EQ(e.note.match, "none");
+
+  // The other two modes run and match too; mfm has no feedback: the PDR inside is untouched, so
+  // the output differs from the PDR's by the offset only.
+  for (auto mode : {match::LocateMode::kMfm, match::LocateMode::kMfmPdr}) {
+    const auto r = match::run_mfm(c.rec, c.map, options_from_truth(c, mode));
+    EXPECT_GT(r.counters.fixes, 5) << match::locate_mode_name(mode);
+    EXPECT_LT(rms_error(r.track, c.rec), e_pdr) << match::locate_mode_name(mode);
+    if (mode == match::LocateMode::kMfm) {
+      ASSERT_EQ(r.track.epochs.size(), pdr.track.epochs.size());
+      for (std::size_t i = 0; i < r.track.epochs.size(); ++i)
+        ASSERT_LT((r.track.epochs[i].p_n_m.head<2>() - r.track.epochs[i].note.offset_xy_m -
+                   pdr.track.epochs[i].p_n_m.head<2>()).norm(),
+                  1e-9);
+    }
+  }
+}
+
+// The threaded search gives the single-threaded result for any thread count (a whole run is the
+// same bytes).
+TEST(MfmRun, ResultDoesNotDependOnTheThreadCount) {
+  const SimCase c = sim_case(6);
+  auto o = options_from_truth(c, match::LocateMode::kAmfmPdr);
+  o.threads = 1;
+  const auto a = match::run_mfm(c.rec, c.map, o);
+  o.threads = 3;
+  const auto b = match::run_mfm(c.rec, c.map, o);
+  ASSERT_GT(a.counters.attempts, 5);
+  ASSERT_EQ(a.events.size(), b.events.size());
+  for (std::size_t i = 0; i < a.events.size(); ++i) {
+    EXPECT_EQ(a.events[i].fix_xy_m, b.events[i].fix_xy_m);
+    EXPECT_EQ(a.events[i].best_score, b.events[i].best_score);
+  }
+  ASSERT_EQ(a.track.epochs.size(), b.track.epochs.size());
+  for (std::size_t i = 0; i < a.track.epochs.size(); ++i) ASSERT_EQ(a.track.epochs[i].p_n_m, b.track.epochs[i].p_n_m);
+}
+
+// A map of another area: every candidate leaves the valid map; nothing is guessed.
+TEST(MfmRun, ProfileOffTheMapIsSkippedNotGuessed) {
+  SimCase c = sim_case(5);
+  GridGeometry<double> g;
+  g.cell_m = 0.3;
+  g.x0_m = 500;
+  g.y0_m = 500;
+  g.nx = g.ny = 40;
+  c.map = map::sample_map_from_field(g, [](const Eigen::Vector2d& p) { return Eigen::Vector3d(p.x(), 20, -40); });
+  const auto r = match::run_mfm(c.rec, c.map, options_from_truth(c, match::LocateMode::kAmfmPdr));
+  EXPECT_GT(r.counters.attempts, 5);
+  EXPECT_EQ(r.counters.fixes, 0);
+  EXPECT_EQ(r.counters.no_valid_candidate, r.counters.attempts);
+  const auto p = match::run_mfm(c.rec, c.map, options_from_truth(c, match::LocateMode::kPdr));
+  ASSERT_EQ(r.track.epochs.size(), p.track.epochs.size());
+  EXPECT_EQ(r.track.epochs.back().p_n_m, p.track.epochs.back().p_n_m);  // the PDR alone
+}
+
+TEST(MfmRun, BadInputIsRefused) {
+  SimCase c = sim_case(5);
+  auto o = options_from_truth(c, match::LocateMode::kAmfmPdr);
+  o.match_interval_m = 0;
+  EXPECT_THROW(match::run_mfm(c.rec, c.map, o), std::invalid_argument);
+  o = options_from_truth(c, match::LocateMode::kAmfmPdr);
+  EXPECT_THROW(match::run_mfm(c.rec, map::MagneticMap(), o), std::invalid_argument);  // no cells
+  c.rec.mag_uT.clear();
+  EXPECT_THROW(match::run_mfm(c.rec, c.map, o), std::invalid_argument);
+}
+
+}  // namespace
