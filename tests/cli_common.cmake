@@ -6,3 +6,11 @@ macro(expect_exit expect_code)
     message(FATAL_ERROR "${ARGN}: exit ${_code}, expected ${expect_code}\nstdout: ${out}\nstderr: ${err}")
   endif()
 endmacro()
+# The last command's stderr is one line "<ERROR_TOOL>: error: <pattern>..." (set ERROR_TOOL to the
+# tool's name first; a function: the pattern's escapes are kept as written).
+function(expect_one_line_error pattern)
+  string(STRIP "${err}" e)
+  if(NOT e MATCHES "^${ERROR_TOOL}: error: ${pattern}" OR e MATCHES "\n")
+    message(FATAL_ERROR "unexpected error message: '${e}' (expected '${ERROR_TOOL}: error: ${pattern}')")
+  endif()
+endfunction()

@@ -11,12 +11,7 @@ macro(expect_no file)
     message(FATAL_ERROR "partial output after an error: ${file}")
   endif()
 endmacro()
-function(expect_one_line_error pattern)  # a function: the pattern's escapes are kept as written
-  string(STRIP "${err}" e)
-  if(NOT e MATCHES "^mfm_map: error: ${pattern}" OR e MATCHES "\n")
-    message(FATAL_ERROR "unexpected error message: '${e}' (expected '${pattern}')")
-  endif()
-endfunction()
+set(ERROR_TOOL mfm_map)
 
 file(REMOVE_RECURSE ${WORK})
 
