@@ -77,6 +77,18 @@ demo() {
   echo "-- the map against the true field (cells), then predicting the true field along the 16 test walks --"
   build/apps/mfm_map diff "$out/sim/truth_map.json" "$out/sim_map.json" | grep -v '(B interpolated)'
   build/apps/mfm_eval field --map "$out/sim_map.json" "$out"/sim/tests/* | grep -v nearest
+  echo
+  echo "== Magnetic matching: a simulated test walk located on the survey's map (Eq. 6 radius 1.5 m), from its true pose at 4 s =="
+  build/apps/mfm_map build --radius 1.5 --vertical-uT -32.55 --out "$out/sim_map_r15.json" "$out/sim/survey" | tail -1
+  local w=$out/sim/tests/pixel2_walk1 t0 init
+  # The true pose at 4 s: position and the device heading (compass) of truth.csv's quaternion.
+  read -r t0 init < <(awk -F, 'NR>1 && $1>=4 {qw=$5;qx=$6;qy=$7;qz=$8; ux=2*(qx*qy-qz*qw)-2*(qx*qz+qy*qw);
+    uy=(1-2*(qx*qx+qz*qz))-2*(qy*qz-qx*qw); printf "%s %s,%s,%.2f\n", $1, $2, $3, 90-atan2(uy,ux)*180/3.14159265358979; exit}' "$w/truth.csv")
+  for mode in pdr amfm-pdr; do
+    build/apps/mfm_locate "$w" --map "$out/sim_map_r15.json" --mode $mode --init "$init" --init-time "$t0" \
+      --out "$out/locate_$mode.csv"
+    build/apps/mfm_eval traj --rec "$w" --traj "$out/locate_$mode.csv" --plot-dir "$out/locate_plots_$mode" | tail -1
+  done
   if [ -d "$logs" ]; then
     mkdir -p "$out/ipin"
     for f in "$logs"/*.txt.gz; do
@@ -101,7 +113,8 @@ demo() {
   fi
   echo
   echo "Wrote $out/sim (recordings, truth_map.json), $out/truth_map.png (north, east, vertical, magnitude)"
-  echo "and $out/sim_map.png (the map built from the simulated survey)."
+  echo "and $out/sim_map.png (the map built from the simulated survey);"
+  echo "$out/locate_plots_{pdr,amfm-pdr}/ (a test walk located by PDR alone and by AMFM/PDR, over its truth)."
   if [ -f "$out/ipin_floor0_map.png" ]; then echo "Wrote $out/ipin_floor0_map.png (the map of real floor 0)."; fi
   if [ -d "$out/pdr_plots" ]; then echo "Wrote $out/pdr_T05r02.csv and $out/pdr_plots/ (the PDR track over the walk's landmarks)."; fi
 }
