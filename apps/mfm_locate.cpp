@@ -152,12 +152,8 @@ int main(int argc, char** argv) {
     std::optional<mfm::map::MagneticMap> map;
     if (mo.mode != mfm::match::LocateMode::kPdr) {
       map = mfm::map::read_map(map_file);
-      if (rec.meta.origin && map->meta.origin) {
-        const auto& a = *rec.meta.origin;
-        const auto& b = *map->meta.origin;
-        if (a.lat_deg != b.lat_deg || a.lon_deg != b.lon_deg || a.height_m != b.height_m)
-          throw std::runtime_error(map_file + ": the map's geodetic origin differs from the recording's (different local frames)");
-      }
+      if (rec.meta.origin && map->meta.origin && *rec.meta.origin != *map->meta.origin)
+        throw std::runtime_error(map_file + ": the map's geodetic origin differs from the recording's (different local frames)");
     }
     const mfm::map::MagneticMap empty_map;
     const auto t0 = std::chrono::steady_clock::now();

@@ -246,15 +246,7 @@ const SimWalk& sim_walk() {
     const mfm::sim::Walk walk(plan, walker, rng);
     mfm::sim::RecordingSpec spec{"test", &mfm::sim::phone_profile("mi8"), false, {}, 0.0};
     c.rec = mfm::sim::simulate_recording(world, walk, spec, rng);
-    mfm::GridGeometry<double> g;
-    g.cell_m = 0.3;
-    g.x0_m = world.floor.outline.x0_m + 0.15;
-    g.y0_m = world.floor.outline.y0_m + 0.15;
-    g.nx = static_cast<int>(world.floor.outline.width() / g.cell_m);
-    g.ny = static_cast<int>(world.floor.outline.depth() / g.cell_m);
-    const double h = walker.phone_height_m;
-    c.map = mfm::map::sample_map_from_field(
-        g, [&](const Eigen::Vector2d& p) { return world.field.field(Eigen::Vector3d(p.x(), p.y(), h)); });
+    c.map = mfm::sim::true_field_map(world, 0.3, walker.phone_height_m);
     std::size_t k = 0;
     while (k + 1 < c.rec.truth.size() && c.rec.truth[k].t_s < 4.0) ++k;
     c.start = c.rec.truth[k];

@@ -6,16 +6,6 @@
 
 namespace mfm::map {
 
-namespace {
-
-bool same_origin(const std::optional<io::GeodeticOrigin>& a, const std::optional<io::GeodeticOrigin>& b) {
-  if (a.has_value() != b.has_value()) return false;
-  if (!a) return true;
-  return a->lat_deg == b->lat_deg && a->lon_deg == b->lon_deg && a->height_m == b->height_m;
-}
-
-}  // namespace
-
 MagneticMap build_map(const std::vector<SurveyRecording>& recordings, const BuildMapOptions& opt,
                       BuildMapReport* report) {
   if (recordings.empty()) throw std::invalid_argument("build_map: no survey recordings");
@@ -23,7 +13,7 @@ MagneticMap build_map(const std::vector<SurveyRecording>& recordings, const Buil
   std::vector<FieldSample> pooled;
   for (const SurveyRecording& sr : recordings) {
     const io::Recording& rec = sr.recording;
-    if (!same_origin(rec.meta.origin, recordings.front().recording.meta.origin))
+    if (rec.meta.origin != recordings.front().recording.meta.origin)
       throw std::runtime_error(sr.name + ": geodetic origin differs from " + recordings.front().name +
                                "'s (the recordings are in different local frames)");
     RecordingReport rr;

@@ -58,12 +58,8 @@ MapDiff compare_maps(const MagneticMap& a, const MagneticMap& b) {
   if (a.meta.floor != b.meta.floor)
     throw std::invalid_argument("compare_maps: maps of different floors (" + std::to_string(a.meta.floor) + " and " +
                                 std::to_string(b.meta.floor) + ")");
-  if (a.meta.origin && b.meta.origin) {
-    const io::GeodeticOrigin& oa = *a.meta.origin;
-    const io::GeodeticOrigin& ob = *b.meta.origin;
-    if (oa.lat_deg != ob.lat_deg || oa.lon_deg != ob.lon_deg || oa.height_m != ob.height_m)
-      throw std::invalid_argument("compare_maps: maps in different local frames (different geodetic origins)");
-  }
+  if (a.meta.origin && b.meta.origin && *a.meta.origin != *b.meta.origin)
+    throw std::invalid_argument("compare_maps: maps in different local frames (different geodetic origins)");
   MapDiff d = compare_maps(a.view(), b.view());
   d.b_measured.reserve(d.p_xy_m.size());
   for (const Eigen::Vector2d& p : d.p_xy_m) {

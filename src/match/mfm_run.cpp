@@ -179,7 +179,6 @@ class MfmHook {
     ev.accepted = true;
     have_fix_ = true;
     note->match = "matched";
-    (void)t;
   }
 
   const io::Recording& rec_;

@@ -241,6 +241,21 @@ io::Recording simulate_recording(const World& world, const Walk& walk, const Rec
   return rec;
 }
 
+map::MagneticMap true_field_map(const World& world, double cell_m, double height_m) {
+  GridGeometry<double> g;
+  g.cell_m = cell_m;
+  g.x0_m = world.floor.outline.x0_m + 0.5 * g.cell_m;
+  g.y0_m = world.floor.outline.y0_m + 0.5 * g.cell_m;
+  g.nx = static_cast<int>(std::floor(world.floor.outline.width() / g.cell_m));
+  g.ny = static_cast<int>(std::floor(world.floor.outline.depth() / g.cell_m));
+  map::MagneticMap truth = map::sample_map_from_field(g, [&](const Eigen::Vector2d& p) {
+    return world.field.field(Eigen::Vector3d(p.x(), p.y(), height_m));
+  });
+  truth.meta.origin = world.origin;
+  truth.meta.building = "mfm_sim default floor";
+  return truth;
+}
+
 void write_scenario(const ScenarioOptions& opt, const fs::path& out_dir, bool overwrite,
                     const std::function<void(const std::string&)>& progress) {
   const World world = default_world(opt.seed);
@@ -317,17 +332,7 @@ void write_scenario(const ScenarioOptions& opt, const fs::path& out_dir, bool ov
     for (auto& t : pool) t.join();
     if (error) std::rethrow_exception(error);
     // The true field as a map, for map-vs-truth comparisons (Table I against the truth).
-    GridGeometry<double> g;
-    g.cell_m = opt.truth_map_cell_m;
-    g.x0_m = world.floor.outline.x0_m + 0.5 * g.cell_m;
-    g.y0_m = world.floor.outline.y0_m + 0.5 * g.cell_m;
-    g.nx = static_cast<int>(std::floor(world.floor.outline.width() / g.cell_m));
-    g.ny = static_cast<int>(std::floor(world.floor.outline.depth() / g.cell_m));
-    map::MagneticMap truth = map::sample_map_from_field(g, [&](const Eigen::Vector2d& p) {
-      return world.field.field(Eigen::Vector3d(p.x(), p.y(), opt.truth_map_height_m));
-    });
-    truth.meta.origin = world.origin;
-    truth.meta.building = "mfm_sim default floor";
+    map::MagneticMap truth = true_field_map(world, opt.truth_map_cell_m, opt.truth_map_height_m);
     truth.meta.provenance_json = json{{"source", "mfm_sim true field"}, {"seed", opt.seed},
                                       {"height_m", opt.truth_map_height_m}}.dump();
     map::write_map(truth, tmp / "truth_map.json", false);

@@ -35,16 +35,7 @@ SimCase sim_case(std::uint64_t seed) {
   const sim::Walk walk(plan, walker, rng);
   sim::RecordingSpec spec{"test", &sim::phone_profile("mi8"), false, {}, 0.0};
   c.rec = sim::simulate_recording(world, walk, spec, rng);
-  GridGeometry<double> g;
-  g.cell_m = 0.3;
-  g.x0_m = world.floor.outline.x0_m + 0.15;
-  g.y0_m = world.floor.outline.y0_m + 0.15;
-  g.nx = static_cast<int>(world.floor.outline.width() / g.cell_m);
-  g.ny = static_cast<int>(world.floor.outline.depth() / g.cell_m);
-  const double h = walker.phone_height_m;
-  c.map = map::sample_map_from_field(g, [&](const Eigen::Vector2d& p) {
-    return world.field.field(Eigen::Vector3d(p.x(), p.y(), h));
-  });
+  c.map = sim::true_field_map(world, 0.3, walker.phone_height_m);
   std::size_t k = 0;
   while (c.rec.truth[k].t_s < 4.0) ++k;
   c.start = c.rec.truth[k];

@@ -57,6 +57,11 @@ struct GeodeticOrigin {
   double lon_deg = 0;   ///< WGS-84 longitude
   double height_m = 0;  ///< ellipsoidal height of the local frame's origin
 };
+/// Same origin: same local frame (exact comparison: origins are copied, never recomputed).
+inline bool operator==(const GeodeticOrigin& a, const GeodeticOrigin& b) {
+  return a.lat_deg == b.lat_deg && a.lon_deg == b.lon_deg && a.height_m == b.height_m;
+}
+inline bool operator!=(const GeodeticOrigin& a, const GeodeticOrigin& b) { return !(a == b); }
 
 struct DeviceInfo {
   std::string manufacturer;

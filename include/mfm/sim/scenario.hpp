@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "mfm/io/recording.hpp"
+#include "mfm/map/magnetic_map.hpp"
 #include "mfm/sim/field_model.hpp"
 #include "mfm/sim/floor.hpp"
 #include "mfm/sim/sensors.hpp"
@@ -68,6 +69,11 @@ struct ScenarioOptions {
   double truth_map_cell_m = 0.3;    ///< cell of the true-field map written beside the recordings
   double truth_map_height_m = 1.3;  ///< height above the floor at which the true field is mapped
 };
+
+/// The true field of `world` as a map: cells of `cell_m` over the floor's outline (cell (0, 0)
+/// centred half a cell in from its south-west corner), sampled at `height_m` above the floor;
+/// origin and building set, no provenance.
+map::MagneticMap true_field_map(const World& world, double cell_m, double height_m);
 
 /// Writes the default scenario under `out_dir`: survey/, tests/<phone>_walk<k>/, truth_map.json (the
 /// true field sampled at the cell centres over the floor at `truth_map_height_m`) and scenario.json.
