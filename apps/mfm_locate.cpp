@@ -80,6 +80,15 @@ int main(int argc, char** argv) {
   cli.add_option("--search-rotation-step", rotation_step_deg, "Rotation step of the candidate grid [deg]")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
+  double max_rotation_deg = mo.match.max_rotation_halfwidth_rad * mfm::kRadToDeg<double>;
+  cli.add_option("--max-window", mo.match.max_halfwidth_m,
+                 "Largest translation half-width of the search window [m] (it is 3 sigma of the position, at least 1 m)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cli.add_option("--max-rotation", max_rotation_deg,
+                 "Largest rotation half-width of the search window [deg] (3 sigma of the heading, at least 2 deg)")
+      ->check(CLI::Range(2.0, 180.0))
+      ->capture_default_str();
   cli.add_option("--min-valid", mo.match.min_valid_fraction,
                  "Fraction of the profile a candidate must have on valid map cells")
       ->check(CLI::Range(0.1, 1.0))
@@ -93,6 +102,12 @@ int main(int argc, char** argv) {
   cli.add_option("--noise-scale", mo.adaptive_noise_scale, "amfm-pdr: factor on the Eqs. 23-26 match sigma")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
+  bool no_refine_scale = false;
+  cli.add_flag("--no-scale-refinement", no_refine_scale,
+               "Refine a match's translation and rotation only, not the profile's scale (the paper's xi)");
+  bool no_heading_feedback = false;
+  cli.add_flag("--no-heading-feedback", no_heading_feedback,
+               "amfm-pdr: feed the match's position alone, not its rotation as a heading (the paper's scheme)");
   cli.add_option("--gate", mo.gate_nis, "Reject a match whose normalised innovation squared exceeds this (0: no gate)")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
@@ -111,6 +126,10 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   cli.add_option("--declination", declination_deg, "Magnetic declination, east positive [deg], for the phone's heading")
       ->capture_default_str();
+  cli.add_option("--scale-sigma", mo.pdr.params.init_scale_sigma,
+                 "Prior standard deviation of the step-length scale (the fixes estimate it)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   cli.add_option("--step-model", step_model, "Step-length model L = A + B f: A,B [m, m/Hz] (default 0.20,0.25)");
   cli.add_option("--rate", rate_hz, "Output rate [Hz]")->check(CLI::PositiveNumber)->capture_default_str();
   cli.add_flag("--force", force, "Replace the output file if it exists");
@@ -118,8 +137,11 @@ int main(int argc, char** argv) {
   return mfm::app::guarded_main("mfm_locate", cli, argc, argv, [&] {
     mfm::pdr::PdrRunOptions& o = mo.pdr;
     mo.mode = mfm::match::parse_locate_mode(mode);
+    mo.heading_feedback = !no_heading_feedback;
+    mo.match.refine_scale = !no_refine_scale;
     mo.match.translation_step_m = translation_step;
     mo.match.rotation_step_rad = rotation_step_deg * mfm::kDegToRad<double>;
+    mo.match.max_rotation_halfwidth_rad = max_rotation_deg * mfm::kDegToRad<double>;
     if (mo.mode != mfm::match::LocateMode::kPdr && map_file.empty())
       throw std::runtime_error("--mode " + mode + " needs --map MAP (or --mode pdr)");
     if (!init.empty()) {

@@ -188,22 +188,23 @@ std::unique_ptr<Profile> synthetic_profile() {
 }
 
 /// One complete matching update as run_mfm makes it: prepare (profile copy, candidate grid),
-/// parallel_search on `threads` threads (its workspaces included), finish (Gauss-Newton, noise).
+/// parallel_search on `threads` threads (workspaces kept across updates, as run_mfm does), finish
+/// (Gauss-Newton, noise).
 void match_update(benchmark::State& state, double sigma_xy_m, double heading_sigma_rad, int threads) {
   const SyntheticMap map;
   const auto profile = synthetic_profile();
   if (!profile->full() || profile->point_count() != 44)
     return state.SkipWithError("the synthetic profile does not hold 44 points");
   auto matcher = std::make_unique<Matcher>();
-  auto ws = std::make_unique<Matcher::Workspace>();
+  std::vector<Matcher::Workspace> ws(1);
   const Eigen::Matrix2d P = Eigen::Matrix2d::Identity() * (sigma_xy_m * sigma_xy_m);
   const mfm::MatchParams<double> params;
   mfm::MatchResult<double> r;
   for (auto _ : state) {
     if (matcher->prepare(map.view(), *profile, P, heading_sigma_rad, params) != mfm::MatchStatus::Ok)
       return state.SkipWithError("prepare() failed");
-    const mfm::MatchSearchResult<double> s = mfm::match::parallel_search(*matcher, threads);
-    r = matcher->finish(s, *ws);
+    const mfm::MatchSearchResult<double> s = mfm::match::parallel_search(*matcher, threads, &ws);
+    r = matcher->finish(s, ws[0]);
     benchmark::DoNotOptimize(r);
   }
   if (r.status != mfm::MatchStatus::Ok) return state.SkipWithError("the match did not give an Ok fix");

@@ -61,3 +61,27 @@ foreach(mode mfm mfm-pdr amfm-pdr)
   endif()
   run(0 ${EVAL} traj --rec ${rec} --traj ${WORK}/m_${mode}.csv)
 endforeach()
+
+# The extensions beyond the paper can be switched off (the paper's scheme: position fixes alone,
+# xi without the scale), and the log says what each fix did to the heading and the scale.
+file(STRINGS ${WORK}/m_amfm-pdr_log.csv log)
+list(GET log 0 h)
+if(NOT h MATCHES ",dtheta_deg,ds,candidates,heading_sigma_deg,heading_change_deg$")
+  message(FATAL_ERROR "the match log lacks the scale / heading columns: ${h}")
+endif()
+run(0 ${LOCATE} ${rec} --out ${WORK}/m_paper.csv --map ${WORK}/scen/truth_map.json --init 10,20,90 --init-time 4
+    --no-heading-feedback --no-scale-refinement --match-log ${WORK}/m_paper_log.csv)
+file(STRINGS ${WORK}/m_paper_log.csv log)
+list(REMOVE_AT log 0)
+foreach(l ${log})
+  # ds is 0 and no heading fix was made (heading sigma 0) in every attempt.
+  if(NOT l MATCHES ",[-0-9.e]+,0,[0-9]+,0,[-0-9.e]+$")
+    message(FATAL_ERROR "the paper's scheme still fits a scale or feeds a heading: ${l}")
+  endif()
+endforeach()
+run(2 ${LOCATE} ${rec} --out ${WORK}/x.csv --map ${WORK}/scen/truth_map.json --max-rotation 1)
+run(2 ${LOCATE} ${rec} --out ${WORK}/x.csv --map ${WORK}/scen/truth_map.json --max-window 0)
+run(2 ${LOCATE} ${rec} --out ${WORK}/x.csv --map ${WORK}/scen/truth_map.json --scale-sigma -1)
+if(EXISTS ${WORK}/x.csv)
+  message(FATAL_ERROR "partial output after an error")
+endif()

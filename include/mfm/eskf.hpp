@@ -256,6 +256,21 @@ EskfStatus eskf_predict(Eskf<Scalar>& f, const Vec3<Scalar>& w0_meas, const Vec3
 // ---------------------------------------------------------------------------------------------
 // Update (Eqs. 12-14)
 
+/// The normalised innovation squared y^T S^-1 y of an observation (y = dz - H dx, S = H P H^T + R)
+/// without updating: e.g. to gate on part of a larger observation. Ok, InvalidInput (non-finite
+/// input) or NotPositiveDefinite (S); *nis is set on Ok only.
+template <class Scalar, int M>
+EskfStatus eskf_nis(const Eskf<Scalar>& f, const EskfObservation<Scalar, M>& obs, Scalar* nis) {
+  using MatM = Eigen::Matrix<Scalar, M, M>;
+  if (!obs.dz.allFinite() || !obs.H.allFinite() || !obs.R.allFinite()) return EskfStatus::InvalidInput;
+  MatM S = obs.H * f.P * obs.H.transpose() + obs.R;
+  S = ((S + S.transpose()) * Scalar(0.5)).eval();
+  const Eigen::LLT<MatM> llt(S);
+  if (llt.info() != Eigen::Success || !S.allFinite()) return EskfStatus::NotPositiveDefinite;
+  *nis = llt.matrixL().solve(Eigen::Matrix<Scalar, M, 1>(obs.dz - obs.H * f.dx)).squaredNorm();
+  return EskfStatus::Ok;
+}
+
 /// Measurement update with an M-dimensional observation: y = dz - H dx, S = H P H^T + R (Cholesky),
 /// K = P H^T S^-1 (Eq. 14, by a solve), dx += K y (Eq. 12), Joseph form
 /// P = (I - K H) P (I - K H)^T + K R K^T (Eq. 13), symmetrised.
@@ -386,6 +401,30 @@ EskfStatus position_observation(const EskfNominal<Scalar>& x, const Vec2<detail:
   obs->H.setZero();
   obs->H.template block<2, 2>(0, eskf::kPos).setIdentity();
   obs->R = R_xy_m2;
+  return EskfStatus::Ok;
+}
+
+/// Pose fix from magnetic matching: the horizontal position of Eq. 22 and the device heading the
+/// match's rotation implies (the matched dtheta added to the PDR heading). dz = [r_pdr - r_mfm;
+/// wrap(psi_pdr - psi_mfm)] ([m, m, rad]; psi of device_heading(): from east, counter-clockwise),
+/// H = [I_2 on dr_xy; J_psi_phi on dphi]; R_pose is the fix's 3 x 3 covariance [m^2, m rad, rad^2]
+/// (position and rotation of one match are correlated). DegenerateHeading where the device
+/// heading is undefined.
+template <class Scalar>
+EskfStatus pose_observation(const EskfNominal<Scalar>& x, const Vec2<detail::non_deduced_t<Scalar>>& r_mfm_xy_m,
+                            detail::non_deduced_t<Scalar> psi_mfm_rad,
+                            const Mat3<detail::non_deduced_t<Scalar>>& R_pose, EskfObservation<Scalar, 3>* obs) {
+  using std::isfinite;
+  if (!r_mfm_xy_m.allFinite() || !isfinite(psi_mfm_rad) || !R_pose.allFinite()) return EskfStatus::InvalidInput;
+  Scalar psi = Scalar(0);
+  Eigen::Matrix<Scalar, 1, 3> J_psi_phi;
+  if (!device_heading(x.ins.C_b_n, &psi, &J_psi_phi)) return EskfStatus::DegenerateHeading;
+  obs->dz.template head<2>() = x.ins.p_n_m.template head<2>() - r_mfm_xy_m;
+  obs->dz[2] = wrap_pi(psi - psi_mfm_rad);
+  obs->H.setZero();
+  obs->H.template block<2, 2>(0, eskf::kPos).setIdentity();
+  obs->H.template block<1, 3>(2, eskf::kAtt) = J_psi_phi;
+  obs->R = R_pose;
   return EskfStatus::Ok;
 }
 

@@ -38,6 +38,12 @@
 /// The second-best score is the runner-up over all other candidates, neighbours of the best
 /// included (a measure of the score's sharpness, not of a separate ambiguous match).
 ///
+/// Scale. The refinement may fit a fourth parameter ds (MatchParams::refine_scale), a scale of the
+/// profile about its first point: r'_j = (1 + ds) R(dtheta) q_j + r_0 + [dx, dy], with
+/// dr'_j/dds = R q_j (the Eq. 29 rotation column gains the factor 1 + ds). It absorbs the PDR's
+/// step-length error over the profile, which a rigid candidate cannot (a 13 m profile 10 % long
+/// puts its end 1.3 m off). Candidates have ds = 0 (DTW tolerates the stretch in the search).
+///
 /// Refinement. Gauss-Newton on xi from the best candidate, minimising the sum over the profile of
 /// |d_obs,j - d_ref,j(xi)|^2, the point-by-point squared difference of the differential profiles
 /// (no DTW), with the analytic Jacobian: d m_ref_b,j / d xi = C_n_b,j (dR3^T/dtheta B_n e_3^T
@@ -81,8 +87,9 @@
 namespace mfm {
 
 namespace match {
-/// Offsets of xi = [dx, dy, dtheta].
-constexpr int kDx = 0, kDy = 1, kDtheta = 2, kXiDim = 3;
+/// Offsets of xi = [dx, dy, dtheta, ds]: the candidates' three, and the scale the refinement
+/// may add (MatchParams::refine_scale).
+constexpr int kDx = 0, kDy = 1, kDtheta = 2, kDs = 3, kXiDim = 4;
 /// Fewest profile points a candidate must keep on the map (two differences at least).
 constexpr int kMinUsablePoints = 3;
 }  // namespace match
@@ -116,6 +123,11 @@ struct MatchParams {
   bool early_abandon = true;  ///< abandon hopeless candidates in search() (never changes the result)
 
   int gn_max_iterations = 5;                         ///< Gauss-Newton iterations at most (0: no refinement)
+  /// The refinement also fits ds, a scale of the profile about its first point (r'_j = (1 + ds)
+  /// R q_j + ...): the PDR's step-length error over the profile. Off: ds stays 0 and is not in
+  /// P_xi's information (its variance is 0).
+  bool refine_scale = true;
+  Scalar max_scale_change = Scalar(0.3);             ///< |ds| the refinement may reach
   Scalar gn_step_tol_m = Scalar(1e-3);               ///< stop once |d(dx, dy)| is below this [m] ...
   Scalar gn_step_tol_rad = Scalar(1e-4);             ///< ... and |d dtheta| below this [rad]
 
@@ -137,7 +149,8 @@ struct MatchParams {
            dtw_band_fraction >= Scalar(0) && isfinite(dtw_band_fraction) && min_valid_fraction > Scalar(0) &&
            min_valid_fraction <= Scalar(1) && min_points >= match::kMinUsablePoints && gn_max_iterations >= 0 &&
            gn_step_tol_m >= Scalar(0) && gn_step_tol_rad >= Scalar(0) && pos(sigma0_floor_uT) &&
-           pos(min_information) && pos(unobservable_variance);
+           pos(min_information) && pos(unobservable_variance) && pos(max_scale_change) &&
+           max_scale_change < Scalar(1);
   }
 };
 
@@ -228,8 +241,8 @@ struct MatchResult {
   Vec2<Scalar> p_last_xy_m = Vec2<Scalar>::Zero();
   Vec2<Scalar> p_first_xy_m = Vec2<Scalar>::Zero();
   Scalar t_last_s = Scalar(0);
-  Vec3<Scalar> xi = Vec3<Scalar>::Zero();       ///< refined [dx, dy] [m], dtheta [rad]
-  Vec3<Scalar> xi_grid = Vec3<Scalar>::Zero();  ///< best grid candidate before refinement
+  Eigen::Matrix<Scalar, match::kXiDim, 1> xi = Eigen::Matrix<Scalar, match::kXiDim, 1>::Zero();  ///< refined [dx, dy] [m], dtheta [rad], ds [-]
+  Eigen::Matrix<Scalar, match::kXiDim, 1> xi_grid = Eigen::Matrix<Scalar, match::kXiDim, 1>::Zero();  ///< best grid candidate (ds 0)
   int best_index = -1;
   Scalar best_score = std::numeric_limits<Scalar>::infinity();    ///< normalised DTW cost [uT^2]
   Scalar second_score = std::numeric_limits<Scalar>::infinity();
@@ -245,9 +258,10 @@ struct MatchResult {
   Scalar sigma0_uT = Scalar(0);        ///< sigma0 used (floored) [uT]
   int residual_count = 0;              ///< k, residual vectors behind sigma0
   /// Eigenvalues of H^T H, ascending [uT^2/m^2, mixed with uT^2/rad^2].
-  Vec3<Scalar> information_eigenvalues = Vec3<Scalar>::Zero();
+  Eigen::Matrix<Scalar, match::kXiDim, 1> information_eigenvalues = Eigen::Matrix<Scalar, match::kXiDim, 1>::Zero();
   Scalar condition_number = std::numeric_limits<Scalar>::infinity();  ///< largest / smallest eigenvalue
-  Mat3<Scalar> P_xi = Mat3<Scalar>::Zero();  ///< covariance of xi (Eq. 23)
+  Eigen::Matrix<Scalar, match::kXiDim, match::kXiDim> P_xi =
+      Eigen::Matrix<Scalar, match::kXiDim, match::kXiDim>::Zero();  ///< covariance of xi (Eq. 23)
   /// The 2 x 2 translation block of P_xi: the MFM position noise of Eq. 22 [m^2].
   Mat2 R_xy_m2 = Mat2::Zero();
   /// Covariance of p_last_xy_m itself, A P_xi A^T with A = dr'_last/dxi: also holds the rotation's
@@ -263,8 +277,8 @@ struct MatchWorkspace {
   std::array<Vec3<Scalar>, PointCapacity> ref_points{};  ///< reference body fields of the used points
   std::array<Vec3<Scalar>, PointCapacity> obs_seq{};     ///< differential observed sequence
   std::array<Vec3<Scalar>, PointCapacity> ref_seq{};     ///< differential reference sequence
-  std::array<Mat3<Scalar>, PointCapacity> ref_jac{};     ///< d ref_points / d xi
-  std::array<Mat3<Scalar>, PointCapacity> seq_jac{};     ///< d ref_seq / d xi
+  std::array<Eigen::Matrix<Scalar, 3, match::kXiDim>, PointCapacity> ref_jac{};  ///< d ref_points / d xi
+  std::array<Eigen::Matrix<Scalar, 3, match::kXiDim>, PointCapacity> seq_jac{};  ///< d ref_seq / d xi
   std::array<int, PointCapacity> used{};                 ///< profile indices of the used points
 };
 
@@ -279,7 +293,10 @@ class MagMatcher {
   using Vec3 = mfm::Vec3<Scalar>;
   using Mat3 = mfm::Mat3<Scalar>;
   using Mat2 = Eigen::Matrix<Scalar, 2, 2>;
-  using Mat23 = Eigen::Matrix<Scalar, 2, 3>;
+  using XiVec = Eigen::Matrix<Scalar, match::kXiDim, 1>;
+  using XiMat = Eigen::Matrix<Scalar, match::kXiDim, match::kXiDim>;
+  using Mat2Xi = Eigen::Matrix<Scalar, 2, match::kXiDim>;  ///< dr'/dxi
+  using Mat3Xi = Eigen::Matrix<Scalar, 3, match::kXiDim>;  ///< d field / dxi
   using Mat32 = Eigen::Matrix<Scalar, 3, 2>;
   using Workspace = MatchWorkspace<Scalar, PointCapacity>;
   using Point = MagProfilePoint<Scalar>;
@@ -373,40 +390,45 @@ class MagMatcher {
   int translation_steps() const { return n_t_; }
   int rotation_steps() const { return n_r_; }
 
-  /// xi = [dx, dy, dtheta] of candidate `index` (see the file comment for the order).
-  Vec3 candidate_xi(int index) const {
+  /// xi = [dx, dy, dtheta, 0] of candidate `index` (see the file comment for the order).
+  XiVec candidate_xi(int index) const {
     const int per_theta = n_t_ * n_t_;
     const int it = index / per_theta;
     const int rem = index - it * per_theta;
     const int iy = rem / n_t_;
     const int ix = rem - iy * n_t_;
-    return Vec3(Scalar(ix - nt_half_) * params_.translation_step_m, Scalar(iy - nt_half_) * params_.translation_step_m,
-                Scalar(it - nr_half_) * params_.rotation_step_rad);
+    XiVec xi;
+    xi << Scalar(ix - nt_half_) * params_.translation_step_m, Scalar(iy - nt_half_) * params_.translation_step_m,
+        Scalar(it - nr_half_) * params_.rotation_step_rad, Scalar(0);
+    return xi;
   }
 
-  /// Eq. 18: candidate position r'_j(xi) of profile point j [m], and optionally Eq. 29,
-  /// dr'_j/dxi (2 x 3). Precondition: 0 <= j < point_count().
-  Vec2 candidate_position_xy_m(const Vec3& xi, int j, Mat23* dr_dxi = nullptr) const {
+  /// Eq. 18 with the scale: candidate position r'_j(xi) = (1 + ds) R(dtheta) q_j + r_0 + [dx, dy]
+  /// of profile point j [m], and optionally Eq. 29 with the scale's column, dr'_j/dxi (2 x 4).
+  /// Precondition: 0 <= j < point_count().
+  Vec2 candidate_position_xy_m(const XiVec& xi, int j, Mat2Xi* dr_dxi = nullptr) const {
     const Mat3 R3 = rotation_about_up<Scalar>(xi[match::kDtheta]);
     const Vec2& q = q_[static_cast<std::size_t>(j)];
+    const Scalar k = Scalar(1) + xi[match::kDs];
     if (dr_dxi != nullptr) {
       dr_dxi->template leftCols<2>().setIdentity();
-      dr_dxi->col(match::kDtheta) = dR2_dtheta(R3) * q;
+      dr_dxi->col(match::kDtheta) = k * (dR2_dtheta(R3) * q);
+      dr_dxi->col(match::kDs) = R3.template topLeftCorner<2, 2>() * q;
     }
-    return R3.template topLeftCorner<2, 2>() * q + r0_ + xi.template head<2>();
+    return k * (R3.template topLeftCorner<2, 2>() * q) + r0_ + xi.template head<2>();
   }
 
   /// Eqs. 19-21: reference field of profile point j in its candidate body frame,
   /// m_ref_b = (R3(dtheta) C_b_n,j)^T B_n(r'_j) [uT], and optionally its Jacobian d m_ref_b / d xi
-  /// (3 x 3: map gradient through Eq. 29, plus the turn of the body frame with dtheta).
-  MapLookupStatus reference_field_b(const Vec3& xi, int j, Vec3* m_ref_b_uT, Mat3* dm_dxi = nullptr) const {
+  /// (3 x 4: map gradient through Eq. 29, plus the turn of the body frame with dtheta).
+  MapLookupStatus reference_field_b(const XiVec& xi, int j, Vec3* m_ref_b_uT, Mat3Xi* dm_dxi = nullptr) const {
     const Mat3 R3 = rotation_about_up<Scalar>(xi[match::kDtheta]);
     return reference_field_b(R3, xi, j, m_ref_b_uT, dm_dxi, nullptr);
   }
 
-  /// Eq. 26: the n-frame block H_j = dB_n/dxy(r'_j) dr'_j/dxi (3 x 3) of profile point j.
-  MapLookupStatus eq26_block(const Vec3& xi, int j, Mat3* H_j) const {
-    Mat23 dr_dxi;
+  /// Eq. 26: the n-frame block H_j = dB_n/dxy(r'_j) dr'_j/dxi (3 x 4) of profile point j.
+  MapLookupStatus eq26_block(const XiVec& xi, int j, Mat3Xi* H_j) const {
+    Mat2Xi dr_dxi;
     const Vec2 r = candidate_position_xy_m(xi, j, &dr_dxi);
     Vec3 B;
     Mat32 G;
@@ -422,7 +444,7 @@ class MagMatcher {
     using std::ceil;
     CandidateScore<Scalar> out;
     if (status_ != MatchStatus::Ok || index < 0 || index >= count_) return out;
-    const Vec3 xi = candidate_xi(index);
+    const XiVec xi = candidate_xi(index);  // ds = 0
     const Mat3 R3 = rotation_about_up<Scalar>(xi[match::kDtheta]);
     const Mat3 R3t = R3.transpose();
     const Eigen::Matrix<Scalar, 2, 2> R2 = R3.template topLeftCorner<2, 2>();
@@ -516,7 +538,7 @@ class MagMatcher {
       return res;
     }
     res.t_last_s = t_last_s_;
-    Vec3 xi = candidate_xi(s.best_index);
+    XiVec xi = candidate_xi(s.best_index);
     res.xi_grid = xi;
 
     // Points of the refinement: those whose value and gradient can be looked up at the start.
@@ -524,26 +546,33 @@ class MagMatcher {
     int n_used = 0;
     for (int j = 0; j < k_; ++j) {
       Vec3 m;
-      Mat3 J;
+      Mat3Xi J;
       if (reference_field_b(xi, j, &m, &J) == MapLookupStatus::Ok) used_points[static_cast<std::size_t>(n_used++)] = j;
     }
 
     Scalar cost = Scalar(0);
     int n_res = 0;
-    Mat3 JtJ;
-    Vec3 g;
+    XiMat JtJ;
+    XiVec g;
     bool have_problem = n_used >= match::kMinUsablePoints &&
                         gn_evaluate(xi, used_points.data(), n_used, ws, &cost, &JtJ, &g, &n_res);
     if (have_problem) {
       res.rms_before_uT = sqrt(cost / Scalar(n_res));
       for (int it = 0; it < params_.gn_max_iterations; ++it) {
-        Vec3 delta;
-        if (!solve_normal_equations(JtJ, g, &delta)) break;
-        const Vec3 xi_new = xi + delta;
+        XiVec delta = XiVec::Zero();
+        if (params_.refine_scale) {
+          if (!solve_normal_equations<match::kXiDim>(JtJ, g, &delta)) break;
+        } else {
+          Vec3 d3;
+          if (!solve_normal_equations<3>(JtJ.template topLeftCorner<3, 3>(), g.template head<3>(), &d3)) break;
+          delta.template head<3>() = d3;
+        }
+        const XiVec xi_new = xi + delta;
+        if (!(abs(xi_new[match::kDs]) <= params_.max_scale_change)) break;
         Scalar cost_new = Scalar(0);
         int n_new = 0;
-        Mat3 JtJ_new;
-        Vec3 g_new;
+        XiMat JtJ_new;
+        XiVec g_new;
         if (!gn_evaluate(xi_new, used_points.data(), n_used, ws, &cost_new, &JtJ_new, &g_new, &n_new)) break;
         if (!(cost_new <= cost)) break;
         xi = xi_new;
@@ -552,20 +581,21 @@ class MagMatcher {
         g = g_new;
         n_res = n_new;
         ++res.gn_iterations;
-        if (delta.template head<2>().norm() < params_.gn_step_tol_m && abs(delta[match::kDtheta]) < params_.gn_step_tol_rad)
+        if (delta.template head<2>().norm() < params_.gn_step_tol_m && abs(delta[match::kDtheta]) < params_.gn_step_tol_rad &&
+            abs(delta[match::kDs]) < params_.gn_step_tol_rad)
           break;
       }
     }
     res.xi = xi;
-    Mat23 A_last;
+    Mat2Xi A_last;
     res.p_last_xy_m = candidate_position_xy_m(xi, k_ - 1, &A_last);
     res.p_first_xy_m = candidate_position_xy_m(xi, 0);
 
     // Noise (Eqs. 23-26).
-    Mat3 HtH = Mat3::Zero();
+    XiMat HtH = XiMat::Zero();
     int n_h = 0;
     for (int u = 0; u < n_used; ++u) {
-      Mat3 Hj;
+      Mat3Xi Hj;
       if (eq26_block(xi, used_points[static_cast<std::size_t>(u)], &Hj) != MapLookupStatus::Ok) continue;
       HtH.noalias() += Hj.transpose() * Hj;
       ++n_h;
@@ -574,31 +604,54 @@ class MagMatcher {
     res.sigma0_raw_uT = have_problem ? sqrt(cost / Scalar(n_res)) : Scalar(0);
     res.sigma0_uT = max(res.sigma0_raw_uT, params_.sigma0_floor_uT);
     const Scalar var0 = res.sigma0_uT * res.sigma0_uT;
-    Eigen::SelfAdjointEigenSolver<Mat3> es;
+    // Eq. 23 on the refined parameters: all four, or [dx, dy, dtheta] with ds known (variance 0).
     bool observable = false;
-    Vec3 lambda = Vec3::Zero();
-    Mat3 V = Mat3::Identity();
-    if (n_h > 0 && HtH.allFinite()) {
-      es.compute(HtH);
-      if (es.info() == Eigen::Success) {
-        lambda = es.eigenvalues();
-        V = es.eigenvectors();
-        observable = have_problem && lambda[0] >= params_.min_information;
-      }
+    res.information_eigenvalues.setZero();
+    res.P_xi.setZero();
+    if (params_.refine_scale) {
+      observable = xi_covariance<match::kXiDim>(HtH, n_h > 0 && have_problem, var0, &res.P_xi,
+                                                &res.information_eigenvalues);
+    } else {
+      Mat3 P3;
+      Vec3 l3;
+      observable = xi_covariance<3>(HtH.template topLeftCorner<3, 3>(), n_h > 0 && have_problem, var0, &P3, &l3);
+      res.P_xi.template topLeftCorner<3, 3>() = P3;
+      res.information_eigenvalues.template head<3>() = l3;
     }
-    res.information_eigenvalues = lambda;
-    res.condition_number = lambda[0] > Scalar(0) ? lambda[2] / lambda[0] : std::numeric_limits<Scalar>::infinity();
-    const Scalar unobservable = max(params_.unobservable_variance, var0 / params_.min_information);
-    Vec3 c;
-    for (int i = 0; i < match::kXiDim; ++i)
-      c[i] = (have_problem && lambda[i] >= params_.min_information) ? var0 / lambda[i] : unobservable;
-    res.P_xi = V * c.asDiagonal() * V.transpose();
-    res.P_xi = (Scalar(0.5) * (res.P_xi + res.P_xi.transpose())).eval();
+    const int dim = params_.refine_scale ? match::kXiDim : 3;
+    const Scalar l_min = res.information_eigenvalues[0], l_max = res.information_eigenvalues[dim - 1];
+    res.condition_number = l_min > Scalar(0) ? l_max / l_min : std::numeric_limits<Scalar>::infinity();
     res.R_xy_m2 = res.P_xi.template topLeftCorner<2, 2>();
     res.R_last_xy_m2 = A_last * res.P_xi * A_last.transpose();
     res.R_last_xy_m2 = (Scalar(0.5) * (res.R_last_xy_m2 + res.R_last_xy_m2.transpose())).eval();
     res.status = observable ? MatchStatus::Ok : MatchStatus::NotObservable;
     return res;
+  }
+
+  /// Eq. 23 for D refined parameters: P = V diag(c) V^T with H^T H = V diag(lambda) V^T (ascending)
+  /// and c_i = var0 / lambda_i, or the unobservable variance where lambda_i < min_information.
+  /// Returns whether every direction is observable (and `usable`).
+  template <int D>
+  bool xi_covariance(const Eigen::Matrix<Scalar, D, D>& HtH, bool usable, Scalar var0, Eigen::Matrix<Scalar, D, D>* P,
+                     Eigen::Matrix<Scalar, D, 1>* lambda) const {
+    using MatD = Eigen::Matrix<Scalar, D, D>;
+    lambda->setZero();
+    MatD V = MatD::Identity();
+    bool observable = false;
+    if (usable && HtH.allFinite()) {
+      const Eigen::SelfAdjointEigenSolver<MatD> es(HtH);
+      if (es.info() == Eigen::Success) {
+        *lambda = es.eigenvalues();
+        V = es.eigenvectors();
+        observable = (*lambda)[0] >= params_.min_information;
+      }
+    }
+    const Scalar unobservable = std::max(params_.unobservable_variance, var0 / params_.min_information);
+    Eigen::Matrix<Scalar, D, 1> c;
+    for (int i = 0; i < D; ++i) c[i] = (usable && (*lambda)[i] >= params_.min_information) ? var0 / (*lambda)[i] : unobservable;
+    *P = V * c.asDiagonal() * V.transpose();
+    *P = (Scalar(0.5) * (*P + P->transpose())).eval();
+    return observable;
   }
 
   /// search() over every candidate, then finish().
@@ -615,7 +668,7 @@ class MagMatcher {
   /// order): cost = sum_j |d_obs,j - d_ref,j(xi)|^2 [uT^2], its Gauss-Newton normal matrix
   /// JtJ = sum J_j^T J_j and g = sum J_j^T e_j (J_j = d d_ref,j / d xi, e_j the residual), and the
   /// number of residual vectors. Returns false if a point's value or gradient cannot be looked up.
-  bool gn_evaluate(const Vec3& xi, const int* points, int n_points, Workspace& ws, Scalar* cost, Mat3* JtJ, Vec3* g,
+  bool gn_evaluate(const XiVec& xi, const int* points, int n_points, Workspace& ws, Scalar* cost, XiMat* JtJ, XiVec* g,
                    int* n_residuals) const {
     const Mat3 R3 = rotation_about_up<Scalar>(xi[match::kDtheta]);
     const Mat3 dR3t = dR3_dtheta(R3).transpose();
@@ -629,12 +682,12 @@ class MagMatcher {
     differential(params_.differential, ws.ref_points.data(), n_points, ws.ref_seq.data());
     differential(params_.differential, ws.ref_jac.data(), n_points, ws.seq_jac.data());
     Scalar c = Scalar(0);
-    Mat3 A = Mat3::Zero();
-    Vec3 b = Vec3::Zero();
+    XiMat A = XiMat::Zero();
+    XiVec b = XiVec::Zero();
     for (int i = 0; i < n; ++i) {
       const std::size_t si = static_cast<std::size_t>(i);
       const Vec3 e = ws.obs_seq[si] - ws.ref_seq[si];
-      const Mat3& J = ws.seq_jac[si];
+      const Mat3Xi& J = ws.seq_jac[si];
       c += e.squaredNorm();
       A.noalias() += J.transpose() * J;
       b.noalias() += J.transpose() * e;
@@ -646,7 +699,7 @@ class MagMatcher {
     return true;
   }
 
-  /// Applies a differential mode to in[0..n-1] (Vec3 values or Mat3 Jacobians), writing out[];
+  /// Applies a differential mode to in[0..n-1] (Vec3 values or 3 x 4 Jacobians), writing out[];
   /// returns the output length (n - 1 for Successive, else n).
   template <class T>
   static int differential(MagDifferentialMode mode, const T* in, int n, T* out) {
@@ -682,11 +735,13 @@ class MagMatcher {
     return D;
   }
 
-  MapLookupStatus reference_field_b(const Mat3& R3, const Vec3& xi, int j, Vec3* m_ref_b_uT, Mat3* dm_dxi,
+  MapLookupStatus reference_field_b(const Mat3& R3, const XiVec& xi, int j, Vec3* m_ref_b_uT, Mat3Xi* dm_dxi,
                                     const Mat3* dR3t_in) const {
     const std::size_t sj = static_cast<std::size_t>(j);
     const Vec2& q = q_[sj];
-    const Vec2 r = R3.template topLeftCorner<2, 2>() * q + r0_ + xi.template head<2>();
+    const Scalar k = Scalar(1) + xi[match::kDs];
+    const Vec2 Rq = R3.template topLeftCorner<2, 2>() * q;
+    const Vec2 r = k * Rq + r0_ + xi.template head<2>();
     const Mat3 R3t = R3.transpose();
     const Mat3& Cnb = C_n_b_[sj];
     Vec3 B;
@@ -699,24 +754,28 @@ class MagMatcher {
     const MapLookupStatus s = map_.lookup(r, &B, &G);
     if (s != MapLookupStatus::Ok) return s;
     const Mat3 dR3t = dR3t_in != nullptr ? *dR3t_in : Mat3(dR3_dtheta(R3).transpose());
-    const Vec2 dr_dtheta = dR2_dtheta(R3) * q;  // Eq. 29, third column
+    const Vec2 dr_dtheta = k * (dR2_dtheta(R3) * q);  // Eq. 29, third column (scaled)
     const Mat3 CR = Cnb * R3t;
     *m_ref_b_uT = CR * B;
     dm_dxi->template leftCols<2>() = CR * G;
     dm_dxi->col(match::kDtheta) = Cnb * (dR3t * B) + CR * (G * dr_dtheta);
+    dm_dxi->col(match::kDs) = CR * (G * Rq);
     return MapLookupStatus::Ok;
   }
 
-  /// Gauss-Newton step delta = JtJ^-1 g by eigen-decomposition; false if JtJ is (numerically)
-  /// singular or the step is not finite.
-  static bool solve_normal_equations(const Mat3& JtJ, const Vec3& g, Vec3* delta) {
+  /// Gauss-Newton step delta = JtJ^-1 g (D parameters) by eigen-decomposition; false if JtJ is
+  /// (numerically) singular or the step is not finite.
+  template <int D>
+  static bool solve_normal_equations(const Eigen::Matrix<Scalar, D, D>& JtJ, const Eigen::Matrix<Scalar, D, 1>& g,
+                                     Eigen::Matrix<Scalar, D, 1>* delta) {
+    using VecD = Eigen::Matrix<Scalar, D, 1>;
     if (!JtJ.allFinite() || !g.allFinite()) return false;
-    Eigen::SelfAdjointEigenSolver<Mat3> es(JtJ);
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix<Scalar, D, D>> es(JtJ);
     if (es.info() != Eigen::Success) return false;
-    const Vec3 lambda = es.eigenvalues();
-    const Scalar tiny = Scalar(1e3) * std::numeric_limits<Scalar>::epsilon() * lambda[2];
-    if (!(lambda[2] > Scalar(0)) || !(lambda[0] > tiny)) return false;
-    const Vec3 v = es.eigenvectors().transpose() * g;
+    const VecD lambda = es.eigenvalues();
+    const Scalar tiny = Scalar(1e3) * std::numeric_limits<Scalar>::epsilon() * lambda[D - 1];
+    if (!(lambda[D - 1] > Scalar(0)) || !(lambda[0] > tiny)) return false;
+    const VecD v = es.eigenvectors().transpose() * g;
     *delta = es.eigenvectors() * v.cwiseQuotient(lambda);
     return delta->allFinite();
   }

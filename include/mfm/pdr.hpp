@@ -195,6 +195,33 @@ class Pdr {
     return r;
   }
 
+  /// A pose fix from the matching: position r_xy [m] and device heading psi [rad] with their joint
+  /// 3 x 3 covariance R_pose (eskf.hpp pose_observation()), in one full update. nis_gate > 0 gates
+  /// on the position part alone (2 dof, as apply_position_fix()), so one gate serves both kinds of
+  /// fix; a fix that passes is applied whole. Before alignment nothing is done (InvalidInput).
+  EskfUpdateResult<Scalar> apply_pose_fix(const Vec2<Scalar>& r_xy_m, Scalar psi_rad, const Mat3<Scalar>& R_pose,
+                                          Scalar nis_gate = Scalar(0)) {
+    EskfUpdateResult<Scalar> r;
+    if (!aligned_) return r;
+    EskfObservation<Scalar, 3> obs;
+    if ((r.status = pose_observation(f_.nominal, r_xy_m, psi_rad, R_pose, &obs)) != EskfStatus::Ok) return r;
+    if (nis_gate > Scalar(0)) {
+      EskfObservation<Scalar, 2> pos;
+      pos.dz = obs.dz.template head<2>();
+      pos.H = obs.H.template topRows<2>();
+      pos.R = R_pose.template topLeftCorner<2, 2>();
+      if ((r.status = eskf_nis(f_, pos, &r.nis)) != EskfStatus::Ok) return r;
+      if (!(r.nis <= nis_gate)) {
+        ++f_.updates_rejected;
+        r.status = EskfStatus::Rejected;
+        return r;
+      }
+    }
+    r = eskf_update(f_, obs);
+    if (r.status == EskfStatus::Ok) eskf_inject(f_);
+    return r;
+  }
+
   /// Turns the state about the vertical so that the device heading becomes `heading_rad`, with
   /// standard deviation sigma_rad about the vertical (uncorrelated with the rest). Velocity and
   /// attitude (and their covariance) turn with it; position stays. Returns false if the current

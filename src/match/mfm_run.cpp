@@ -1,5 +1,6 @@
 #include "mfm/match/mfm_run.hpp"
 
+#include "mfm/heading_prior.hpp"
 #include "mfm/io/text_file.hpp"
 
 #include <Eigen/Eigenvalues>
@@ -37,6 +38,33 @@ Eigen::Matrix2d floor_covariance(const Eigen::Matrix2d& P, double floor_m2) {
   return es.eigenvectors() * l.asDiagonal() * es.eigenvectors().transpose();
 }
 
+/// The matched position of a point q (relative to the profile's first point q0): Eq. 18 with the
+/// scale, (1 + ds) Rot(dtheta) q + q0 + [dx, dy].
+Eigen::Vector2d matched_position(const Eigen::Vector4d& xi, const Eigen::Vector2d& q, const Eigen::Vector2d& q0) {
+  const double c = std::cos(xi[kDtheta]), s = std::sin(xi[kDtheta]), k = 1 + xi[kDs];
+  return k * Eigen::Vector2d(c * q.x() - s * q.y(), s * q.x() + c * q.y()) + q0 + Eigen::Vector2d(xi[kDx], xi[kDy]);
+}
+
+/// Covariance of the matched pose [x, y, psi] of a point q (relative to the profile's first point)
+/// from the match's P_xi: J P_xi J^T with J = d(r_fix, psi_fix)/d(dx, dy, dtheta, ds) of
+/// matched_position(), scaled by noise_scale^2; the position block floored at min_sigma_m per
+/// axis and the heading at min_heading_sigma_rad.
+Eigen::Matrix3d pose_covariance(const Eigen::Matrix4d& P_xi, const Eigen::Vector4d& xi, const Eigen::Vector2d& q,
+                                double noise_scale, double min_sigma_m, double min_heading_sigma_rad) {
+  const double c = std::cos(xi[kDtheta]), s = std::sin(xi[kDtheta]), k = 1 + xi[kDs];
+  Eigen::Matrix<double, 3, 4> J = Eigen::Matrix<double, 3, 4>::Zero();
+  J(0, kDx) = J(1, kDy) = J(2, kDtheta) = 1;
+  J(0, kDtheta) = k * (-s * q.x() - c * q.y());
+  J(1, kDtheta) = k * (c * q.x() - s * q.y());
+  J(0, kDs) = c * q.x() - s * q.y();
+  J(1, kDs) = s * q.x() + c * q.y();
+  Eigen::Matrix3d R = J * P_xi * J.transpose() * (noise_scale * noise_scale);
+  R = (0.5 * (R + R.transpose())).eval();
+  R.topLeftCorner<2, 2>() = floor_covariance(R.topLeftCorner<2, 2>(), min_sigma_m * min_sigma_m);
+  R(2, 2) = std::max(R(2, 2), min_heading_sigma_rad * min_heading_sigma_rad);
+  return R;
+}
+
 /// The matching state carried from epoch to epoch (the PDR hook).
 class MfmHook {
  public:
@@ -55,10 +83,11 @@ class MfmHook {
       // Magnetometer samples before the start are not part of the profile.
       while (im_ < rec_.mag_uT.size() && rec_.mag_uT[im_].t_s < t - kMagPairing_s) ++im_;
     } else {
-      p_rel_ += p_now - p_last_;
+      p_rel_ += R_undo_.topLeftCorner<2, 2>() * (p_now - p_last_);
     }
     p_last_ = p_now;
-    const Eigen::Matrix3d C_b_n = pdr.filter().nominal.ins.C_b_n;
+    // The profile stays in the PDR's fix-free frame: the heading the fixes turned is undone.
+    const Eigen::Matrix3d C_b_n = R_undo_ * pdr.filter().nominal.ins.C_b_n;
     while (im_ < rec_.mag_uT.size() && rec_.mag_uT[im_].t_s <= t) {
       const io::Vec3Sample& m = rec_.mag_uT[im_++];
       if (m.t_s >= t - kMagPairing_s) (void)profile_.push(m.t_s, p_rel_, C_b_n, m.v);  // refused samples are counted there
@@ -86,12 +115,16 @@ class MfmHook {
     // The profile anchored at the current output position: the PDR's (feedback modes) or the PDR's
     // plus the mfm mode's offset.
     const Eigen::Vector2d p_out = p_now + (o_.mode == LocateMode::kMfm ? offset_xy_m_ : Eigen::Vector2d::Zero());
-    const Eigen::Vector2d anchor = p_out - p_rel_;
+    // ... and turned by the fixes' heading correction so far (one rigid rotation: the matcher's
+    // own model), its current end on the output position.
+    const Eigen::Matrix3d R_redo = R_undo_.transpose();
     const int n = std::min(profile_.point_count(), kProfileCapacity);
     const int first = profile_.point_count() - n;
     for (int i = 0; i < n; ++i) {
-      points_[static_cast<std::size_t>(i)] = profile_.point(first + i);
-      points_[static_cast<std::size_t>(i)].p_xy_m += anchor;
+      Point& q = points_[static_cast<std::size_t>(i)];
+      q = profile_.point(first + i);
+      q.p_xy_m = R_redo.topLeftCorner<2, 2>() * (q.p_xy_m - p_rel_) + p_out;
+      q.C_b_n = R_redo * q.C_b_n;
     }
     Eigen::Matrix2d P_out = pdr.position_covariance_xy_m2();
     if (o_.mode == LocateMode::kMfm && have_fix_) P_out = R_fix_ + (P_out - P_pdr_at_fix_);
@@ -102,8 +135,7 @@ class MfmHook {
     const MatchStatus ps = matcher_->prepare(view_, points_.data(), n, P_out, heading_sigma, o_.match);
     MatchResult<double> r;
     if (ps == MatchStatus::Ok) {
-      const MatchSearchResult<double> s = parallel_search(*matcher_, threads_);
-      if (workspaces_.empty()) workspaces_.resize(1);
+      const MatchSearchResult<double> s = parallel_search(*matcher_, threads_, &workspaces_);
       r = matcher_->finish(s, workspaces_[0]);
       c_->candidates += s.evaluated;
     } else {
@@ -129,15 +161,16 @@ class MfmHook {
     }
 
     // The fix for now: the refined xi applied to the current (anchored) position (Eq. 18).
-    const double c = std::cos(r.xi[kDtheta]), s = std::sin(r.xi[kDtheta]);
     const Eigen::Vector2d q0 = points_[0].p_xy_m;
     const Eigen::Vector2d q = p_out - q0;
-    const Eigen::Vector2d r_fix = Eigen::Vector2d(c * q.x() - s * q.y(), s * q.x() + c * q.y()) + q0 +
-                                  Eigen::Vector2d(r.xi[kDx], r.xi[kDy]);
-    Eigen::Matrix2d R = o_.mode == LocateMode::kAmfmPdr
-                            ? floor_covariance(r.R_last_xy_m2 * (o_.adaptive_noise_scale * o_.adaptive_noise_scale),
-                                               o_.min_sigma_m * o_.min_sigma_m)
-                            : Eigen::Matrix2d::Identity() * (o_.fixed_sigma_m * o_.fixed_sigma_m);
+    const Eigen::Vector2d r_fix = matched_position(r.xi, q, q0);
+    // amfm-pdr: the adaptive noise of Eqs. 23-26 at the current point (the rotation's lever arm
+    // included), with the heading's; otherwise the fixed noise.
+    const Eigen::Matrix3d R_pose =
+        pose_covariance(r.P_xi, r.xi, q, o_.adaptive_noise_scale, o_.min_sigma_m, o_.min_heading_sigma_rad);
+    const Eigen::Matrix2d R = o_.mode == LocateMode::kAmfmPdr
+                                  ? Eigen::Matrix2d(R_pose.topLeftCorner<2, 2>())
+                                  : Eigen::Matrix2d(Eigen::Matrix2d::Identity() * (o_.fixed_sigma_m * o_.fixed_sigma_m));
     ev.fix_xy_m = r_fix;
     ev.R_xy_m2 = R;
     if (!R.allFinite() || !r_fix.allFinite()) {
@@ -161,7 +194,16 @@ class MfmHook {
       R_fix_ = R;
       P_pdr_at_fix_ = pdr.position_covariance_xy_m2();
     } else {
-      const EskfUpdateResult<double> u = pdr.apply_position_fix(r_fix, R, o_.gate_nis);
+      double psi_before = 0;
+      const bool have_psi = pdr.heading_rad(&psi_before);
+      EskfUpdateResult<double> u;
+      if (o_.mode == LocateMode::kAmfmPdr && o_.heading_feedback && have_psi) {
+        // The match's rotation as a heading observation, jointly with the position (one xi).
+        ev.heading_sigma_rad = std::sqrt(R_pose(2, 2));
+        u = pdr.apply_pose_fix(r_fix, psi_before + r.xi[kDtheta], R_pose, o_.gate_nis);
+      } else {
+        u = pdr.apply_position_fix(r_fix, R, o_.gate_nis);
+      }
       ev.nis = u.nis;
       if (u.status == EskfStatus::Rejected) {
         ++c_->rejected_gate;
@@ -174,6 +216,12 @@ class MfmHook {
         return;
       }
       p_last_ = pdr.position_n_m().head<2>();  // the fix's jump is not walking
+      double psi_after = 0;
+      if (have_psi && pdr.heading_rad(&psi_after)) {  // nor is the heading it turned
+        const double dpsi = wrap_pi(psi_after - psi_before);
+        R_undo_ = (R_undo_ * rotation_about_up(-dpsi)).eval();
+        ev.heading_change_rad = dpsi;
+      }
     }
     ++c_->fixes;
     ev.accepted = true;
@@ -194,6 +242,7 @@ class MfmHook {
   std::size_t im_ = 0;
   bool started_ = false;
   Eigen::Vector2d p_rel_ = Eigen::Vector2d::Zero();   // relative (fix-free) PDR position
+  Eigen::Matrix3d R_undo_ = Eigen::Matrix3d::Identity();  // undoes the heading turned by the fixes
   Eigen::Vector2d p_last_ = Eigen::Vector2d::Zero();  // PDR position after the previous epoch
   double last_attempt_walked_m_ = -1e300;
   bool have_fix_ = false;
@@ -225,12 +274,14 @@ void write_match_events_csv(const std::vector<MatchEvent>& events, const std::fi
   std::ostringstream out;
   out << std::setprecision(10);
   out << "t_s,status,accepted,fix_x_m,fix_y_m,prior_x_m,prior_y_m,fix_sigma_m,prior_sigma_m,nis,best_score,"
-         "second_score,sigma0_uT,dx_m,dy_m,dtheta_deg,candidates\n";
+         "second_score,sigma0_uT,dx_m,dy_m,dtheta_deg,ds,candidates,heading_sigma_deg,heading_change_deg\n";
   for (const MatchEvent& e : events)
     out << e.t_s << ',' << match_status_name(e.status) << ',' << (e.accepted ? 1 : 0) << ',' << e.fix_xy_m.x() << ','
         << e.fix_xy_m.y() << ',' << e.prior_xy_m.x() << ',' << e.prior_xy_m.y() << ',' << sigma(e.R_xy_m2) << ','
         << sigma(e.P_prior_xy_m2) << ',' << e.nis << ',' << e.best_score << ',' << e.second_score << ',' << e.sigma0_uT
-        << ',' << e.xi.x() << ',' << e.xi.y() << ',' << e.xi.z() * kRadToDeg<double> << ',' << e.candidates << '\n';
+        << ',' << e.xi[kDx] << ',' << e.xi[kDy] << ',' << e.xi[kDtheta] * kRadToDeg<double> << ',' << e.xi[kDs] << ','
+        << e.candidates << ','
+        << e.heading_sigma_rad * kRadToDeg<double> << ',' << e.heading_change_rad * kRadToDeg<double> << '\n';
   io::write_file_atomic(path, out.str());
 }
 
@@ -249,12 +300,14 @@ LocateMode parse_locate_mode(const std::string& name) {
   throw std::invalid_argument("unknown mode '" + name + "' (known: " + known + ")");
 }
 
-MatchSearchResult<double> parallel_search(const MagMatcher<double, kProfileCapacity>& matcher, int threads) {
+MatchSearchResult<double> parallel_search(const MagMatcher<double, kProfileCapacity>& matcher, int threads,
+                                          std::vector<Workspace>* workspaces) {
   const int count = matcher.candidate_count();
   // Below a few hundred candidates a thread costs more than it saves.
   constexpr int kMinPerThread = 256;
   const int t = std::max(1, std::min(threads, count / kMinPerThread));
-  std::vector<Workspace> ws(static_cast<std::size_t>(t));
+  if (workspaces->size() < static_cast<std::size_t>(t)) workspaces->resize(static_cast<std::size_t>(t));
+  std::vector<Workspace>& ws = *workspaces;
   std::vector<MatchSearchResult<double>> part(static_cast<std::size_t>(t));
   auto range = [&](int i) { return std::make_pair(static_cast<int>(static_cast<long>(count) * i / t),
                                                   static_cast<int>(static_cast<long>(count) * (i + 1) / t)); };

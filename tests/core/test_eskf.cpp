@@ -263,6 +263,57 @@ TYPED_TEST(Eskf, ZeroVelocityAndPositionJacobiansMatchCentralDifferences) {
   }
 }
 
+TYPED_TEST(Eskf, PoseJacobianMatchesCentralDifferencesAndWrapsTheHeading) {
+  using T = TypeParam;
+  mfm::Mat3<T> R = mfm::Mat3<T>::Identity() * T(0.25);
+  R(0, 2) = R(2, 0) = T(0.01);
+  R(2, 2) = T(0.003);
+  for (const auto& x : observation_states<T>()) {
+    T psi = T(0);
+    ASSERT_TRUE(mfm::device_heading(x.ins.C_b_n, &psi));
+    const mfm::Vec2<T> r_mfm(T(1.5), T(-0.5));
+    const T psi_mfm = psi + T(0.2);
+    mfm::EskfObservation<T, 3> obs;
+    ASSERT_EQ(mfm::pose_observation(x, r_mfm, psi_mfm, R, &obs), EskfStatus::Ok);
+    const auto g = [&](const Vec16<T>& dx) -> mfm::Vec3<T> {
+      mfm::EskfObservation<T, 3> o;
+      EXPECT_EQ(mfm::pose_observation(retract(x, dx), r_mfm, psi_mfm, R, &o), EskfStatus::Ok);
+      return o.dz;
+    };
+    EXPECT_TRUE(mfm::test::jacobian_matches(obs.H, g, Vec16<T>::Zero().eval())) << "C_b_n =\n" << x.ins.C_b_n;
+    EXPECT_EQ(obs.dz.template head<2>(), (x.ins.p_n_m.template head<2>() - r_mfm).eval());
+    EXPECT_NEAR(double(obs.dz[2]), -0.2, 1e-5);
+    EXPECT_EQ(obs.R, R);
+    // A fix across the +-pi cut gives the short way round.
+    ASSERT_EQ(mfm::pose_observation(x, r_mfm, T(psi + T(2 * mfm::kPi<double>) - T(0.1)), R, &obs), EskfStatus::Ok);
+    EXPECT_NEAR(double(obs.dz[2]), 0.1, 1e-4);
+  }
+  mfm::EskfObservation<T, 3> obs;
+  const auto x = walking_state<T>(0.3, 0.9, 0.0);
+  EXPECT_EQ(mfm::pose_observation(x, mfm::Vec2<T>(T(NAN), T(0)), T(0), R, &obs), EskfStatus::InvalidInput);
+  EXPECT_EQ(mfm::pose_observation(x, mfm::Vec2<T>::Zero(), T(INFINITY), R, &obs), EskfStatus::InvalidInput);
+}
+
+TYPED_TEST(Eskf, NisWithoutUpdateEqualsTheGatedUpdatesNis) {
+  using T = TypeParam;
+  mfm::Eskf<T> f;
+  f.nominal = walking_state<T>(0.3, 0.9, 0.0);
+  f.P = Mat16<T>::Identity() * T(0.5);
+  mfm::EskfObservation<T, 2> pos;
+  const Eigen::Matrix<T, 2, 2> R = Eigen::Matrix<T, 2, 2>::Identity() * T(0.5);
+  ASSERT_EQ(mfm::position_observation(f.nominal, mfm::Vec2<T>(T(3), T(-1)), R, &pos), EskfStatus::Ok);
+  T nis = T(-1);
+  ASSERT_EQ(mfm::eskf_nis(f, pos, &nis), EskfStatus::Ok);
+  // dz = (2 - 3, -1 + 1) = (-1, 0), S = I: nis = 1.
+  EXPECT_NEAR(double(nis), 1.0, 1e-5);
+  const Mat16<T> P0 = f.P;
+  EXPECT_EQ(f.P, P0);  // nothing updated
+  const auto u = mfm::eskf_update(f, pos, T(100));
+  EXPECT_NEAR(double(u.nis), double(nis), 1e-5);
+  pos.R(0, 0) = T(-5);
+  EXPECT_EQ(mfm::eskf_nis(f, pos, &nis), EskfStatus::NotPositiveDefinite);
+}
+
 // --- Conventions with worked examples -----------------------------------------------------------
 
 TYPED_TEST(Eskf, DeviceHeadingOfAPitchedPhoneAndTheLevelFrame) {

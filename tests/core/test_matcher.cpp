@@ -34,6 +34,14 @@ constexpr double kPiD = mfm::kPi<double>;
 constexpr double kDeg = kPiD / 180;
 
 using Vec2d = Eigen::Vector2d;
+template <class T>
+using Xi = Eigen::Matrix<T, mfm::match::kXiDim, 1>;  // dx, dy, dtheta, ds
+template <class T>
+Xi<T> xi_of(double dx, double dy, double dtheta, double ds = 0) {
+  Xi<T> xi;
+  xi << T(dx), T(dy), T(dtheta), T(ds);
+  return xi;
+}
 using Vec3d = Eigen::Vector3d;
 using Mat3d = Eigen::Matrix3d;
 
@@ -86,10 +94,12 @@ struct Walk {
   double noise_uT = 0.3;
   unsigned seed = 1;
   double length_m = 14.5;
+  double pdr_scale = 1.0;                // PDR distance / true distance (a step-length error)
 
-  /// The transform T taking PDR positions to true ones: T(p) = R(dtheta) (p - c) + c + dr, c = start.
-  Vec2d to_true(const Vec2d& p_pdr) const { return rot2(dtheta) * (p_pdr - start) + start + dr; }
-  Vec2d to_pdr(const Vec2d& p_true) const { return rot2(-dtheta) * (p_true - start - dr) + start; }
+  /// The transform T taking PDR positions to true ones: T(p) = R(dtheta) (p - c) / pdr_scale + c + dr,
+  /// c = start.
+  Vec2d to_true(const Vec2d& p_pdr) const { return rot2(dtheta) * (p_pdr - start) / pdr_scale + start + dr; }
+  Vec2d to_pdr(const Vec2d& p_true) const { return rot2(-dtheta) * (p_true - start - dr) * pdr_scale + start; }
 
   /// True position and walking direction at arc length s: 6 m east, a quarter circle (r = 3 m) to
   /// the left, then north.
@@ -174,7 +184,9 @@ TYPED_TEST(Matching, RecoversAKnownOffsetDespiteABodyFrameBias) {
   EXPECT_EQ(r.candidates_skipped, 0);
   // The grid candidate is within one step, the refinement within a fraction of a cell.
   EXPECT_LT(err, 0.1) << "xi " << r.xi.transpose();
-  EXPECT_NEAR(double(r.xi[2]), w.dtheta, 0.3 * kDeg);
+  // The free scale costs a little of the rotation's accuracy (0.3 deg without it).
+  EXPECT_NEAR(double(r.xi[2]), w.dtheta, 0.5 * kDeg);
+  EXPECT_NEAR(double(r.xi[mfm::match::kDs]), 0.0, 0.01);  // no step-length error in this walk
   EXPECT_NEAR(double(r.xi_grid[2]), w.dtheta, 1.0 * kDeg);
   EXPECT_GT(r.gn_iterations, 0);
   EXPECT_LT(r.sigma0_raw_uT, r.rms_before_uT);  // the refinement lowered the residual
@@ -202,6 +214,29 @@ TYPED_TEST(Matching, MeanRemovedDifferentialAlsoCancelsTheBias) {
   const auto r = match_walk(map, w, params, &err);
   ASSERT_EQ(r.status, MatchStatus::Ok);
   EXPECT_LT(err, 0.1) << "xi " << r.xi.transpose();
+}
+
+// A PDR profile 10 % too long (a step-length error): the refinement's scale absorbs it and puts
+// the current point right; without it the rigid fit leaves the end off by a good part of a metre.
+TYPED_TEST(Matching, ScaleRefinementAbsorbsAStepLengthError) {
+  using T = TypeParam;
+  const TestMap<T> map;
+  Walk w;
+  w.pdr_scale = 1.1;
+  double err_scaled = 0, err_rigid = 0;
+  const auto r = match_walk(map, w, mfm::MatchParams<T>(), &err_scaled);
+  ASSERT_EQ(r.status, MatchStatus::Ok);
+  EXPECT_LT(err_scaled, 0.15) << "xi " << r.xi.transpose();
+  EXPECT_NEAR(double(r.xi[mfm::match::kDs]), 1 / 1.1 - 1, 0.01);
+  EXPECT_GT(double(r.P_xi(mfm::match::kDs, mfm::match::kDs)), 0.0);
+  mfm::MatchParams<T> rigid;
+  rigid.refine_scale = false;
+  const auto r3 = match_walk(map, w, rigid, &err_rigid);
+  ASSERT_EQ(r3.status, MatchStatus::Ok);
+  EXPECT_EQ(r3.xi[mfm::match::kDs], T(0));
+  EXPECT_EQ(r3.P_xi(mfm::match::kDs, mfm::match::kDs), T(0));
+  EXPECT_GT(err_rigid, 3 * err_scaled);
+  EXPECT_GT(err_rigid, 0.3);
 }
 
 // The raw body-frame field (no differential) matches without a bias but fails with one: the
@@ -276,7 +311,7 @@ TYPED_TEST(Matching, Eq18RotatesCounterClockwiseAboutTheFirstPoint) {
   }
   auto m = std::make_unique<Matcher<T>>();
   ASSERT_EQ(m->prepare(map.view(), pts.data(), 20, pdr_cov<T>(1), T(0.05), mfm::MatchParams<T>()), MatchStatus::Ok);
-  const mfm::Vec3<T> xi(T(0.5), T(-0.25), T(0.5 * kPiD));
+  const Xi<T> xi = xi_of<T>(0.5, -0.25, 0.5 * kPiD);
   const mfm::Vec2<T> r = m->candidate_position_xy_m(xi, 10);  // 3 m east of the first point
   EXPECT_NEAR(double(r.x()), 10 + 0.5, 1e-5);                 // turned to 3 m north of it
   EXPECT_NEAR(double(r.y()), 10 + 3 - 0.25, 1e-5);
@@ -288,6 +323,10 @@ TYPED_TEST(Matching, Eq18RotatesCounterClockwiseAboutTheFirstPoint) {
   ASSERT_EQ(m->reference_field_b(xi, 10, &m_ref), mfm::MapLookupStatus::Ok);
   ASSERT_EQ(map.view().lookup(r, &B), mfm::MapLookupStatus::Ok);
   EXPECT_LT((m_ref - mfm::rotation_about_up<T>(xi[2]).transpose() * B).norm(), T(1e-4));
+  // The scale stretches the profile about its first point: 3 m becomes 4.5 m.
+  const mfm::Vec2<T> r_s = m->candidate_position_xy_m(xi_of<T>(0.5, -0.25, 0.5 * kPiD, 0.5), 10);
+  EXPECT_NEAR(double(r_s.x()), 10 + 0.5, 1e-5);
+  EXPECT_NEAR(double(r_s.y()), 10 + 4.5 - 0.25, 1e-5);
 }
 
 TYPED_TEST(Matching, CandidatesLeavingTheMapAreSkipped) {
@@ -394,41 +433,43 @@ TYPED_TEST(Matching, JacobiansMatchCentralDifferences) {
   // largest lever arm (14 m) plus the step itself, with room to spare.
   const double margin = std::is_same<T, float>::value ? 0.3 : 0.05;
   int checked = 0;
-  for (const mfm::Vec3<T>& xi : {mfm::Vec3<T>(T(0.9), T(-0.6), T(5 * kDeg)), mfm::Vec3<T>(T(1.07), T(-0.52), T(-3 * kDeg)),
-                                mfm::Vec3<T>(T(-0.4), T(0.13), T(8 * kDeg)), mfm::Vec3<T>(T(0.2), T(0.2), T(0))}) {
+  for (const Xi<T>& xi : {xi_of<T>(0.9, -0.6, 5 * kDeg, 0.04), xi_of<T>(1.07, -0.52, -3 * kDeg, -0.07),
+                          xi_of<T>(-0.4, 0.13, 8 * kDeg, 0.0), xi_of<T>(0.2, 0.2, 0, 0.1)}) {
   for (int j = 0; j < m.point_count(); ++j) {
     // Eq. 29 is smooth everywhere.
-    Eigen::Matrix<T, 2, 3> A;
+    Eigen::Matrix<T, 2, 4> A;
     const mfm::Vec2<T> r = m.candidate_position_xy_m(xi, j, &A);
-    const auto pos = [&](const mfm::Vec3<T>& x) -> mfm::Vec2<T> { return m.candidate_position_xy_m(x, j); };
+    const auto pos = [&](const Xi<T>& x) -> mfm::Vec2<T> { return m.candidate_position_xy_m(x, j); };
     EXPECT_TRUE(mfm::test::jacobian_matches(A, pos, xi)) << j;
     // The interpolant has kinks on the cell-centre lines: probe only points well inside a cell.
     if (!s.away_from_kinks(r, margin)) continue;
     ++checked;
     mfm::Vec3<T> m_ref;
-    mfm::Mat3<T> J;
+    Eigen::Matrix<T, 3, 4> J;
     ASSERT_EQ(m.reference_field_b(xi, j, &m_ref, &J), mfm::MapLookupStatus::Ok);
-    const auto ref = [&](const mfm::Vec3<T>& x) -> mfm::Vec3<T> {
+    const auto ref = [&](const Xi<T>& x) -> mfm::Vec3<T> {
       mfm::Vec3<T> v = mfm::Vec3<T>::Constant(std::numeric_limits<T>::quiet_NaN());
       m.reference_field_b(x, j, &v);
       return v;
     };
     EXPECT_TRUE(mfm::test::jacobian_matches(J, ref, xi)) << j;
     // Without the attitude term (the paper's Jacobian) the dtheta column is wrong.
-    mfm::Mat3<T> H;
+    Eigen::Matrix<T, 3, 4> H;
     ASSERT_EQ(m.eq26_block(xi, j, &H), mfm::MapLookupStatus::Ok);
-    const auto B_n = [&](const mfm::Vec3<T>& x) -> mfm::Vec3<T> {
+    const auto B_n = [&](const Xi<T>& x) -> mfm::Vec3<T> {
       mfm::Vec3<T> v = mfm::Vec3<T>::Constant(std::numeric_limits<T>::quiet_NaN());
       Eigen::Matrix<T, 3, 2> G;  // unused; with it GCC 12 sees every corner of the lookup filled
       s.map.view().lookup(m.candidate_position_xy_m(x, j), &v, &G);
       return v;
     };
     EXPECT_TRUE(mfm::test::jacobian_matches(H, B_n, xi)) << j;  // Eq. 26
-    const mfm::Mat3<T> without_attitude =
+    using Mat34 = Eigen::Matrix<T, 3, 4>;
+    const Mat34 without_attitude =
         m.reference_field_b(xi, j, &m_ref) == mfm::MapLookupStatus::Ok
-            ? mfm::Mat3<T>(s.buf.point(j).C_b_n.transpose() * mfm::rotation_about_up<T>(xi[2]).transpose() * H)
-            : mfm::Mat3<T>::Zero();
+            ? Mat34(s.buf.point(j).C_b_n.transpose() * mfm::rotation_about_up<T>(xi[2]).transpose() * H)
+            : Mat34(Mat34::Zero());
     EXPECT_LT((without_attitude.template leftCols<2>() - J.template leftCols<2>()).norm(), T(1e-3) * (T(1) + J.norm()));
+    EXPECT_LT((without_attitude.col(3) - J.col(3)).norm(), T(1e-3) * (T(1) + J.norm()));  // the scale: no attitude term
     EXPECT_GT((without_attitude.col(2) - J.col(2)).norm(), T(1));  // |B| ~ 50 uT per rad
   }
   }
@@ -444,22 +485,22 @@ TYPED_TEST(Matching, RefinementGradientMatchesTheCost) {
     const auto& m = *s.m;
     std::vector<int> points(static_cast<std::size_t>(m.point_count()));
     for (int j = 0; j < m.point_count(); ++j) points[static_cast<std::size_t>(j)] = j;
-    const mfm::Vec3<T> xi(T(0.9), T(-0.6), T(5 * kDeg));
+    const Xi<T> xi = xi_of<T>(0.9, -0.6, 5 * kDeg, 0.03);
     T cost = 0;
-    mfm::Mat3<T> JtJ;
-    mfm::Vec3<T> g;
+    Eigen::Matrix<T, 4, 4> JtJ;
+    Xi<T> g;
     int n = 0;
     ASSERT_TRUE(m.gn_evaluate(xi, points.data(), m.point_count(), *s.ws, &cost, &JtJ, &g, &n));
     EXPECT_EQ(n, m.point_count() - 1);
-    const auto f = [&](const mfm::Vec3<T>& x) -> Eigen::Matrix<T, 1, 1> {
+    const auto f = [&](const Xi<T>& x) -> Eigen::Matrix<T, 1, 1> {
       T c = 0;
-      mfm::Mat3<T> A;
-      mfm::Vec3<T> b;
+      Eigen::Matrix<T, 4, 4> A;
+      Xi<T> b;
       int k = 0;
       EXPECT_TRUE(m.gn_evaluate(x, points.data(), m.point_count(), *s.ws, &c, &A, &b, &k));
       return Eigen::Matrix<T, 1, 1>(c);
     };
-    const Eigen::Matrix<T, 1, 3> grad = -2 * g.transpose();
+    const Eigen::Matrix<T, 1, 4> grad = -2 * g.transpose();
     EXPECT_TRUE(mfm::test::jacobian_matches(grad, f, xi, 1e-4, 1e-6));
   }
 }

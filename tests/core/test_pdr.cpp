@@ -255,6 +255,41 @@ TYPED_TEST(Pdr, PositionFixPullsByTheCovariances) {
   EXPECT_EQ(pdr.position_n_m(), before);
 }
 
+TYPED_TEST(Pdr, PoseFixTurnsTheHeadingAndGatesOnThePositionAlone) {
+  using T = TypeParam;
+  mfm::Pdr<T> pdr;
+  EXPECT_EQ(pdr.apply_pose_fix(mfm::Vec2<T>::Zero(), T(0), mfm::Mat3<T>::Identity()).status,
+            mfm::EskfStatus::InvalidInput);  // not aligned yet
+  const mfm::Mat3<T> C = reading_pose<T>(0.2, 50 * kPiD / 180);
+  std::mt19937 gen(9);
+  feed_rest(pdr, C, 0.0, 3.0, gen);
+  ASSERT_TRUE(pdr.aligned());
+  pdr.set_position_xy(mfm::Vec2<T>(T(0), T(0)), T(2));
+  T psi0 = T(0), sigma0 = T(0);
+  ASSERT_TRUE(pdr.heading_rad(&psi0));
+  ASSERT_TRUE(pdr.set_heading(psi0, T(10 * kPiD / 180)));  // sigma 10 deg, uncorrelated
+  ASSERT_TRUE(pdr.heading_sigma_rad(&sigma0));
+  // Heading fix 5 deg to the left with sigma 10 deg: half way (scalar gain 1/2), sigma / sqrt 2.
+  mfm::Mat3<T> R = mfm::Mat3<T>::Identity();
+  R(2, 2) = T(std::pow(10 * kPiD / 180, 2));
+  const auto r = pdr.apply_pose_fix(mfm::Vec2<T>(T(1), T(-2)), T(psi0 + T(5 * kPiD / 180)), R, T(13.82));
+  ASSERT_EQ(r.status, mfm::EskfStatus::Ok);
+  T psi1 = T(0), sigma1 = T(0);
+  ASSERT_TRUE(pdr.heading_rad(&psi1));
+  ASSERT_TRUE(pdr.heading_sigma_rad(&sigma1));
+  EXPECT_NEAR(double(psi1 - psi0) * 180 / kPiD, 2.5, 0.05);
+  EXPECT_NEAR(double(sigma1 / sigma0), 1 / std::sqrt(2.0), 0.01);
+  EXPECT_NEAR(double(pdr.position_n_m().x()), 0.8, 1e-3);  // the position as apply_position_fix
+  // The gate looks at the position: a heading 30 sigma off passes, a position 30 m off does not.
+  const mfm::Vec3<T> before = pdr.position_n_m();
+  EXPECT_EQ(pdr.apply_pose_fix(mfm::Vec2<T>(T(30), T(0)), psi1, R, T(13.82)).status, mfm::EskfStatus::Rejected);
+  EXPECT_EQ(pdr.position_n_m(), before);
+  mfm::Mat3<T> R_tight = R;
+  R_tight(2, 2) = T(1e-6);
+  EXPECT_EQ(pdr.apply_pose_fix(before.template head<2>(), T(psi1 + T(0.5)), R_tight, T(13.82)).status,
+            mfm::EskfStatus::Ok);
+}
+
 // The per-sample path (push of an epoch: prediction, detectors, updates) makes no heap allocation.
 TYPED_TEST(Pdr, PerSamplePathIsAllocationFree) {
   using T = TypeParam;

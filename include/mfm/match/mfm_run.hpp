@@ -64,7 +64,12 @@ struct MfmRunOptions {
   /// profile). 6 was chosen on the seed-2 simulated scenario, where the fixes' errors were 6-7
   /// times the unscaled sigma (docs/results.md); 1 is the paper's formula.
   double adaptive_noise_scale = 6.0;
-  double gate_nis = 13.82;           ///< chi-square 2 dof, 99.9 %; 0: no gate
+  /// amfm-pdr: the match's rotation also feeds the filter as a heading observation, jointly with
+  /// the position (covariance from P_xi, scaled as the position); not in the paper, which feeds
+  /// the position alone (false).
+  bool heading_feedback = true;
+  double min_heading_sigma_rad = 0.5 * kPi<double> / 180;  ///< floor of the heading fix's sigma
+  double gate_nis = 13.82;           ///< chi-square 2 dof, 99.9 %, on the position; 0: no gate
   int threads = 0;                   ///< candidate-search threads; 0: the machine's
 };
 
@@ -93,7 +98,9 @@ struct MatchEvent {
   double nis = 0;                                     ///< normalised innovation squared
   double best_score = 0, second_score = 0;            ///< DTW costs [uT^2]
   double sigma0_uT = 0;
-  Eigen::Vector3d xi = Eigen::Vector3d::Zero();       ///< dx, dy [m], dtheta [rad]
+  Eigen::Vector4d xi = Eigen::Vector4d::Zero();       ///< dx, dy [m], dtheta [rad], ds [-]
+  double heading_sigma_rad = 0;   ///< sigma of the heading fix (heading feedback only) [rad]
+  double heading_change_rad = 0;  ///< heading the accepted fix turned in the filter [rad]
   int candidates = 0;
 };
 
@@ -105,7 +112,7 @@ struct MfmRunResult {
 
 /// Writes the match events as CSV: t_s, status, accepted, fix_x_m, fix_y_m, prior_x_m, prior_y_m,
 /// fix_sigma_m (sqrt of the largest eigenvalue of R), prior_sigma_m, nis, best_score, second_score,
-/// sigma0_uT, dx_m, dy_m, dtheta_deg, candidates. Atomic; an existing file is an error unless `overwrite`.
+/// sigma0_uT, dx_m, dy_m, dtheta_deg, ds, candidates, heading_sigma_deg, heading_change_deg. Atomic; an existing file is an error unless `overwrite`.
 void write_match_events_csv(const std::vector<MatchEvent>& events, const std::filesystem::path& path, bool overwrite);
 
 /// "ok", "profile-too-short", "off-map", "flat", "invalid".
@@ -118,7 +125,9 @@ MfmRunResult run_mfm(const io::Recording& rec, const map::MagneticMap& map, cons
 
 /// The multithreaded candidate search of a prepared matcher: the candidates split into contiguous
 /// ranges, one per thread, merged with merge_search_results(); the result does not depend on the
-/// thread count. `threads` <= 1 searches on the calling thread.
-MatchSearchResult<double> parallel_search(const MagMatcher<double, kProfileCapacity>& matcher, int threads);
+/// thread count. `threads` <= 1 searches on the calling thread. `workspaces` (one per thread,
+/// grown as needed, kept by the caller from one update to the next) holds the scratch storage.
+MatchSearchResult<double> parallel_search(const MagMatcher<double, kProfileCapacity>& matcher, int threads,
+                                          std::vector<MatchWorkspace<double, kProfileCapacity>>* workspaces);
 
 }  // namespace mfm::match
