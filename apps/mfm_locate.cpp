@@ -105,6 +105,10 @@ int main(int argc, char** argv) {
   bool no_refine_scale = false;
   cli.add_flag("--no-scale-refinement", no_refine_scale,
                "Refine a match's translation and rotation only, not the profile's scale (the paper's xi)");
+  double min_heading_sigma_deg = mo.min_heading_sigma_rad * mfm::kRadToDeg<double>;
+  cli.add_option("--min-heading-sigma", min_heading_sigma_deg, "amfm-pdr: floor of a heading fix's sigma [deg]")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   bool no_heading_feedback = false;
   cli.add_flag("--no-heading-feedback", no_heading_feedback,
                "amfm-pdr: feed the match's position alone, not its rotation as a heading (the paper's scheme)");
@@ -138,6 +142,7 @@ int main(int argc, char** argv) {
     mfm::pdr::PdrRunOptions& o = mo.pdr;
     mo.mode = mfm::match::parse_locate_mode(mode);
     mo.heading_feedback = !no_heading_feedback;
+    mo.min_heading_sigma_rad = min_heading_sigma_deg * mfm::kDegToRad<double>;
     mo.match.refine_scale = !no_refine_scale;
     mo.match.translation_step_m = translation_step;
     mo.match.rotation_step_rad = rotation_step_deg * mfm::kDegToRad<double>;

@@ -68,7 +68,9 @@ struct MfmRunOptions {
   /// the position (covariance from P_xi, scaled as the position); not in the paper, which feeds
   /// the position alone (false).
   bool heading_feedback = true;
-  double min_heading_sigma_rad = 0.5 * kPi<double> / 180;  ///< floor of the heading fix's sigma
+  /// Floor of the heading fix's sigma: 4 deg, chosen on IPIN floor 0 (0.5 deg locked route 05 onto
+  /// a wrong place; the seed-2 simulation is the same within 3 % at 0.5 and 4 deg).
+  double min_heading_sigma_rad = 4 * kPi<double> / 180;
   double gate_nis = 13.82;           ///< chi-square 2 dof, 99.9 %, on the position; 0: no gate
   int threads = 0;                   ///< candidate-search threads; 0: the machine's
 };
