@@ -48,14 +48,15 @@
 /// |d_obs,j - d_ref,j(xi)|^2, the point-by-point squared difference of the differential profiles
 /// (no DTW), with the analytic Jacobian: d m_ref_b,j / d xi = C_n_b,j (dR3^T/dtheta B_n e_3^T
 /// + R3^T dB_n/dxy dr'_j/dxi), dB_n/dxy from GridMapView::lookup (Eqs. 27-28) and
-///   Eq. 29 (ENU):  dr'_j/dxi = [1 0 -s qx - c qy; 0 1 c qx - s qy],  c, s = cos, sin(dtheta).
+///   Eq. 29 (ENU):  dr'_j/dxi = [1 0 -s qx - c qy; 0 1 c qx - s qy],  c, s = cos, sin(dtheta),
+/// and with the scale (see Scale) the dtheta column times (1 + ds) and a fourth column R q_j.
 /// The term dR3^T/dtheta B_n, the turn of the reference field into the rotated body frame, is not
 /// in the paper's Jacobian (its Eq. 26 is in n); it is included here. The step stops when it is
 /// small, when it would leave the valid map, or when it would raise the cost (keeping the previous
 /// xi).
 ///
 /// Noise (Eqs. 23-26). H stacks per profile point the n-frame block H_j = dB_n/dxy dr'_j/dxi
-/// (Eq. 26, 3 x 3). sigma0 = sqrt(sum_j |e_j|^2 / k) over the k residual vectors e_j of the
+/// (Eq. 26, 3 x 4 with the scale; its first three columns without). sigma0 = sqrt(sum_j |e_j|^2 / k) over the k residual vectors e_j of the
 /// refined differential profiles: the RMS form (NOTES.md; Eq. 24 as printed has no square),
 /// taken on the bias-free differential profiles because the n-frame residual of Eq. 24 would hold
 /// the magnetometer bias. For white sample noise a successive difference has twice the variance of
@@ -64,6 +65,7 @@
 /// (Eq. 23 as printed has a transpose and sigma0 unsquared; NOTES.md). Directions of H^T H whose
 /// eigenvalue is below min_information get the variance unobservable_variance instead and the
 /// status is NotObservable: a flat field gives a huge, finite covariance, never a confident fix.
+/// Without refine_scale the covariance is taken over [dx, dy, dtheta] and ds gets variance 0.
 ///
 /// Core header: fixed-size Eigen and std::array storage, no allocation, exceptions, I/O or threads.
 
