@@ -409,15 +409,13 @@ class MagMatcher {
   /// of profile point j [m], and optionally Eq. 29 with the scale's column, dr'_j/dxi (2 x 4).
   /// Precondition: 0 <= j < point_count().
   Vec2 candidate_position_xy_m(const XiVec& xi, int j, Mat2Xi* dr_dxi = nullptr) const {
-    const Mat3 R3 = rotation_about_up<Scalar>(xi[match::kDtheta]);
-    const Vec2& q = q_[static_cast<std::size_t>(j)];
-    const Scalar k = Scalar(1) + xi[match::kDs];
-    if (dr_dxi != nullptr) {
-      dr_dxi->template leftCols<2>().setIdentity();
-      dr_dxi->col(match::kDtheta) = k * (dR2_dtheta(R3) * q);
-      dr_dxi->col(match::kDs) = R3.template topLeftCorner<2, 2>() * q;
-    }
-    return k * (R3.template topLeftCorner<2, 2>() * q) + r0_ + xi.template head<2>();
+    return similarity(xi, q_[static_cast<std::size_t>(j)], r0_, dr_dxi);
+  }
+
+  /// The same transform applied to any point p_xy_m [m] carried rigidly with the profile, e.g. the
+  /// current position past its last point (the position fix), and optionally dr'/dxi (2 x 4).
+  Vec2 transformed_position_xy_m(const XiVec& xi, const Vec2& p_xy_m, Mat2Xi* dr_dxi = nullptr) const {
+    return similarity(xi, Vec2(p_xy_m - r0_), r0_, dr_dxi);
   }
 
   /// Eqs. 19-21: reference field of profile point j in its candidate body frame,
@@ -724,6 +722,17 @@ class MagMatcher {
   }
 
  private:
+  /// (1 + ds) R(dtheta) q + r0 + [dx, dy] and its Jacobian with respect to xi.
+  static Vec2 similarity(const XiVec& xi, const Vec2& q, const Vec2& r0, Mat2Xi* dr_dxi) {
+    const Mat3 R3 = rotation_about_up<Scalar>(xi[match::kDtheta]);
+    const Scalar k = Scalar(1) + xi[match::kDs];
+    if (dr_dxi != nullptr) {
+      dr_dxi->template leftCols<2>().setIdentity();
+      dr_dxi->col(match::kDtheta) = k * (dR2_dtheta(R3) * q);
+      dr_dxi->col(match::kDs) = R3.template topLeftCorner<2, 2>() * q;
+    }
+    return k * (R3.template topLeftCorner<2, 2>() * q) + r0 + xi.template head<2>();
+  }
   /// d R / d dtheta of the 2 x 2 rotation block, from R3 = rotation_about_up(dtheta).
   static Eigen::Matrix<Scalar, 2, 2> dR2_dtheta(const Mat3& R3) {
     const Scalar c = R3(0, 0), s = R3(1, 0);

@@ -38,26 +38,15 @@ Eigen::Matrix2d floor_covariance(const Eigen::Matrix2d& P, double floor_m2) {
   return es.eigenvectors() * l.asDiagonal() * es.eigenvectors().transpose();
 }
 
-/// The matched position of a point q (relative to the profile's first point q0): Eq. 18 with the
-/// scale, (1 + ds) Rot(dtheta) q + q0 + [dx, dy].
-Eigen::Vector2d matched_position(const Eigen::Vector4d& xi, const Eigen::Vector2d& q, const Eigen::Vector2d& q0) {
-  const double c = std::cos(xi[kDtheta]), s = std::sin(xi[kDtheta]), k = 1 + xi[kDs];
-  return k * Eigen::Vector2d(c * q.x() - s * q.y(), s * q.x() + c * q.y()) + q0 + Eigen::Vector2d(xi[kDx], xi[kDy]);
-}
-
-/// Covariance of the matched pose [x, y, psi] of a point q (relative to the profile's first point)
-/// from the match's P_xi: J P_xi J^T with J = d(r_fix, psi_fix)/d(dx, dy, dtheta, ds) of
-/// matched_position(), scaled by noise_scale^2; the position block floored at min_sigma_m per
+/// Covariance of the matched pose [x, y, psi] of the fix from the match's P_xi: J P_xi J^T with
+/// J = d(r_fix, psi_fix)/d(dx, dy, dtheta, ds) (dr_dxi from MagMatcher::transformed_position_xy_m,
+/// psi_fix = psi + dtheta), scaled by noise_scale^2; the position block floored at min_sigma_m per
 /// axis and the heading at min_heading_sigma_rad.
-Eigen::Matrix3d pose_covariance(const Eigen::Matrix4d& P_xi, const Eigen::Vector4d& xi, const Eigen::Vector2d& q,
+Eigen::Matrix3d pose_covariance(const Eigen::Matrix4d& P_xi, const Eigen::Matrix<double, 2, 4>& dr_dxi,
                                 double noise_scale, double min_sigma_m, double min_heading_sigma_rad) {
-  const double c = std::cos(xi[kDtheta]), s = std::sin(xi[kDtheta]), k = 1 + xi[kDs];
   Eigen::Matrix<double, 3, 4> J = Eigen::Matrix<double, 3, 4>::Zero();
-  J(0, kDx) = J(1, kDy) = J(2, kDtheta) = 1;
-  J(0, kDtheta) = k * (-s * q.x() - c * q.y());
-  J(1, kDtheta) = k * (c * q.x() - s * q.y());
-  J(0, kDs) = c * q.x() - s * q.y();
-  J(1, kDs) = s * q.x() + c * q.y();
+  J.topRows<2>() = dr_dxi;
+  J(2, kDtheta) = 1;
   Eigen::Matrix3d R = J * P_xi * J.transpose() * (noise_scale * noise_scale);
   R = (0.5 * (R + R.transpose())).eval();
   R.topLeftCorner<2, 2>() = floor_covariance(R.topLeftCorner<2, 2>(), min_sigma_m * min_sigma_m);
@@ -161,13 +150,12 @@ class MfmHook {
     }
 
     // The fix for now: the refined xi applied to the current (anchored) position (Eq. 18).
-    const Eigen::Vector2d q0 = points_[0].p_xy_m;
-    const Eigen::Vector2d q = p_out - q0;
-    const Eigen::Vector2d r_fix = matched_position(r.xi, q, q0);
+    Eigen::Matrix<double, 2, 4> dr_dxi;
+    const Eigen::Vector2d r_fix = matcher_->transformed_position_xy_m(r.xi, p_out, &dr_dxi);
     // amfm-pdr: the adaptive noise of Eqs. 23-26 at the current point (the rotation's lever arm
     // included), with the heading's; otherwise the fixed noise.
     const Eigen::Matrix3d R_pose =
-        pose_covariance(r.P_xi, r.xi, q, o_.adaptive_noise_scale, o_.min_sigma_m, o_.min_heading_sigma_rad);
+        pose_covariance(r.P_xi, dr_dxi, o_.adaptive_noise_scale, o_.min_sigma_m, o_.min_heading_sigma_rad);
     const Eigen::Matrix2d R = o_.mode == LocateMode::kAmfmPdr
                                   ? Eigen::Matrix2d(R_pose.topLeftCorner<2, 2>())
                                   : Eigen::Matrix2d(Eigen::Matrix2d::Identity() * (o_.fixed_sigma_m * o_.fixed_sigma_m));

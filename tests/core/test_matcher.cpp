@@ -323,6 +323,8 @@ TYPED_TEST(Matching, Eq18RotatesCounterClockwiseAboutTheFirstPoint) {
   ASSERT_EQ(m->reference_field_b(xi, 10, &m_ref), mfm::MapLookupStatus::Ok);
   ASSERT_EQ(map.view().lookup(r, &B), mfm::MapLookupStatus::Ok);
   EXPECT_LT((m_ref - mfm::rotation_about_up<T>(xi[2]).transpose() * B).norm(), T(1e-4));
+  // Any point carried with the profile moves as its profile points do.
+  EXPECT_LT((m->transformed_position_xy_m(xi, pts[10].p_xy_m) - r).norm(), T(1e-5));
   // The scale stretches the profile about its first point: 3 m becomes 4.5 m.
   const mfm::Vec2<T> r_s = m->candidate_position_xy_m(xi_of<T>(0.5, -0.25, 0.5 * kPiD, 0.5), 10);
   EXPECT_NEAR(double(r_s.x()), 10 + 0.5, 1e-5);
