@@ -50,6 +50,7 @@ int main(int argc, char** argv) {
   mfm::match::MfmRunOptions mo;
   std::optional<double> init_time;
   double init_sigma = 1.0, heading_sigma_deg = 5.0, prior_sigma_deg = 20.0, declination_deg = 0.0, rate_hz = 10.0;
+  double gyro_bias_sigma_dps = mfm::PdrParams<double>{}.init_gyro_bias_sigma_radps * mfm::kRadToDeg<double>;
   bool force = false;
   cli.add_option("recording", rec_dir, "Recording directory (acc.csv, gyro.csv, mag.csv, meta.json, ...)")->required();
   cli.add_option("--out", out, "Trajectory CSV to write (docs/formats.md, \"Trajectory file\")")->required();
@@ -134,6 +135,10 @@ int main(int argc, char** argv) {
                  "Prior standard deviation of the step-length scale (the fixes estimate it)")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
+  cli.add_option("--gyro-bias-sigma", gyro_bias_sigma_dps,
+                 "Prior standard deviation of the gyro bias per axis [deg/s] (still periods and fixes estimate it)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   cli.add_option("--step-model", step_model, "Step-length model L = A + B f: A,B [m, m/Hz] (default 0.20,0.25)");
   cli.add_option("--rate", rate_hz, "Output rate [Hz]")->check(CLI::PositiveNumber)->capture_default_str();
   cli.add_flag("--force", force, "Replace the output file if it exists");
@@ -162,6 +167,7 @@ int main(int argc, char** argv) {
       o.params.step_length.b_m_per_hz = v[1];
     }
     if (!(init_sigma >= 0)) throw std::runtime_error("--init-sigma must not be negative");
+    o.params.init_gyro_bias_sigma_radps = gyro_bias_sigma_dps * mfm::kDegToRad<double>;
     o.start_time_s = init_time;
     o.start_sigma_m = init_sigma;
     o.start_heading_sigma_rad = heading_sigma_deg * mfm::kDegToRad<double>;
@@ -196,10 +202,11 @@ int main(int argc, char** argv) {
     const auto& c = track.counters;
     std::fprintf(stderr,
                  "mfm_locate: %s: aligned at %.2f s, start %.2f s, heading %.1f deg (compass, from %s); %ld steps "
-                 "(%ld with speed), %ld gaps (%.2f s), path %.1f m, final step scale %.3f; wrote %zu epochs to %s\n",
+                 "(%ld with speed), %ld gaps (%.2f s), %ld gyro-bias fixes at rest, path %.1f m, final step scale %.3f; "
+                 "wrote %zu epochs to %s\n",
                  rec_dir.c_str(), track.aligned_at_s, track.start_time_s,
                  mfm::compass_from_enu_yaw(track.start_heading_rad) * mfm::kRadToDeg<double>, track.heading_source.c_str(),
-                 c.steps, c.forward_updates, c.gaps, c.gap_time_s, dist,
+                 c.steps, c.forward_updates, c.gaps, c.gap_time_s, c.rest_bias_updates, dist,
                  track.epochs.empty() ? 1.0 : track.epochs.back().step_scale, track.epochs.size(), out.c_str());
     if (mo.mode != mfm::match::LocateMode::kPdr) {
       const auto& m = res.counters;

@@ -8,7 +8,10 @@
 ///   - pseudo-velocity at every detected step (Eqs. 15-16, in the device's level heading frame:
 ///     forward s L / (t_k - t_{k-1}), lateral 0, vertical 0; only the lateral and vertical parts on
 ///     the first step after a pause, whose interval says nothing about the speed);
-///   - zero velocity and zero angular rate while still (the gyro bias is estimated there);
+///   - zero velocity and zero angular rate while still (the gyro bias is estimated there), and,
+///     in a standing walker's hand, the gyro bias from the rotation the accelerometer and the
+///     magnetometer see (rest_gyro_bias.hpp; feed push_magnetometer());
+///   - an alignment made on the timeout (the phone never still) redone at the first still period;
 ///   - a weak bound on the velocity while the phone moves without steps (handled, not walked);
 ///   - gaps in the data reported and not integrated across;
 ///   - the hooks of the integration (Eq. 22): position fixes, position covariance, heading resets.
@@ -25,6 +28,7 @@
 #include "mfm/frames.hpp"
 #include "mfm/heading_prior.hpp"
 #include "mfm/imu_sync.hpp"
+#include "mfm/rest_gyro_bias.hpp"
 #include "mfm/step_detector.hpp"
 #include "mfm/still_detector.hpp"
 #include "mfm/types.hpp"
@@ -63,6 +67,9 @@ struct PdrParams {
   /// not one in a standing walker's hand (whose slow turns it would mistake for gyro bias).
   Scalar zero_rate_gyro_rms_max_radps = Scalar(0.02);
   Scalar still_update_interval_s = Scalar(0.1);   ///< zero-velocity / zero-rate updates this often
+  /// Gyro bias from still periods in a hand (rest_gyro_bias.hpp; needs push_magnetometer()).
+  bool rest_gyro_bias = true;
+  RestGyroBiasParams<Scalar> rest_bias;
   /// Whether the PDR's own updates (pseudo-velocity, zero velocity) may move the step scale. Off by default: without position fixes
   /// the scale is not observable, and the only thing tying it to the integrated velocity is the
   /// pseudo-velocity model itself, whose systematic errors (tilt, hand motion) would drag it; the
@@ -79,6 +86,10 @@ struct PdrParams {
   /// a hand-held walk a bias is indistinguishable from a tilt, and a phone's bias after the OS's
   /// calibration (~0.05 m/s^2) is far below the tilt errors a bias estimate would hide.
   bool accel_bias_from_steps = false;
+  /// Whether the walking updates (pseudo-velocity, and the loose bound while moving) may move the
+  /// gyro bias. Off by default: in a swaying hand they see the bias only through the tilt they
+  /// drag, and the still periods (zero rate, rest_gyro_bias) and the fixes observe it directly.
+  bool gyro_bias_from_steps = false;
   Scalar walking_timeout_s = Scalar(1.5);         ///< walking until this long after the last step
   /// Steps count only while the phone turns slower than this (RMS over the still detector's
   /// time constant) [rad/s]: a phone being handled (picked up, turned over) shakes like steps.
@@ -99,7 +110,9 @@ struct PdrParams {
   Scalar init_tilt_sigma_rad = Scalar(2) * kDegToRad<Scalar>;          ///< aligned while still
   Scalar init_tilt_sigma_moving_rad = Scalar(20) * kDegToRad<Scalar>;  ///< aligned on the timeout
   Scalar init_heading_sigma_rad = kPi<Scalar>;  ///< unknown unless the caller gives a heading
-  Scalar init_gyro_bias_sigma_radps = Scalar(0.001);  ///< a phone gyro after the OS's calibration
+  /// A phone gyro's bias [rad/s]: 0.002-0.01 after the OS's calibration, up to 0.09 on IPIN 2023
+  /// phones that had not calibrated (1 deg/s: chosen on the IPIN survey walks, repetitions 01-02).
+  Scalar init_gyro_bias_sigma_radps = Scalar(1) * kDegToRad<Scalar>;
   Scalar init_accel_bias_sigma_mps2 = Scalar(0.1);
   Scalar init_scale_sigma = Scalar(0.1);
 };
@@ -129,6 +142,8 @@ struct PdrCounters {
   long handled_steps = 0;    ///< step-like peaks ignored because the phone was being handled
   long forward_updates = 0;  ///< steps whose forward speed was used
   long still_updates = 0;
+  long rest_bias_updates = 0;  ///< gyro bias observations at rest (rest_gyro_bias.hpp)
+  long realignments = 0;       ///< timeout alignments redone at a still period
   long moving_updates = 0;
   long gaps = 0;
   double gap_time_s = 0;
@@ -141,7 +156,11 @@ class Pdr {
   using Scalar = Scalar_;
 
   explicit Pdr(const PdrParams<Scalar>& params = {})
-      : p_(params), still_(params.still), steps_(params.step), start_heading_sigma_(params.init_heading_sigma_rad) {}
+      : p_(params),
+        still_(params.still),
+        steps_(params.step),
+        rest_bias_(params.rest_bias),
+        start_heading_sigma_(params.init_heading_sigma_rad) {}
 
   const PdrParams<Scalar>& params() const { return p_; }
 
@@ -249,6 +268,10 @@ class Pdr {
     return true;
   }
 
+  /// One magnetometer sample (body frame, any unit; a constant bias is harmless while the phone
+  /// barely turns), in time order with the IMU epochs: used only for the gyro bias at rest.
+  void push_magnetometer(Scalar t_s, const Vec3<Scalar>& m_b) { rest_bias_.push_magnetometer(t_s, m_b); }
+
   /// One IMU epoch (raw samples, body frame), in time order.
   PdrEpochResult<Scalar> push(const ImuEpoch<Scalar>& e) {
     using std::isfinite;
@@ -276,6 +299,7 @@ class Pdr {
     }
     const Scalar dt = e.t_s - prev_.t_s;
     eskf_predict(f_, prev_.w_b_radps, prev_.f_b_mps2, e.w_b_radps, e.f_b_mps2, dt, p_.noise);
+    const Vec3<Scalar> w_mean_b = Scalar(0.5) * (prev_.w_b_radps + e.w_b_radps);
     prev_ = e;
     ++counters_.epochs;
     r.status = PdrStatus::Ok;
@@ -293,6 +317,19 @@ class Pdr {
         step_L_ = p_.step_length.length_m(step.interval_s);
       }
     }
+    if (p_.rest_gyro_bias) {
+      RestGyroBiasObservation<Scalar> rb;
+      // The hand need only be quiet (the specific force steady), not still by the gyro too: a
+      // gyro with a large bias reads above the still detector's rate bound however still it is.
+      const bool quiet = still_.acc_sd_mps2() < p_.still.acc_sd_max_mps2;
+      if (rest_bias_.push(e.t_s, dt, w_mean_b, e.f_b_mps2, quiet, &rb)) rest_bias_update(rb);
+    }
+    if (provisional_alignment_) {
+      using std::exp;
+      if (!still) still_f_mean_ = e.f_b_mps2;  // the mean of the current still period only
+      else still_f_mean_ += (Scalar(1) - exp(-dt / p_.align_still_s)) * (e.f_b_mps2 - still_f_mean_);
+      if (still && e.t_s - still_.still_since_s() >= p_.align_still_s) realign();
+    }
     if (still) {
       r.motion = PdrMotion::Still;
       if (e.t_s - last_still_update_t_ >= p_.still_update_interval_s) {
@@ -307,7 +344,7 @@ class Pdr {
       if (e.t_s - last_moving_update_t_ >= p_.moving_update_interval_s) {
         EskfObservation<Scalar, 3> obs;
         if (zero_velocity_observation(f_.nominal, p_.moving_velocity_sigma_mps, &obs) == EskfStatus::Ok &&
-            eskf_update(f_, obs, Scalar(0), self_consider()).status == EskfStatus::Ok) {
+            eskf_update(f_, obs, Scalar(0), walking_consider()).status == EskfStatus::Ok) {
           eskf_inject(f_);
           ++counters_.moving_updates;
         }
@@ -320,6 +357,14 @@ class Pdr {
  private:
   /// States the PDR's own updates (steps, still, moving) must not move: the step scale, unless
   /// scale_from_steps (see PdrParams).
+  /// As self_consider(), plus the gyro bias unless gyro_bias_from_steps: for the walking updates.
+  unsigned walking_consider() const {
+    unsigned m = self_consider();
+    if (!p_.gyro_bias_from_steps)
+      for (int i = 0; i < 3; ++i) m |= eskf::state_bit(eskf::kBg + i);
+    return m;
+  }
+
   unsigned self_consider() const {
     unsigned m = (p_.scale_from_steps ? 0u : eskf::state_bit(eskf::kScale)) |
                  (p_.heading_from_steps ? 0u : eskf::state_bit(eskf::kAtt + 2));
@@ -366,7 +411,50 @@ class Pdr {
     set_block(kBa, 3, p_.init_accel_bias_sigma_mps2);
     set_block(kScale, 1, p_.init_scale_sigma);
     aligned_ = true;
+    provisional_alignment_ = !settled;
+    still_f_mean_ = f_mean_;
     last_still_update_t_ = last_moving_update_t_ = e.t_s;
+  }
+
+  /// The gyro bias seen at rest (rest_gyro_bias.hpp): w_meas = b_g + noise, as the zero-rate update.
+  void rest_bias_update(const RestGyroBiasObservation<Scalar>& o) {
+    using namespace eskf;
+    EskfObservation<Scalar, 3> zr;
+    zr.dz = f_.nominal.b_g - o.b_g_radps;
+    zr.H.setZero();
+    zr.H.template block<3, 3>(0, kBg).setIdentity();
+    zr.R = o.R_radps2;
+    // Not gated: against the prior of a calibrated gyro, the bias of one that is not would fail
+    // any gate (on the IPIN survey walks a chi-square gate changed nothing).
+    if (eskf_update(f_, zr, Scalar(0), self_consider()).status == EskfStatus::Ok) {
+      eskf_inject(f_);
+      ++counters_.rest_bias_updates;
+    }
+  }
+
+  /// Redoes an alignment made on the timeout once the phone has been still for align_still_s:
+  /// roll and pitch from the mean specific force of the still period, the heading kept, the tilt
+  /// uncertainty that of an alignment at rest (the timeout's tilt may be off by tens of degrees,
+  /// far outside what the levelling update's linearisation can mend).
+  void realign() {
+    using namespace eskf;
+    provisional_alignment_ = false;
+    Scalar psi = Scalar(0);
+    Mat3<Scalar> C;
+    if (!device_heading<Scalar>(f_.nominal.ins.C_b_n, &psi) || !align_at_rest<Scalar>(still_f_mean_, psi, &C)) return;
+    f_.nominal.ins.C_b_n = C;
+    f_.nominal.ins.v_n_mps.setZero();
+    for (int i = kAtt; i < kAtt + 2; ++i) {
+      f_.P.row(i).setZero();
+      f_.P.col(i).setZero();
+      f_.P(i, i) = p_.init_tilt_sigma_rad * p_.init_tilt_sigma_rad;
+    }
+    for (int i = kVel; i < kVel + 3; ++i) {
+      f_.P.row(i).setZero();
+      f_.P.col(i).setZero();
+      f_.P(i, i) = p_.zero_velocity_sigma_mps * p_.zero_velocity_sigma_mps;
+    }
+    ++counters_.realignments;
   }
 
   void still_updates(const ImuEpoch<Scalar>& e) {
@@ -400,7 +488,7 @@ class Pdr {
     const Scalar L = have_speed_ ? step_L_ : Scalar(0);
     const Scalar T = have_speed_ ? step_T_ : Scalar(1);
     if (pseudo_velocity_observation(f_.nominal, L, T, p_.pseudo_velocity_sigma_mps, &obs) != EskfStatus::Ok) return;
-    const unsigned consider = self_consider();
+    const unsigned consider = walking_consider();
     if (have_speed_) {
       if (eskf_update(f_, obs, Scalar(0), consider).status != EskfStatus::Ok) return;
       if (r->step) {
@@ -424,6 +512,7 @@ class Pdr {
     counters_.gap_time_s += double(dt);
     steps_.reset();
     still_.reset();
+    rest_bias_.reset();
     have_step_ = have_speed_ = false;
     if (!aligned_) return;
     const Scalar dv = p_.gap_velocity_sigma_mps, dp = dt * p_.gap_velocity_sigma_mps, da = dt * p_.gap_rate_sigma_radps;
@@ -437,6 +526,7 @@ class Pdr {
   PdrParams<Scalar> p_;
   StillDetector<Scalar> still_;
   StepDetector<Scalar> steps_;
+  RestGyroBias<Scalar> rest_bias_;
   Eskf<Scalar> f_;
   PdrCounters counters_;
 
@@ -448,6 +538,8 @@ class Pdr {
   bool have_prev_ = false;
   bool aligned_ = false;
   bool have_align_ = false;
+  bool provisional_alignment_ = false;  ///< aligned on the timeout: redo at the first still period
+  Vec3<Scalar> still_f_mean_ = Vec3<Scalar>::Zero();  ///< mean specific force over align_still_s
   Scalar align_t0_ = Scalar(0);
   Vec3<Scalar> f_mean_ = Vec3<Scalar>::Zero(), w_mean_ = Vec3<Scalar>::Zero();
   bool have_step_ = false, have_speed_ = false;

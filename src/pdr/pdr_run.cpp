@@ -134,7 +134,9 @@ PdrTrack run_pdr(const io::Recording& rec, const PdrRunOptions& o, const EpochHo
   std::optional<EpochNote> held;        // an event note waiting for the next output epoch
   std::vector<HeadingHistory> history;  // epochs of the last heading_prior_window_s before the start
   std::size_t history_begin = 0;
+  std::size_t im = 0;  // magnetometer samples go to the PDR up to each epoch's time (gyro bias at rest)
   auto on_epoch = [&](const ImuEpoch<double>& e) {
+    for (; im < rec.mag_uT.size() && rec.mag_uT[im].t_s <= e.t_s; ++im) pdr.push_magnetometer(rec.mag_uT[im].t_s, rec.mag_uT[im].v);
     const auto r = pdr.push(e);
     if (r.status == PdrStatus::Aligning || r.status == PdrStatus::InvalidInput || !pdr.aligned()) return;
     if (!started) {
