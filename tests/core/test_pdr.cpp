@@ -274,6 +274,8 @@ TYPED_TEST(Pdr, PoseFixTurnsTheHeadingAndGatesOnThePositionAlone) {
   R(2, 2) = T(std::pow(10 * kPiD / 180, 2));
   const auto r = pdr.apply_pose_fix(mfm::Vec2<T>(T(1), T(-2)), T(psi0 + T(5 * kPiD / 180)), R, T(13.82));
   ASSERT_EQ(r.status, mfm::EskfStatus::Ok);
+  // The NIS returned is the position part's: prior 4 m^2 + fix 1 m^2 per axis, misclosure (1, -2).
+  EXPECT_NEAR(double(r.nis), (1.0 + 4.0) / 5.0, 0.02);
   T psi1 = T(0), sigma1 = T(0);
   ASSERT_TRUE(pdr.heading_rad(&psi1));
   ASSERT_TRUE(pdr.heading_sigma_rad(&sigma1));
@@ -286,8 +288,9 @@ TYPED_TEST(Pdr, PoseFixTurnsTheHeadingAndGatesOnThePositionAlone) {
   EXPECT_EQ(pdr.position_n_m(), before);
   mfm::Mat3<T> R_tight = R;
   R_tight(2, 2) = T(1e-6);
-  EXPECT_EQ(pdr.apply_pose_fix(before.template head<2>(), T(psi1 + T(0.5)), R_tight, T(13.82)).status,
-            mfm::EskfStatus::Ok);
+  const auto r_heading = pdr.apply_pose_fix(before.template head<2>(), T(psi1 + T(0.5)), R_tight, T(13.82));
+  EXPECT_EQ(r_heading.status, mfm::EskfStatus::Ok);
+  EXPECT_LT(double(r_heading.nis), 1.0);  // the heading's misclosure is not in it
 }
 
 // The per-sample path (push of an epoch: prediction, detectors, updates) makes no heap allocation.
