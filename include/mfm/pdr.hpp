@@ -191,11 +191,7 @@ class Pdr {
   void set_position_xy(const Vec2<Scalar>& p_xy_m, Scalar sigma_m) {
     using namespace eskf;
     f_.nominal.ins.p_n_m.template head<2>() = p_xy_m;
-    for (int i = kPos; i < kPos + 2; ++i) {
-      f_.P.row(i).setZero();
-      f_.P.col(i).setZero();
-      f_.P(i, i) = sigma_m * sigma_m;
-    }
+    reset_states(kPos, 2, sigma_m);
   }
 
   /// An external horizontal position fix (Eq. 22), e.g. from the magnetic matching: r_xy [m] with
@@ -263,10 +259,7 @@ class Pdr {
     T.template block<3, 3>(kVel, kVel) = R;
     T.template block<3, 3>(kAtt, kAtt) = R;
     f_.P = (T * f_.P * T.transpose()).eval();
-    const int iz = kAtt + 2;
-    f_.P.row(iz).setZero();
-    f_.P.col(iz).setZero();
-    f_.P(iz, iz) = sigma_rad * sigma_rad;
+    reset_states(kAtt + 2, 1, sigma_rad);
     return true;
   }
 
@@ -357,8 +350,15 @@ class Pdr {
   }
 
  private:
-  /// States the PDR's own updates (steps, still, moving) must not move: the step scale, unless
-  /// scale_from_steps (see PdrParams).
+  /// Makes error states [off, off + n) uncorrelated with the rest, each with standard deviation sigma.
+  void reset_states(int off, int n, Scalar sigma) {
+    for (int i = off; i < off + n; ++i) {
+      f_.P.row(i).setZero();
+      f_.P.col(i).setZero();
+      f_.P(i, i) = sigma * sigma;
+    }
+  }
+
   /// As self_consider(), plus the gyro bias unless gyro_bias_from_steps: for the walking updates.
   unsigned walking_consider() const {
     unsigned m = self_consider();
@@ -367,6 +367,8 @@ class Pdr {
     return m;
   }
 
+  /// States the PDR's own updates (steps, still, moving) must not move: the step scale, unless
+  /// scale_from_steps (see PdrParams).
   unsigned self_consider() const {
     unsigned m = (p_.scale_from_steps ? 0u : eskf::state_bit(eskf::kScale)) |
                  (p_.heading_from_steps ? 0u : eskf::state_bit(eskf::kAtt + 2));
@@ -420,18 +422,23 @@ class Pdr {
 
   /// The gyro bias seen at rest (rest_gyro_bias.hpp): w_meas = b_g + noise, as the zero-rate update.
   void rest_bias_update(const RestGyroBiasObservation<Scalar>& o) {
-    using namespace eskf;
-    EskfObservation<Scalar, 3> zr;
-    zr.dz = f_.nominal.b_g - o.b_g_radps;
-    zr.H.setZero();
-    zr.H.template block<3, 3>(0, kBg).setIdentity();
-    zr.R = o.R_radps2;
     // Not gated: against the prior of a calibrated gyro, the bias of one that is not would fail
     // any gate (on the IPIN survey walks a chi-square gate changed nothing).
-    if (eskf_update(f_, zr, Scalar(0), self_consider()).status == EskfStatus::Ok) {
-      eskf_inject(f_);
-      ++counters_.rest_bias_updates;
-    }
+    if (gyro_bias_update(o.b_g_radps, o.R_radps2)) ++counters_.rest_bias_updates;
+  }
+
+  /// The gyro measures its bias, b_meas = b_g + noise of covariance R: h(x) = b_g,
+  /// dz = b_g_est - b_meas, H = d(b_g_est)/d(dbg) = +I (dx = estimate - truth). Ungated.
+  bool gyro_bias_update(const Vec3<Scalar>& b_meas_radps, const Mat3<Scalar>& R_radps2) {
+    using namespace eskf;
+    EskfObservation<Scalar, 3> zr;
+    zr.dz = f_.nominal.b_g - b_meas_radps;
+    zr.H.setZero();
+    zr.H.template block<3, 3>(0, kBg).setIdentity();
+    zr.R = R_radps2;
+    if (eskf_update(f_, zr, Scalar(0), self_consider()).status != EskfStatus::Ok) return false;
+    eskf_inject(f_);
+    return true;
   }
 
   /// Redoes an alignment made on the timeout once the phone has been still for align_still_s:
@@ -446,16 +453,8 @@ class Pdr {
     if (!device_heading<Scalar>(f_.nominal.ins.C_b_n, &psi) || !align_at_rest<Scalar>(still_f_mean_, psi, &C)) return;
     f_.nominal.ins.C_b_n = C;
     f_.nominal.ins.v_n_mps.setZero();
-    for (int i = kAtt; i < kAtt + 2; ++i) {
-      f_.P.row(i).setZero();
-      f_.P.col(i).setZero();
-      f_.P(i, i) = p_.init_tilt_sigma_rad * p_.init_tilt_sigma_rad;
-    }
-    for (int i = kVel; i < kVel + 3; ++i) {
-      f_.P.row(i).setZero();
-      f_.P.col(i).setZero();
-      f_.P(i, i) = p_.zero_velocity_sigma_mps * p_.zero_velocity_sigma_mps;
-    }
+    reset_states(kAtt, 2, p_.init_tilt_sigma_rad);
+    reset_states(kVel, 3, p_.zero_velocity_sigma_mps);
     ++counters_.realignments;
   }
 
@@ -473,14 +472,8 @@ class Pdr {
         eskf_update(f_, lev, Scalar(0), self_consider()).status == EskfStatus::Ok)
       eskf_inject(f_);
     if (still_.gyro_rms_radps() > p_.zero_rate_gyro_rms_max_radps) return;
-    // Zero angular rate: the true rate is 0, so w_meas = b_g + noise: h(x) = b_g, z = w_meas,
-    // dz = b_g_est - w_meas, H = d(b_g_est)/d(dbg) = +I (dx = estimate - truth).
-    EskfObservation<Scalar, 3> zr;
-    zr.dz = f_.nominal.b_g - e.w_b_radps;
-    zr.H.setZero();
-    zr.H.template block<3, 3>(0, kBg).setIdentity();
-    zr.R = Mat3<Scalar>::Identity() * (p_.zero_rate_sigma_radps * p_.zero_rate_sigma_radps);
-    if (eskf_update(f_, zr, Scalar(0), self_consider()).status == EskfStatus::Ok) eskf_inject(f_);
+    // Zero angular rate: the true rate is 0, so the gyro reads its bias.
+    gyro_bias_update(e.w_b_radps, Mat3<Scalar>::Identity() * (p_.zero_rate_sigma_radps * p_.zero_rate_sigma_radps));
   }
 
   /// Pseudo-velocity (Eqs. 15-16) with the speed of the latest walking step, or only its lateral
