@@ -116,6 +116,28 @@ int main(int argc, char** argv) {
   cli.add_option("--gate", mo.gate_nis, "Reject a match whose normalised innovation squared exceeds this (0: no gate)")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
+  cli.add_option("--pose-gate", mo.gate_pose_nis,
+                 "amfm-pdr with heading feedback: also reject a match whose pose (position and heading) NIS exceeds "
+                 "this (0: the position gate alone)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  cli.add_option("--confirm", mo.confirm_matches,
+                 "Consistent successive matches required before the first fix (1: use the first match)")
+      ->check(CLI::Range(1, 20))
+      ->capture_default_str();
+  cli.add_option("--reseat-after", mo.reseat_after,
+                 "Gate-refused, mutually consistent successive matches that reseat the filter on the match (0: never)")
+      ->check(CLI::Range(0, 100))
+      ->capture_default_str();
+  cli.add_option("--chain-tolerance", mo.chain_tolerance_m,
+                 "Successive matches agree when the later is within this of the earlier carried by the PDR [m]")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  double chain_tolerance_deg = mo.chain_tolerance_rad * mfm::kRadToDeg<double>;
+  cli.add_option("--chain-rotation-tolerance", chain_tolerance_deg,
+                 "... and their rotations within this [deg]")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   cli.add_option("--init", init,
                  "Start X,Y[,HEADING]: position [m, x east, y north] and optionally the walking heading [deg, "
                  "compass: clockwise from north]. Default 0,0 and the heading from the phone");
@@ -148,6 +170,7 @@ int main(int argc, char** argv) {
     mo.mode = mfm::match::parse_locate_mode(mode);
     mo.heading_feedback = !no_heading_feedback;
     mo.min_heading_sigma_rad = min_heading_sigma_deg * mfm::kDegToRad<double>;
+    mo.chain_tolerance_rad = chain_tolerance_deg * mfm::kDegToRad<double>;
     mo.match.refine_scale = !no_refine_scale;
     mo.match.translation_step_m = translation_step;
     mo.match.rotation_step_rad = rotation_step_deg * mfm::kDegToRad<double>;
@@ -212,10 +235,10 @@ int main(int argc, char** argv) {
       const auto& m = res.counters;
       const double span = track.epochs.empty() ? 0.0 : track.epochs.back().t_s - track.epochs.front().t_s;
       std::fprintf(stderr,
-                   "mfm_locate: %s: %ld matching attempts, %ld fixes, %ld rejected by the gate, %ld off the map, %ld "
+                   "mfm_locate: %s: %ld matching attempts, %ld fixes (%ld reseats), %ld held for confirmation, %ld rejected by the gate, %ld off the map, %ld "
                    "flat field, %ld too short, %ld failed; %ld candidates, %.2f s searching; run %.2f s for %.1f s of "
                    "walk (real-time factor %.1f)\n",
-                   mode.c_str(), m.attempts, m.fixes, m.rejected_gate, m.no_valid_candidate, m.not_observable,
+                   mode.c_str(), m.attempts, m.fixes, m.reseats, m.pending, m.rejected_gate, m.no_valid_candidate, m.not_observable,
                    m.profile_too_short, m.other_failures, m.candidates, m.search_s, run_s, span,
                    run_s > 0 ? span / run_s : 0.0);
     }

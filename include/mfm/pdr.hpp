@@ -213,23 +213,28 @@ class Pdr {
   /// A pose fix from the matching: position r_xy [m] and device heading psi [rad] with their joint
   /// 3 x 3 covariance R_pose (eskf.hpp pose_observation()), in one full update. nis_gate > 0 gates
   /// on the position part alone (2 dof, as apply_position_fix()), so one gate serves both kinds of
-  /// fix; a fix that passes is applied whole. The result's nis is that of the position part, gated
-  /// or not. Before alignment nothing is done (InvalidInput).
+  /// fix; pose_nis_gate > 0 also gates on the whole pose (3 dof: 16.27 at 99.9 %), which with
+  /// the filter's position-heading correlation refuses a shift that the heading does not explain.
+  /// A fix that passes is applied whole. The result's nis is that of the position part, gated or
+  /// not; `pose_nis`, if given, receives the 3-dof one. Before alignment nothing is done
+  /// (InvalidInput).
   EskfUpdateResult<Scalar> apply_pose_fix(const Vec2<Scalar>& r_xy_m, Scalar psi_rad, const Mat3<Scalar>& R_pose,
-                                          Scalar nis_gate = Scalar(0)) {
+                                          Scalar nis_gate = Scalar(0), Scalar pose_nis_gate = Scalar(0),
+                                          Scalar* pose_nis = nullptr) {
     EskfUpdateResult<Scalar> r;
     if (!aligned_) return r;
     EskfObservation<Scalar, 3> obs;
     if ((r.status = pose_observation(f_.nominal, r_xy_m, psi_rad, R_pose, &obs)) != EskfStatus::Ok) return r;
-    // The position part's NIS: the gate's, and the one returned (comparable with apply_position_fix()).
     EskfObservation<Scalar, 2> pos;
     pos.dz = obs.dz.template head<2>();
     pos.H = obs.H.template topRows<2>();
     pos.R = R_pose.template topLeftCorner<2, 2>();
-    Scalar nis_position = Scalar(0);
+    Scalar nis_position = Scalar(0), nis_pose = Scalar(0);
     if ((r.status = eskf_nis(f_, pos, &nis_position)) != EskfStatus::Ok) return r;
+    if ((r.status = eskf_nis(f_, obs, &nis_pose)) != EskfStatus::Ok) return r;
     r.nis = nis_position;
-    if (nis_gate > Scalar(0) && !(nis_position <= nis_gate)) {
+    if (pose_nis) *pose_nis = nis_pose;
+    if ((nis_gate > Scalar(0) && !(nis_position <= nis_gate)) || (pose_nis_gate > Scalar(0) && !(nis_pose <= pose_nis_gate))) {
       ++f_.updates_rejected;
       r.status = EskfStatus::Rejected;
       return r;

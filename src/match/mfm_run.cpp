@@ -167,6 +167,22 @@ class MfmHook {
       return;
     }
 
+    // The chain of unused matches this one continues (see mfm_run.hpp: confirmation and recovery).
+    const bool continues = chain_length_ > 0 && continues_chain(r_fix, r.xi, p_out);
+    chain_length_ = continues ? chain_length_ + 1 : 1;
+    chain_fix_xy_m_ = r_fix;
+    chain_xi_ = r.xi;
+    chain_prior_xy_m_ = p_out;
+    ev.chain = chain_length_;
+    if (!have_fix_ && chain_length_ < o_.confirm_matches) {
+      ++c_->pending;
+      ev.decision = "pending";
+      note->match = "pending";
+      return;
+    }
+    const bool reseat = o_.reseat_after > 0 && chain_length_ >= o_.reseat_after;
+    bool reseated = false;
+
     if (o_.mode == LocateMode::kMfm) {
       // No feedback: the gate against the output's own prediction, then the output jumps to the fix.
       const Eigen::Vector2d nu = r_fix - p_out;
@@ -174,9 +190,11 @@ class MfmHook {
       const double nis = nu.dot(S.ldlt().solve(nu));
       ev.nis = nis;
       if (o_.gate_nis > 0 && !(nis <= o_.gate_nis)) {
-        ++c_->rejected_gate;
-        note->match = "rejected";
-        return;
+        if (!reseat) {
+          reject(note, &ev);
+          return;
+        }
+        reseated = true;
       }
       offset_xy_m_ += nu;
       R_fix_ = R;
@@ -184,18 +202,24 @@ class MfmHook {
     } else {
       double psi_before = 0;
       const bool have_psi = pdr.heading_rad(&psi_before);
-      EskfUpdateResult<double> u;
-      if (o_.mode == LocateMode::kAmfmPdr && o_.heading_feedback && have_psi) {
-        // The match's rotation as a heading observation, jointly with the position (one xi).
-        ev.heading_sigma_rad = std::sqrt(R_pose(2, 2));
-        u = pdr.apply_pose_fix(r_fix, psi_before + r.xi[kDtheta], R_pose, o_.gate_nis);
-      } else {
-        u = pdr.apply_position_fix(r_fix, R, o_.gate_nis);
-      }
+      auto apply = [&](double gate) {
+        if (o_.mode == LocateMode::kAmfmPdr && o_.heading_feedback && have_psi) {
+          // The match's rotation as a heading observation, jointly with the position (one xi).
+          ev.heading_sigma_rad = std::sqrt(R_pose(2, 2));
+          return pdr.apply_pose_fix(r_fix, psi_before + r.xi[kDtheta], R_pose, gate, gate > 0 ? o_.gate_pose_nis : 0.0,
+                                    gate > 0 ? &ev.nis_pose : nullptr);
+        }
+        return pdr.apply_position_fix(r_fix, R, gate);
+      };
+      EskfUpdateResult<double> u = apply(o_.gate_nis);
       ev.nis = u.nis;
-      if (u.status == EskfStatus::Rejected) {
-        ++c_->rejected_gate;
-        note->match = "rejected";
+      if (u.status == EskfStatus::Rejected && reseat) {
+        // The filter's position is the outlier: widened to the shift, then the match applied.
+        pdr.set_position_xy(pdr.position_n_m().head<2>(), std::max((r_fix - p_now).norm(), o_.min_sigma_m));
+        u = apply(0);
+        reseated = true;
+      } else if (u.status == EskfStatus::Rejected) {
+        reject(note, &ev);
         return;
       }
       if (u.status != EskfStatus::Ok) {
@@ -211,10 +235,29 @@ class MfmHook {
         ev.heading_change_rad = dpsi;
       }
     }
+    if (reseated) ++c_->reseats;
     ++c_->fixes;
     ev.accepted = true;
+    ev.decision = reseated ? "reseat" : "fix";
+    chain_length_ = 0;  // the chain holds unused matches only
     have_fix_ = true;
     note->match = "matched";
+  }
+
+  void reject(pdr::EpochNote* note, MatchEvent* ev) {
+    ++c_->rejected_gate;
+    ev->decision = "rejected";
+    note->match = "rejected";
+  }
+
+  /// Whether a match (fix r_fix, xi, at output position p_out) agrees with the chain's latest: that
+  /// fix carried by the output's displacement since, turned and scaled by its xi (a rigid
+  /// transform of the walk, as the matcher's candidates).
+  bool continues_chain(const Eigen::Vector2d& r_fix, const Eigen::Vector4d& xi, const Eigen::Vector2d& p_out) const {
+    const Eigen::Matrix2d Rot = rotation_about_up(chain_xi_[kDtheta]).topLeftCorner<2, 2>();
+    const Eigen::Vector2d predicted = chain_fix_xy_m_ + (1 + chain_xi_[kDs]) * (Rot * (p_out - chain_prior_xy_m_));
+    return (r_fix - predicted).norm() <= o_.chain_tolerance_m &&
+           std::abs(wrap_pi(xi[kDtheta] - chain_xi_[kDtheta])) <= o_.chain_tolerance_rad;
   }
 
   const io::Recording& rec_;
@@ -234,6 +277,10 @@ class MfmHook {
   Eigen::Vector2d p_last_ = Eigen::Vector2d::Zero();  // PDR position after the previous epoch
   double last_attempt_walked_m_ = -1e300;
   bool have_fix_ = false;
+  int chain_length_ = 0;                                    // unused matches in a consistent chain
+  Eigen::Vector2d chain_fix_xy_m_ = Eigen::Vector2d::Zero();   // the chain's latest: its fix,
+  Eigen::Vector4d chain_xi_ = Eigen::Vector4d::Zero();         // xi,
+  Eigen::Vector2d chain_prior_xy_m_ = Eigen::Vector2d::Zero(); // and output position
   Eigen::Vector2d offset_xy_m_ = Eigen::Vector2d::Zero();  // mfm: output - PDR
   Eigen::Matrix2d R_fix_ = Eigen::Matrix2d::Zero();        // mfm: noise of the latest fix
   Eigen::Matrix2d P_pdr_at_fix_ = Eigen::Matrix2d::Zero(); // mfm: PDR covariance at the latest fix
@@ -262,14 +309,15 @@ void write_match_events_csv(const std::vector<MatchEvent>& events, const std::fi
   std::ostringstream out;
   out << std::setprecision(10);
   out << "t_s,status,accepted,fix_x_m,fix_y_m,prior_x_m,prior_y_m,fix_sigma_m,prior_sigma_m,nis,best_score,"
-         "second_score,sigma0_uT,dx_m,dy_m,dtheta_deg,ds,candidates,heading_sigma_deg,heading_change_deg\n";
+         "second_score,sigma0_uT,dx_m,dy_m,dtheta_deg,ds,candidates,heading_sigma_deg,heading_change_deg,decision,chain,nis_pose\n";
   for (const MatchEvent& e : events)
     out << e.t_s << ',' << match_status_name(e.status) << ',' << (e.accepted ? 1 : 0) << ',' << e.fix_xy_m.x() << ','
         << e.fix_xy_m.y() << ',' << e.prior_xy_m.x() << ',' << e.prior_xy_m.y() << ',' << sigma(e.R_xy_m2) << ','
         << sigma(e.P_prior_xy_m2) << ',' << e.nis << ',' << e.best_score << ',' << e.second_score << ',' << e.sigma0_uT
         << ',' << e.xi[kDx] << ',' << e.xi[kDy] << ',' << e.xi[kDtheta] * kRadToDeg<double> << ',' << e.xi[kDs] << ','
         << e.candidates << ','
-        << e.heading_sigma_rad * kRadToDeg<double> << ',' << e.heading_change_rad * kRadToDeg<double> << '\n';
+        << e.heading_sigma_rad * kRadToDeg<double> << ',' << e.heading_change_rad * kRadToDeg<double> << ','
+        << e.decision << ',' << e.chain << ',' << e.nis_pose << '\n';
   io::write_file_atomic(path, out.str());
 }
 
@@ -321,8 +369,10 @@ MfmRunResult run_mfm(const io::Recording& rec, const map::MagneticMap& map, cons
   if (!o.profile.is_valid()) throw std::invalid_argument("matching: invalid profile parameters");
   if (!o.match.is_valid()) throw std::invalid_argument("matching: invalid match parameters");
   if (!(o.match_interval_m > 0) || !(o.fixed_sigma_m > 0) || !(o.min_sigma_m > 0) || !(o.gate_nis >= 0) ||
-      !(o.adaptive_noise_scale > 0))
-    throw std::invalid_argument("matching: match interval, fixed sigma and min sigma must be > 0, the gate >= 0");
+      !(o.adaptive_noise_scale > 0) || !(o.gate_pose_nis >= 0))
+    throw std::invalid_argument("matching: match interval, fixed sigma and min sigma must be > 0, the gates >= 0");
+  if (o.confirm_matches < 1 || o.reseat_after < 0 || !(o.chain_tolerance_m > 0) || !(o.chain_tolerance_rad > 0))
+    throw std::invalid_argument("matching: confirm_matches must be >= 1, reseat_after >= 0, the chain tolerances > 0");
   MfmRunResult res;
   if (o.mode == LocateMode::kPdr) {
     res.track = pdr::run_pdr(rec, o.pdr);

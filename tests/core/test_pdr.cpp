@@ -293,6 +293,39 @@ TYPED_TEST(Pdr, PoseFixTurnsTheHeadingAndGatesOnThePositionAlone) {
   EXPECT_LT(double(r_heading.nis), 1.0);  // the heading's misclosure is not in it
 }
 
+// The optional pose gate (3 dof) refuses a heading the position gate lets through; the NIS it
+// reports is the whole pose's: here the heading's alone, dpsi^2 / (sigma_filter^2 + sigma_fix^2).
+TYPED_TEST(Pdr, PoseGateRefusesAHeadingThePositionGatePasses) {
+  using T = TypeParam;
+  mfm::Pdr<T> pdr;
+  const mfm::Mat3<T> C = reading_pose<T>(0.2, 50 * kPiD / 180);
+  std::mt19937 gen(9);
+  feed_rest(pdr, C, 0.0, 3.0, gen);
+  ASSERT_TRUE(pdr.aligned());
+  pdr.set_position_xy(mfm::Vec2<T>(T(0), T(0)), T(2));
+  T psi0 = T(0);
+  ASSERT_TRUE(pdr.heading_rad(&psi0));
+  const double sigma_filter = 10 * kPiD / 180, sigma_fix = 4 * kPiD / 180, dpsi = 1.0;
+  ASSERT_TRUE(pdr.set_heading(psi0, T(sigma_filter)));
+  mfm::Mat3<T> R = mfm::Mat3<T>::Identity();
+  R(2, 2) = T(sigma_fix * sigma_fix);
+  const mfm::Vec2<T> here = pdr.position_n_m().template head<2>();
+  T pose_nis = T(-1);
+  const auto refused = pdr.apply_pose_fix(here, T(psi0 + T(dpsi)), R, T(13.82), T(16.27), &pose_nis);
+  EXPECT_EQ(refused.status, mfm::EskfStatus::Rejected);
+  EXPECT_LT(double(refused.nis), 1e-6);  // the position part agrees
+  const double expected = dpsi * dpsi / (sigma_filter * sigma_filter + sigma_fix * sigma_fix);
+  EXPECT_NEAR(double(pose_nis), expected, 0.02 * expected);
+  T psi = T(0);
+  ASSERT_TRUE(pdr.heading_rad(&psi));
+  EXPECT_EQ(psi, psi0);  // nothing changed
+  // Without the pose gate the same fix is applied.
+  const auto taken = pdr.apply_pose_fix(here, T(psi0 + T(dpsi)), R, T(13.82));
+  EXPECT_EQ(taken.status, mfm::EskfStatus::Ok);
+  ASSERT_TRUE(pdr.heading_rad(&psi));
+  EXPECT_GT(double(psi - psi0), 0.5 * dpsi);
+}
+
 // The per-sample path (push of an epoch: prediction, detectors, updates) makes no heap allocation.
 TYPED_TEST(Pdr, PerSamplePathIsAllocationFree) {
   using T = TypeParam;

@@ -74,7 +74,7 @@ TEST(MfmRun, ModeNamesRoundTrip) {
   EXPECT_THROW(match::parse_locate_mode("teleport"), std::invalid_argument);
 }
 
-// Measured (seed 5): PDR RMS 7.71 m; amfm-pdr 1.06 m, 75 attempts, 75 fixes. The bounds leave room for other
+// Measured (seed 5, session 6): PDR RMS 7.77 m; amfm-pdr 0.96 m, 69 attempts, 69 fixes. The bounds leave room for other
 // library versions, not for a matching that does not work.
 TEST(MfmRun, MatchingOnTheTrueFieldBeatsThePdr) {
   const SimCase c = sim_case(5);
@@ -97,7 +97,7 @@ TEST(MfmRun, MatchingOnTheTrueFieldBeatsThePdr) {
     coasting += e.note.match == "coasting";
     EXPECT_TRUE(e.note.match == "matched" || e.note.match == "coasting" || e.note.match == "waiting" ||
                 e.note.match == "rejected" || e.note.match == "off-map" || e.note.match == "flat" ||
-                e.note.match == "failed")
+                e.note.match == "failed" || e.note.match == "pending")
         << e.note.match;
   }
   EXPECT_EQ(matched, amfm.counters.fixes);
@@ -137,6 +137,69 @@ TEST(MfmRun, ResultDoesNotDependOnTheThreadCount) {
   }
   ASSERT_EQ(a.track.epochs.size(), b.track.epochs.size());
   for (std::size_t i = 0; i < a.track.epochs.size(); ++i) ASSERT_EQ(a.track.epochs[i].p_n_m, b.track.epochs[i].p_n_m);
+}
+
+// A gate that refuses nearly every match: alone it leaves the PDR uncorrected; with reseats a
+// chain of mutually consistent refused matches puts the filter back on them (match/mfm_run.hpp).
+TEST(MfmRun, ConsistentRefusedMatchesReseatTheFilter) {
+  const SimCase c = sim_case(5);
+  auto o = options_from_truth(c, match::LocateMode::kAmfmPdr);
+  o.gate_nis = 1e-4;
+  o.gate_pose_nis = 1e-4;
+  o.match.max_halfwidth_m = 3;  // the uncorrected PDR's window would grow to 10 m: slow, and not the point
+  o.reseat_after = 0;
+  const auto never = match::run_mfm(c.rec, c.map, o);
+  o.reseat_after = 3;
+  const auto reseated = match::run_mfm(c.rec, c.map, o);
+  const double e_never = rms_error(never.track, c.rec), e_reseat = rms_error(reseated.track, c.rec);
+  std::printf("[ info     ] gate 1e-4: %.2f m (%ld fixes); with reseats %.2f m (%ld fixes, %ld reseats)\n", e_never,
+              never.counters.fixes, e_reseat, reseated.counters.fixes, reseated.counters.reseats);
+  EXPECT_EQ(never.counters.reseats, 0);
+  EXPECT_GT(never.counters.rejected_gate, never.counters.attempts / 2);
+  EXPECT_GT(reseated.counters.reseats, 2);
+  EXPECT_LE(reseated.counters.reseats, reseated.counters.fixes);
+  // A reseat ends a chain of at least reseat_after matches, each refused one before it in that chain.
+  int run = 0;
+  for (const auto& e : reseated.events) {
+    if (e.status != MatchStatus::Ok) continue;
+    const std::string d = e.decision;
+    EXPECT_TRUE(d == "fix" || d == "reseat" || d == "rejected") << d;
+    if (d == "reseat") {
+      EXPECT_TRUE(e.accepted);
+      EXPECT_GE(e.chain, o.reseat_after);
+      EXPECT_GE(run, o.reseat_after - 1);
+    }
+    run = d == "rejected" ? run + 1 : 0;
+  }
+  EXPECT_LT(e_reseat, 0.7 * e_never);
+}
+
+// confirm_matches holds the first fix until that many successive matches agree.
+TEST(MfmRun, FirstFixWaitsForAConsistentChain) {
+  const SimCase c = sim_case(5);
+  auto o = options_from_truth(c, match::LocateMode::kAmfmPdr);
+  o.confirm_matches = 3;
+  const auto r = match::run_mfm(c.rec, c.map, o);
+  ASSERT_GT(r.counters.fixes, 5);
+  EXPECT_GE(r.counters.pending, 2);
+  long pending = 0;
+  bool first = true;
+  for (const auto& e : r.events) {
+    if (e.status != MatchStatus::Ok) continue;
+    if (first && e.accepted) {
+      EXPECT_GE(e.chain, 3);
+      first = false;
+    }
+    EXPECT_EQ(std::string(e.decision) == "pending", first);
+    pending += std::string(e.decision) == "pending";
+  }
+  EXPECT_EQ(pending, r.counters.pending);
+  long epochs_pending = 0;
+  for (const auto& e : r.track.epochs) epochs_pending += e.note.match == "pending";
+  EXPECT_GT(epochs_pending, 0);
+  // Bad values are refused.
+  o.confirm_matches = 0;
+  EXPECT_THROW(match::run_mfm(c.rec, c.map, o), std::invalid_argument);
 }
 
 // A map of another area: every candidate leaves the valid map; nothing is guessed.

@@ -23,6 +23,15 @@
 /// test is made against the output position. Each output epoch says whether it was matched, is
 /// coasting on the PDR since the last fix, or why matching was skipped.
 ///
+/// Confirmation and recovery (not in the paper). Successive matches that were not used form a
+/// chain while each agrees with the previous one carried forward by the PDR's displacement (turned
+/// and scaled by the earlier match's xi): the later fix within `chain_tolerance_m` of that
+/// prediction and the rotations within `chain_tolerance_rad`. The first fix of a walk waits for
+/// a chain of `confirm_matches` (a lone match in the wide first window is often a wrong one).
+/// When `reseat_after` successive matches in a chain are all refused by the gate, the filter's
+/// position is the wrong one, not the matches: its position covariance is widened to the shift and
+/// the latest match is applied without the gate (a reseat, counted).
+///
 /// Reads only the phone's own streams (acc, gyro, mag, and orientation for the heading prior) and
 /// the map; never landmarks, control points, reference poses or truth.
 
@@ -72,6 +81,15 @@ struct MfmRunOptions {
   /// a wrong place; the seed-2 simulation is the same within 3 % at 0.5 and 4 deg).
   double min_heading_sigma_rad = 4 * kPi<double> / 180;
   double gate_nis = 13.82;           ///< chi-square 2 dof, 99.9 %, on the position; 0: no gate
+  /// amfm-pdr with heading feedback: also the gate on the whole pose (position and heading with the
+  /// filter's correlation between them; chi-square 3 dof, 99.9 %); 0: the position gate alone.
+  double gate_pose_nis = 16.27;
+  /// Matches in a consistent chain before the first fix; 1: the first match is used at once.
+  int confirm_matches = 1;
+  /// Gate-refused matches in a consistent chain that reseat the filter on the latest; 0: never.
+  int reseat_after = 3;
+  double chain_tolerance_m = 1.0;    ///< position agreement of successive matches [m]
+  double chain_tolerance_rad = 20 * kPi<double> / 180;  ///< rotation agreement of successive matches
   int threads = 0;                   ///< candidate-search threads; 0: the machine's
 };
 
@@ -80,6 +98,8 @@ struct MfmCounters {
   long attempts = 0;        ///< profiles matched (prepare + search)
   long fixes = 0;           ///< accepted fixes
   long rejected_gate = 0;   ///< fixes refused by the gate
+  long pending = 0;         ///< matches held back: the first fix waits for a consistent chain
+  long reseats = 0;         ///< gate-refused chains that reseated the filter (included in fixes)
   long profile_too_short = 0;
   long no_valid_candidate = 0;  ///< every candidate left the valid map: skipped, not guessed
   long not_observable = 0;      ///< the map's gradients do not fix the position (flat field)
@@ -92,12 +112,17 @@ struct MfmCounters {
 struct MatchEvent {
   double t_s = 0;
   MatchStatus status = MatchStatus::InvalidInput;
-  bool accepted = false;                              ///< the fix was used (passed the gate)
+  bool accepted = false;                              ///< the fix was used (passed the gate, or a reseat)
+  /// What was done with an Ok match: "fix", "reseat", "pending" (awaiting confirmation) or
+  /// "rejected" (the gate); empty for the other statuses.
+  const char* decision = "";
+  int chain = 0;                                      ///< length of the consistent chain it ends (1: alone)
   Eigen::Vector2d fix_xy_m = Eigen::Vector2d::Zero();  ///< the matched current position (Ok only)
   Eigen::Vector2d prior_xy_m = Eigen::Vector2d::Zero();  ///< the output position before the fix
   Eigen::Matrix2d R_xy_m2 = Eigen::Matrix2d::Zero();   ///< the noise given to the fix
   Eigen::Matrix2d P_prior_xy_m2 = Eigen::Matrix2d::Zero();  ///< the prior's covariance (search window)
-  double nis = 0;                                     ///< normalised innovation squared
+  double nis = 0;                                     ///< normalised innovation squared (position)
+  double nis_pose = 0;                                ///< ... of the pose (heading feedback only)
   double best_score = 0, second_score = 0;            ///< DTW costs [uT^2]
   double sigma0_uT = 0;
   Eigen::Vector4d xi = Eigen::Vector4d::Zero();       ///< dx, dy [m], dtheta [rad], ds [-]
@@ -114,7 +139,8 @@ struct MfmRunResult {
 
 /// Writes the match events as CSV: t_s, status, accepted, fix_x_m, fix_y_m, prior_x_m, prior_y_m,
 /// fix_sigma_m (sqrt of the largest eigenvalue of R), prior_sigma_m, nis, best_score, second_score,
-/// sigma0_uT, dx_m, dy_m, dtheta_deg, ds, candidates, heading_sigma_deg, heading_change_deg. Atomic; an existing file is an error unless `overwrite`.
+/// sigma0_uT, dx_m, dy_m, dtheta_deg, ds, candidates, heading_sigma_deg, heading_change_deg,
+/// decision, chain, nis_pose. Atomic; an existing file is an error unless `overwrite`.
 void write_match_events_csv(const std::vector<MatchEvent>& events, const std::filesystem::path& path, bool overwrite);
 
 /// "ok", "profile-too-short", "off-map", "flat", "invalid".
