@@ -6,8 +6,8 @@
 //                                               an update every 2 m, the matching's share of the load
 //   BM_MatchUpdate threads:1 / threads:2        speed-up of parallel_search on two threads
 //   BM_MatchUpdateWide / BM_MatchUpdate/threads:1
-//                                               cost of the widest window (10 m clamp, +-20 deg,
-//                                               ~184k candidates) against the default one; compare
+//                                               cost of a wide window (10 m clamp, +-21 deg,
+//                                               ~193k candidates) against the default one; compare
 //                                               with the ratio of their `candidates` counters
 //   BM_LocateWalk mode:amfm-pdr / mode:pdr      whole-walk cost of matching on top of the PDR
 //                                               (the difference is about attempts x one update)
@@ -124,8 +124,8 @@ Vec3d synthetic_field(double x, double y) {
   return B;
 }
 
-/// A 151 x 151 map of 0.3 m cells, (0, 0) to (45, 45) m: room for the widest window (+-10 m,
-/// +-20 deg) around the walk below, so no candidate leaves the map.
+/// A 151 x 151 map of 0.3 m cells, (0, 0) to (45, 45) m: room for the wide window (+-10 m,
+/// +-21 deg) around the walk below, so no candidate leaves the map.
 struct SyntheticMap {
   mfm::GridGeometry<double> g;
   std::vector<double> field;
@@ -220,7 +220,8 @@ void match_update(benchmark::State& state, double sigma_xy_m, double heading_sig
 void BM_MatchUpdate(benchmark::State& state) { match_update(state, 1.0, 4 * kDeg, static_cast<int>(state.range(0))); }
 BENCHMARK(BM_MatchUpdate)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMillisecond);
 
-/// Wide window: sigma 3.3 m, heading sigma 7 deg: +-9.9 m, +-20 deg (clamped), 67 x 67 x 41 candidates.
+/// Wide window: sigma 3.3 m, heading sigma 7 deg: +-9.9 m (the 10 m clamp), +-21 deg, 67 x 67 x 43
+/// candidates (the rotation clamp, 40 deg, would double them; the map below has room for 20 deg).
 void BM_MatchUpdateWide(benchmark::State& state) { match_update(state, 3.3, 7 * kDeg, 1); }
 BENCHMARK(BM_MatchUpdateWide)->UseRealTime()->MinTime(2.0)->Unit(benchmark::kMillisecond);
 

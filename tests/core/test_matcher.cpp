@@ -123,12 +123,12 @@ TYPED_TEST(Matching, SearchGridFollowsThePdrCovarianceAndHeadingSigma) {
   EXPECT_EQ(m->rotation_steps(), 5);     // 2 deg
   ASSERT_EQ(m->prepare(map.view(), buf, pdr_cov<T>(100), T(1), p), MatchStatus::Ok);
   EXPECT_EQ(m->translation_steps(), 67);  // 10 m
-  EXPECT_EQ(m->rotation_steps(), 41);     // 20 deg
+  EXPECT_EQ(m->rotation_steps(), 81);     // 40 deg
   Eigen::Matrix<T, 2, 2> P_nan = pdr_cov<T>(1);
   P_nan(0, 0) = std::numeric_limits<T>::quiet_NaN();
   ASSERT_EQ(m->prepare(map.view(), buf, P_nan, std::numeric_limits<T>::quiet_NaN(), p), MatchStatus::Ok);
   EXPECT_EQ(m->translation_steps(), 67);
-  EXPECT_EQ(m->rotation_steps(), 41);
+  EXPECT_EQ(m->rotation_steps(), 81);
   // Candidate order: ix fastest, then iy, then itheta; the centre is the zero offset.
   ASSERT_EQ(m->prepare(map.view(), buf, pdr_cov<T>(1), T(4 * kDeg), p), MatchStatus::Ok);
   const int nt = m->translation_steps();
