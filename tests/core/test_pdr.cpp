@@ -232,16 +232,23 @@ TYPED_TEST(Pdr, SetHeadingTurnsTheStateAboutTheVertical) {
   EXPECT_NEAR(double(pdr.position_covariance_xy_m2()(0, 0)), 4.0, 1e-4);
 }
 
+/// Aligned at rest in a reading pose (pitch 50 deg), the position reset to the origin with sigma
+/// 2 m (P_xy = 4 I): where the fix tests start.
+template <class T>
+void align_for_fixes(mfm::Pdr<T>& pdr) {
+  const mfm::Mat3<T> C = reading_pose<T>(0.2, 50 * kPiD / 180);
+  std::mt19937 gen(9);
+  feed_rest(pdr, C, 0.0, 3.0, gen);
+  pdr.set_position_xy(mfm::Vec2<T>(T(0), T(0)), T(2));
+}
+
 TYPED_TEST(Pdr, PositionFixPullsByTheCovariances) {
   using T = TypeParam;
   mfm::Pdr<T> pdr;
   EXPECT_EQ(pdr.apply_position_fix(mfm::Vec2<T>::Zero(), Eigen::Matrix<T, 2, 2>::Identity()).status,
             mfm::EskfStatus::InvalidInput);  // not aligned yet
-  const mfm::Mat3<T> C = reading_pose<T>(0.2, 50 * kPiD / 180);
-  std::mt19937 gen(9);
-  feed_rest(pdr, C, 0.0, 3.0, gen);
+  align_for_fixes(pdr);
   ASSERT_TRUE(pdr.aligned());
-  pdr.set_position_xy(mfm::Vec2<T>(T(0), T(0)), T(2));  // P_xy = 4 I
   const Eigen::Matrix<T, 2, 2> R = Eigen::Matrix<T, 2, 2>::Identity();
   const auto r = pdr.apply_position_fix(mfm::Vec2<T>(T(1), T(-2)), R);
   ASSERT_EQ(r.status, mfm::EskfStatus::Ok);
@@ -260,11 +267,8 @@ TYPED_TEST(Pdr, PoseFixTurnsTheHeadingAndGatesOnThePositionAlone) {
   mfm::Pdr<T> pdr;
   EXPECT_EQ(pdr.apply_pose_fix(mfm::Vec2<T>::Zero(), T(0), mfm::Mat3<T>::Identity()).status,
             mfm::EskfStatus::InvalidInput);  // not aligned yet
-  const mfm::Mat3<T> C = reading_pose<T>(0.2, 50 * kPiD / 180);
-  std::mt19937 gen(9);
-  feed_rest(pdr, C, 0.0, 3.0, gen);
+  align_for_fixes(pdr);
   ASSERT_TRUE(pdr.aligned());
-  pdr.set_position_xy(mfm::Vec2<T>(T(0), T(0)), T(2));
   T psi0 = T(0), sigma0 = T(0);
   ASSERT_TRUE(pdr.heading_rad(&psi0));
   ASSERT_TRUE(pdr.set_heading(psi0, T(10 * kPiD / 180)));  // sigma 10 deg, uncorrelated
@@ -298,11 +302,8 @@ TYPED_TEST(Pdr, PoseFixTurnsTheHeadingAndGatesOnThePositionAlone) {
 TYPED_TEST(Pdr, PoseGateRefusesAHeadingThePositionGatePasses) {
   using T = TypeParam;
   mfm::Pdr<T> pdr;
-  const mfm::Mat3<T> C = reading_pose<T>(0.2, 50 * kPiD / 180);
-  std::mt19937 gen(9);
-  feed_rest(pdr, C, 0.0, 3.0, gen);
+  align_for_fixes(pdr);
   ASSERT_TRUE(pdr.aligned());
-  pdr.set_position_xy(mfm::Vec2<T>(T(0), T(0)), T(2));
   T psi0 = T(0);
   ASSERT_TRUE(pdr.heading_rad(&psi0));
   const double sigma_filter = 10 * kPiD / 180, sigma_fix = 4 * kPiD / 180, dpsi = 1.0;
