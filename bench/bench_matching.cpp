@@ -221,7 +221,7 @@ void BM_MatchUpdate(benchmark::State& state) { match_update(state, 1.0, 4 * kDeg
 BENCHMARK(BM_MatchUpdate)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 /// Wide window: sigma 3.3 m, heading sigma 7 deg: +-9.9 m (the 10 m clamp), +-21 deg, 67 x 67 x 43
-/// candidates (the rotation clamp, 40 deg, would double them; the map below has room for 20 deg).
+/// candidates (the rotation clamp, 40 deg, would double them; the map below has room for +-21 deg).
 void BM_MatchUpdateWide(benchmark::State& state) { match_update(state, 3.3, 7 * kDeg, 1); }
 BENCHMARK(BM_MatchUpdateWide)->UseRealTime()->MinTime(2.0)->Unit(benchmark::kMillisecond);
 
