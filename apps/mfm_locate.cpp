@@ -129,6 +129,12 @@ int main(int argc, char** argv) {
                  "Gate-refused, mutually consistent successive matches that reseat the filter on the match (0: never)")
       ->check(CLI::Range(0, 100))
       ->capture_default_str();
+  std::string window_edge = mo.refuse_window_edge ? "refuse" : "use";
+  cli.add_option("--window-edge", window_edge,
+                 "A match whose best candidate lies on the border of the translation window: refuse it (it counts "
+                 "towards a reseat) or use it")
+      ->check(CLI::IsMember({"refuse", "use"}))
+      ->capture_default_str();
   cli.add_option("--chain-tolerance", mo.chain_tolerance_m,
                  "Successive matches agree when the later is within this of the earlier carried by the PDR [m]")
       ->check(CLI::PositiveNumber)
@@ -171,6 +177,7 @@ int main(int argc, char** argv) {
     mo.heading_feedback = !no_heading_feedback;
     mo.min_heading_sigma_rad = min_heading_sigma_deg * mfm::kDegToRad<double>;
     mo.chain_tolerance_rad = chain_tolerance_deg * mfm::kDegToRad<double>;
+    mo.refuse_window_edge = window_edge == "refuse";
     mo.match.refine_scale = !no_refine_scale;
     mo.match.translation_step_m = translation_step;
     mo.match.rotation_step_rad = rotation_step_deg * mfm::kDegToRad<double>;
@@ -235,10 +242,10 @@ int main(int argc, char** argv) {
       const auto& m = res.counters;
       const double span = track.epochs.empty() ? 0.0 : track.epochs.back().t_s - track.epochs.front().t_s;
       std::fprintf(stderr,
-                   "mfm_locate: %s: %ld matching attempts, %ld fixes (%ld reseats), %ld held for confirmation, %ld rejected by the gate, %ld off the map, %ld "
+                   "mfm_locate: %s: %ld matching attempts, %ld fixes (%ld reseats), %ld held for confirmation, %ld rejected by the gate, %ld at the window's edge, %ld off the map, %ld "
                    "flat field, %ld too short, %ld failed; %ld candidates, %.2f s searching; run %.2f s for %.1f s of "
                    "walk (real-time factor %.1f)\n",
-                   mode.c_str(), m.attempts, m.fixes, m.reseats, m.pending, m.rejected_gate, m.no_valid_candidate, m.not_observable,
+                   mode.c_str(), m.attempts, m.fixes, m.reseats, m.pending, m.rejected_gate, m.rejected_edge, m.no_valid_candidate, m.not_observable,
                    m.profile_too_short, m.other_failures, m.candidates, m.search_s, run_s, span,
                    run_s > 0 ? span / run_s : 0.0);
     }

@@ -37,6 +37,9 @@
 /// candidate is provably worse than two others, so best and second-best do not depend on it.
 /// The second-best score is the runner-up over all other candidates, neighbours of the best
 /// included (a measure of the score's sharpness, not of a separate ambiguous match).
+/// A best candidate on the border of the translation window (|ix - nt| or |iy - nt| = nt) is
+/// flagged (MatchResult::at_translation_edge): the cost may fall further outside the window, so
+/// the best is a bound of the window, not a located minimum. What to do with it is the caller's.
 ///
 /// Scale. The refinement may fit a fourth parameter ds (MatchParams::refine_scale), a scale of the
 /// profile about its first point: r'_j = (1 + ds) R(dtheta) q_j + r_0 + [dx, dy], with
@@ -256,6 +259,8 @@ struct MatchResult {
   int candidates_abandoned = 0;  ///< informative (see MatchSearchResult::abandoned)
   Scalar translation_halfwidth_m = Scalar(0);
   Scalar rotation_halfwidth_rad = Scalar(0);
+  /// The best grid candidate lies on the border of the translation window (see the file comment).
+  bool at_translation_edge = false;
   int gn_iterations = 0;               ///< accepted Gauss-Newton steps
   Scalar rms_before_uT = Scalar(0);    ///< RMS differential residual at the grid candidate [uT]
   Scalar sigma0_raw_uT = Scalar(0);    ///< RMS differential residual at xi, before the floor [uT]
@@ -393,6 +398,16 @@ class MagMatcher {
   /// Candidates per translation axis (2 nt + 1) and rotations (2 nr + 1).
   int translation_steps() const { return n_t_; }
   int rotation_steps() const { return n_r_; }
+
+  /// Whether candidate `index` lies on the border of the translation window (false for a window
+  /// of one translation, nt = 0, and for an index out of range).
+  bool on_translation_edge(int index) const {
+    if (index < 0 || index >= count_ || nt_half_ == 0) return false;
+    const int rem = index % (n_t_ * n_t_);
+    const int iy = rem / n_t_;
+    const int ix = rem - iy * n_t_;
+    return ix == 0 || ix == n_t_ - 1 || iy == 0 || iy == n_t_ - 1;
+  }
 
   /// xi = [dx, dy, dtheta, 0] of candidate `index` (see the file comment for the order).
   XiVec candidate_xi(int index) const {
@@ -542,6 +557,7 @@ class MagMatcher {
     res.t_last_s = t_last_s_;
     XiVec xi = candidate_xi(s.best_index);
     res.xi_grid = xi;
+    res.at_translation_edge = on_translation_edge(s.best_index);
 
     // Points of the refinement: those whose value and gradient can be looked up at the start.
     std::array<int, PointCapacity> used_points{};

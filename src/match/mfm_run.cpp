@@ -140,6 +140,7 @@ class MfmHook {
     ev.sigma0_uT = r.sigma0_uT;
     ev.xi = r.xi;
     ev.candidates = r.candidate_count;
+    ev.at_edge = r.status == MatchStatus::Ok && r.at_translation_edge;
 
     switch (r.status) {
       case MatchStatus::Ok: break;
@@ -182,6 +183,8 @@ class MfmHook {
     }
     const bool reseat = o_.reseat_after > 0 && chain_length_ >= o_.reseat_after;
     bool reseated = false;
+    // A best candidate on the window's border is refused as the gate refuses (and can reseat).
+    const bool at_edge = o_.refuse_window_edge && r.at_translation_edge;
 
     if (o_.mode == LocateMode::kMfm) {
       // No feedback: the gate against the output's own prediction, then the output jumps to the fix.
@@ -189,9 +192,9 @@ class MfmHook {
       const Eigen::Matrix2d S = P_out + R;
       const double nis = nu.dot(S.ldlt().solve(nu));
       ev.nis = nis;
-      if (o_.gate_nis > 0 && !(nis <= o_.gate_nis)) {
+      if (at_edge || (o_.gate_nis > 0 && !(nis <= o_.gate_nis))) {
         if (!reseat) {
-          reject(note, &ev);
+          reject(note, &ev, at_edge);
           return;
         }
         reseated = true;
@@ -211,7 +214,11 @@ class MfmHook {
         }
         return pdr.apply_position_fix(r_fix, R, gate);
       };
-      EskfUpdateResult<double> u = apply(o_.gate_nis);
+      EskfUpdateResult<double> u;
+      if (at_edge)
+        u.status = EskfStatus::Rejected;
+      else
+        u = apply(o_.gate_nis);
       ev.nis = u.nis;
       if (u.status == EskfStatus::Rejected && reseat) {
         // The filter's position is the outlier: widened to the shift, then the match applied.
@@ -219,7 +226,7 @@ class MfmHook {
         u = apply(0);
         reseated = true;
       } else if (u.status == EskfStatus::Rejected) {
-        reject(note, &ev);
+        reject(note, &ev, at_edge);
         return;
       }
       if (u.status != EskfStatus::Ok) {
@@ -244,9 +251,9 @@ class MfmHook {
     note->match = "matched";
   }
 
-  void reject(pdr::EpochNote* note, MatchEvent* ev) {
-    ++c_->rejected_gate;
-    ev->decision = "rejected";
+  void reject(pdr::EpochNote* note, MatchEvent* ev, bool at_edge) {
+    ++(at_edge ? c_->rejected_edge : c_->rejected_gate);
+    ev->decision = at_edge ? "edge" : "rejected";
     note->match = "rejected";
   }
 
@@ -309,7 +316,7 @@ void write_match_events_csv(const std::vector<MatchEvent>& events, const std::fi
   std::ostringstream out;
   out << std::setprecision(10);
   out << "t_s,status,accepted,fix_x_m,fix_y_m,prior_x_m,prior_y_m,fix_sigma_m,prior_sigma_m,nis,best_score,"
-         "second_score,sigma0_uT,dx_m,dy_m,dtheta_deg,ds,candidates,heading_sigma_deg,heading_change_deg,decision,chain,nis_pose\n";
+         "second_score,sigma0_uT,dx_m,dy_m,dtheta_deg,ds,candidates,heading_sigma_deg,heading_change_deg,decision,chain,nis_pose,at_edge\n";
   for (const MatchEvent& e : events)
     out << e.t_s << ',' << match_status_name(e.status) << ',' << (e.accepted ? 1 : 0) << ',' << e.fix_xy_m.x() << ','
         << e.fix_xy_m.y() << ',' << e.prior_xy_m.x() << ',' << e.prior_xy_m.y() << ',' << sigma(e.R_xy_m2) << ','
@@ -317,7 +324,7 @@ void write_match_events_csv(const std::vector<MatchEvent>& events, const std::fi
         << ',' << e.xi[kDx] << ',' << e.xi[kDy] << ',' << e.xi[kDtheta] * kRadToDeg<double> << ',' << e.xi[kDs] << ','
         << e.candidates << ','
         << e.heading_sigma_rad * kRadToDeg<double> << ',' << e.heading_change_rad * kRadToDeg<double> << ','
-        << e.decision << ',' << e.chain << ',' << e.nis_pose << '\n';
+        << e.decision << ',' << e.chain << ',' << e.nis_pose << ',' << (e.at_edge ? 1 : 0) << '\n';
   io::write_file_atomic(path, out.str());
 }
 

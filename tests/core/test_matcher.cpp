@@ -142,6 +142,42 @@ TYPED_TEST(Matching, SearchGridFollowsThePdrCovarianceAndHeadingSigma) {
   EXPECT_NEAR(double(m->candidate_xi(m->candidate_count() - 1)[2]), 12 * kDeg, 1e-6);
 }
 
+TYPED_TEST(Matching, ABestCandidateOnTheWindowsBorderIsFlagged) {
+  using T = TypeParam;
+  const TestMap<T> map;
+  const Walk w;  // the truth is 1.05 m east, 0.75 m south of the PDR
+  // The 3 m window holds the truth: an interior minimum.
+  const auto inside = match_walk(map, w, mfm::MatchParams<T>());
+  ASSERT_EQ(inside.status, MatchStatus::Ok);
+  EXPECT_FALSE(inside.at_translation_edge);
+  // The 1 m window (+-0.9 m in steps) does not: its best is on the eastern border, a bound.
+  const auto bound = match_walk(map, w, mfm::MatchParams<T>(), nullptr, 0.01);
+  ASSERT_EQ(bound.status, MatchStatus::Ok);
+  EXPECT_TRUE(bound.at_translation_edge);
+  EXPECT_NEAR(double(bound.xi_grid[0]), 0.9, 1e-5);
+  // Each border, and nothing inside; no border in a window of one translation.
+  Buffer<T> buf;
+  w.feed(buf);
+  auto m = std::make_unique<Matcher<T>>();
+  ASSERT_EQ(m->prepare(map.view(), buf, pdr_cov<T>(0.01), T(4 * kDeg), mfm::MatchParams<T>()), MatchStatus::Ok);
+  const int nt = m->translation_steps();  // 7
+  int edges = 0;
+  for (int i = 0; i < m->candidate_count(); ++i) {
+    const auto xi = m->candidate_xi(i);
+    const bool border = std::max(std::abs(double(xi[0])), std::abs(double(xi[1]))) > 0.9 - 1e-5;
+    EXPECT_EQ(m->on_translation_edge(i), border) << i;
+    edges += border ? 1 : 0;
+  }
+  EXPECT_EQ(edges, (nt * nt - (nt - 2) * (nt - 2)) * m->rotation_steps());
+  EXPECT_FALSE(m->on_translation_edge(-1));
+  EXPECT_FALSE(m->on_translation_edge(m->candidate_count()));
+  mfm::MatchParams<T> one;
+  one.min_halfwidth_m = one.max_halfwidth_m = T(0.2);  // below one step: nt = 0
+  ASSERT_EQ(m->prepare(map.view(), buf, pdr_cov<T>(1), T(4 * kDeg), one), MatchStatus::Ok);
+  ASSERT_EQ(m->translation_steps(), 1);
+  for (int i = 0; i < m->candidate_count(); ++i) EXPECT_FALSE(m->on_translation_edge(i));
+}
+
 TYPED_TEST(Matching, Eq18RotatesCounterClockwiseAboutTheFirstPoint) {
   using T = TypeParam;
   const TestMap<T> map;

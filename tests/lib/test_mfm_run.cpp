@@ -163,15 +163,49 @@ TEST(MfmRun, ConsistentRefusedMatchesReseatTheFilter) {
   for (const auto& e : reseated.events) {
     if (e.status != MatchStatus::Ok) continue;
     const std::string d = e.decision;
-    EXPECT_TRUE(d == "fix" || d == "reseat" || d == "rejected") << d;
+    EXPECT_TRUE(d == "fix" || d == "reseat" || d == "rejected" || d == "edge") << d;
     if (d == "reseat") {
       EXPECT_TRUE(e.accepted);
       EXPECT_GE(e.chain, o.reseat_after);
       EXPECT_GE(run, o.reseat_after - 1);
     }
-    run = d == "rejected" ? run + 1 : 0;
+    run = d == "rejected" || d == "edge" ? run + 1 : 0;
   }
   EXPECT_LT(e_reseat, 0.7 * e_never);
+}
+
+// A start 3 m off with a 2 m window: the matches' best candidates lie on the window's border (the
+// truth is outside it). They are refused, not used as fixes, and their chains reseat the filter.
+TEST(MfmRun, MatchesOnTheWindowsBorderAreRefusedUntilTheyReseat) {
+  const SimCase c = sim_case(5);
+  auto o = options_from_truth(c, match::LocateMode::kAmfmPdr);
+  o.pdr.start_xy_m.x() += 3.0;
+  o.pdr.start_sigma_m = 0.5;
+  o.match.max_halfwidth_m = 2;
+  const auto refused = match::run_mfm(c.rec, c.map, o);
+  o.refuse_window_edge = false;
+  const auto used = match::run_mfm(c.rec, c.map, o);
+  std::printf("[ info     ] refused: %.2f m (%ld fixes, %ld at the edge, %ld reseats); used: %.2f m (%ld fixes)\n",
+              rms_error(refused.track, c.rec), refused.counters.fixes, refused.counters.rejected_edge,
+              refused.counters.reseats, rms_error(used.track, c.rec), used.counters.fixes);
+  EXPECT_GT(refused.counters.rejected_edge, 0);
+  EXPECT_GT(refused.counters.reseats, 0);
+  long edge = 0, used_at_edge = 0;
+  for (const auto& e : refused.events) {
+    const std::string d = e.decision;
+    if (d == "edge") {
+      ++edge;
+      EXPECT_TRUE(e.at_edge);
+      EXPECT_FALSE(e.accepted);
+    }
+    if (d == "fix") {
+      EXPECT_FALSE(e.at_edge) << e.t_s;  // only a reseat uses a match at the edge
+    }
+  }
+  EXPECT_EQ(edge, refused.counters.rejected_edge);
+  for (const auto& e : used.events) used_at_edge += e.accepted && e.at_edge;
+  EXPECT_EQ(used.counters.rejected_edge, 0);
+  EXPECT_GT(used_at_edge, 0);
 }
 
 // confirm_matches holds the first fix until that many successive matches agree.

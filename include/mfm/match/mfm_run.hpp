@@ -28,9 +28,12 @@
 /// and scaled by the earlier match's xi): the later fix within `chain_tolerance_m` of that
 /// prediction and the rotations within `chain_tolerance_rad`. The first fix of a walk waits for
 /// a chain of `confirm_matches` (a lone match in the wide first window is often a wrong one).
-/// When `reseat_after` successive matches in a chain are all refused by the gate, the filter's
-/// position is the wrong one, not the matches: its position covariance is widened to the shift and
-/// the latest match is applied without the gate (a reseat, counted).
+/// A match whose best candidate lies on the border of the translation window is refused
+/// (`refuse_window_edge`): the true position may lie outside the window, and the best inside it
+/// is then only the window's bound. When `reseat_after` successive matches in a chain are all
+/// refused (by the gate or at the edge), the filter's position is the wrong one, not the
+/// matches: its position covariance is widened to the shift and the latest match is applied
+/// without the gate (a reseat, counted).
 ///
 /// Reads only the phone's own streams (acc, gyro, mag, and orientation for the heading prior) and
 /// the map; never landmarks, control points, reference poses or truth.
@@ -88,6 +91,10 @@ struct MfmRunOptions {
   int confirm_matches = 1;
   /// Gate-refused matches in a consistent chain that reseat the filter on the latest; 0: never.
   int reseat_after = 3;
+  /// A match whose best candidate lies on the border of the translation window (the cost may fall
+  /// further outside it: MatchResult::at_translation_edge) is refused as by the gate, and counts
+  /// towards a reseat. Chosen on IPIN floor 0 and the seed-2 simulation (docs/matching.md).
+  bool refuse_window_edge = true;
   double chain_tolerance_m = 1.0;    ///< position agreement of successive matches [m]
   double chain_tolerance_rad = 20 * kPi<double> / 180;  ///< rotation agreement of successive matches
   int threads = 0;                   ///< candidate-search threads; 0: the machine's
@@ -98,6 +105,7 @@ struct MfmCounters {
   long attempts = 0;        ///< profiles matched (prepare + search)
   long fixes = 0;           ///< accepted fixes
   long rejected_gate = 0;   ///< fixes refused by the gate
+  long rejected_edge = 0;   ///< matches refused: best candidate on the window's border
   long pending = 0;         ///< matches held back: the first fix waits for a consistent chain
   long reseats = 0;         ///< gate-refused chains that reseated the filter (included in fixes)
   long profile_too_short = 0;
@@ -113,10 +121,11 @@ struct MatchEvent {
   double t_s = 0;
   MatchStatus status = MatchStatus::InvalidInput;
   bool accepted = false;                              ///< the fix was used (passed the gate, or a reseat)
-  /// What was done with an Ok match: "fix", "reseat", "pending" (awaiting confirmation) or
-  /// "rejected" (the gate); empty for the other statuses.
+  /// What was done with an Ok match: "fix", "reseat", "pending" (awaiting confirmation),
+  /// "rejected" (the gate) or "edge" (on the window's border); empty for the other statuses.
   const char* decision = "";
   int chain = 0;                                      ///< length of the consistent chain it ends (1: alone)
+  bool at_edge = false;  ///< the best candidate lay on the translation window's border (Ok only)
   Eigen::Vector2d fix_xy_m = Eigen::Vector2d::Zero();  ///< the matched current position (Ok only)
   Eigen::Vector2d prior_xy_m = Eigen::Vector2d::Zero();  ///< the output position before the fix
   Eigen::Matrix2d R_xy_m2 = Eigen::Matrix2d::Zero();   ///< the noise given to the fix
@@ -140,7 +149,7 @@ struct MfmRunResult {
 /// Writes the match events as CSV: t_s, status, accepted, fix_x_m, fix_y_m, prior_x_m, prior_y_m,
 /// fix_sigma_m (sqrt of the largest eigenvalue of R), prior_sigma_m, nis, best_score, second_score,
 /// sigma0_uT, dx_m, dy_m, dtheta_deg, ds, candidates, heading_sigma_deg, heading_change_deg,
-/// decision, chain, nis_pose. Atomic; an existing file is an error unless `overwrite`.
+/// decision, chain, nis_pose, at_edge. Atomic; an existing file is an error unless `overwrite`.
 void write_match_events_csv(const std::vector<MatchEvent>& events, const std::filesystem::path& path, bool overwrite);
 
 /// "ok", "profile-too-short", "off-map", "flat", "invalid".
