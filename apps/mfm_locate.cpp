@@ -135,6 +135,14 @@ int main(int argc, char** argv) {
                  "towards a reseat) or use it")
       ->check(CLI::IsMember({"refuse", "use"}))
       ->capture_default_str();
+  cli.add_option("--widen-after", mo.widen_after,
+                 "Successive misses (off the map, or refused at the window's edge) after which the search window is "
+                 "widened until the next fix (0: never)")
+      ->check(CLI::Range(0, 100))
+      ->capture_default_str();
+  cli.add_option("--widen-factor", mo.widen_factor, "... by this factor on the window's sigma")
+      ->check(CLI::Range(1.0, 100.0))
+      ->capture_default_str();
   cli.add_option("--chain-tolerance", mo.chain_tolerance_m,
                  "Successive matches agree when the later is within this of the earlier carried by the PDR [m]")
       ->check(CLI::PositiveNumber)
@@ -242,12 +250,13 @@ int main(int argc, char** argv) {
       const auto& m = res.counters;
       const double span = track.epochs.empty() ? 0.0 : track.epochs.back().t_s - track.epochs.front().t_s;
       std::fprintf(stderr,
-                   "mfm_locate: %s: %ld matching attempts, %ld fixes (%ld reseats), %ld held for confirmation, %ld rejected by the gate, %ld at the window's edge, %ld off the map, %ld "
-                   "flat field, %ld too short, %ld failed; %ld candidates, %.2f s searching; run %.2f s for %.1f s of "
-                   "walk (real-time factor %.1f)\n",
-                   mode.c_str(), m.attempts, m.fixes, m.reseats, m.pending, m.rejected_gate, m.rejected_edge, m.no_valid_candidate, m.not_observable,
-                   m.profile_too_short, m.other_failures, m.candidates, m.search_s, run_s, span,
-                   run_s > 0 ? span / run_s : 0.0);
+                   "mfm_locate: %s: %ld matching attempts, %ld fixes (%ld reseats), %ld held for confirmation, "
+                   "%ld rejected by the gate, %ld at the window's edge, %ld off the map, %ld in a widened window, "
+                   "%ld flat field, %ld too short, %ld failed; %ld candidates, %.2f s searching; run %.2f s for %.1f s "
+                   "of walk (real-time factor %.1f)\n",
+                   mode.c_str(), m.attempts, m.fixes, m.reseats, m.pending, m.rejected_gate, m.rejected_edge,
+                   m.no_valid_candidate, m.widened, m.not_observable, m.profile_too_short, m.other_failures,
+                   m.candidates, m.search_s, run_s, span, run_s > 0 ? span / run_s : 0.0);
     }
   });
 }

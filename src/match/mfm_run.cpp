@@ -121,7 +121,11 @@ class MfmHook {
     double heading_sigma = 0;
     if (!pdr.heading_sigma_rad(&heading_sigma) || !std::isfinite(heading_sigma)) heading_sigma = kPi<double>;
 
-    const MatchStatus ps = matcher_->prepare(view_, points_.data(), n, P_out, heading_sigma, o_.match);
+    // After successive misses (the window held no match: off the map, or the best on its border),
+    // the search looks wider than the filter's covariance says (the gate still tests the fix).
+    const bool widen = o_.widen_after > 0 && misses_ >= o_.widen_after;
+    const Eigen::Matrix2d P_search = widen ? Eigen::Matrix2d(P_out * (o_.widen_factor * o_.widen_factor)) : P_out;
+    const MatchStatus ps = matcher_->prepare(view_, points_.data(), n, P_search, heading_sigma, o_.match);
     MatchResult<double> r;
     if (ps == MatchStatus::Ok) {
       const MatchSearchResult<double> s = parallel_search(*matcher_, threads_, &workspaces_);
@@ -141,11 +145,14 @@ class MfmHook {
     ev.xi = r.xi;
     ev.candidates = r.candidate_count;
     ev.at_edge = r.status == MatchStatus::Ok && r.at_translation_edge;
+    ev.window_m = ps == MatchStatus::Ok ? matcher_->translation_halfwidth_m() : 0.0;
+    ev.widened = widen;
+    if (widen) ++c_->widened;
 
     switch (r.status) {
       case MatchStatus::Ok: break;
       case MatchStatus::ProfileTooShort: ++c_->profile_too_short; note->match = "failed"; return;
-      case MatchStatus::NoValidCandidate: ++c_->no_valid_candidate; note->match = "off-map"; return;
+      case MatchStatus::NoValidCandidate: ++c_->no_valid_candidate; ++misses_; note->match = "off-map"; return;
       case MatchStatus::NotObservable: ++c_->not_observable; note->match = "flat"; return;
       case MatchStatus::InvalidInput: ++c_->other_failures; note->match = "failed"; return;
     }
@@ -248,11 +255,13 @@ class MfmHook {
     ev.decision = reseated ? "reseat" : "fix";
     chain_length_ = 0;  // the chain holds unused matches only
     have_fix_ = true;
+    misses_ = 0;
     note->match = "matched";
   }
 
   void reject(pdr::EpochNote* note, MatchEvent* ev, bool at_edge) {
     ++(at_edge ? c_->rejected_edge : c_->rejected_gate);
+    if (at_edge) ++misses_;
     ev->decision = at_edge ? "edge" : "rejected";
     note->match = "rejected";
   }
@@ -284,6 +293,7 @@ class MfmHook {
   Eigen::Vector2d p_last_ = Eigen::Vector2d::Zero();  // PDR position after the previous epoch
   double last_attempt_walked_m_ = -1e300;
   bool have_fix_ = false;
+  int misses_ = 0;
   int chain_length_ = 0;                                    // unused matches in a consistent chain
   Eigen::Vector2d chain_fix_xy_m_ = Eigen::Vector2d::Zero();   // the chain's latest: its fix,
   Eigen::Vector4d chain_xi_ = Eigen::Vector4d::Zero();         // xi,
@@ -316,7 +326,7 @@ void write_match_events_csv(const std::vector<MatchEvent>& events, const std::fi
   std::ostringstream out;
   out << std::setprecision(10);
   out << "t_s,status,accepted,fix_x_m,fix_y_m,prior_x_m,prior_y_m,fix_sigma_m,prior_sigma_m,nis,best_score,"
-         "second_score,sigma0_uT,dx_m,dy_m,dtheta_deg,ds,candidates,heading_sigma_deg,heading_change_deg,decision,chain,nis_pose,at_edge\n";
+         "second_score,sigma0_uT,dx_m,dy_m,dtheta_deg,ds,candidates,heading_sigma_deg,heading_change_deg,decision,chain,nis_pose,at_edge,window_m,widened\n";
   for (const MatchEvent& e : events)
     out << e.t_s << ',' << match_status_name(e.status) << ',' << (e.accepted ? 1 : 0) << ',' << e.fix_xy_m.x() << ','
         << e.fix_xy_m.y() << ',' << e.prior_xy_m.x() << ',' << e.prior_xy_m.y() << ',' << sigma(e.R_xy_m2) << ','
@@ -324,7 +334,8 @@ void write_match_events_csv(const std::vector<MatchEvent>& events, const std::fi
         << ',' << e.xi[kDx] << ',' << e.xi[kDy] << ',' << e.xi[kDtheta] * kRadToDeg<double> << ',' << e.xi[kDs] << ','
         << e.candidates << ','
         << e.heading_sigma_rad * kRadToDeg<double> << ',' << e.heading_change_rad * kRadToDeg<double> << ','
-        << e.decision << ',' << e.chain << ',' << e.nis_pose << ',' << (e.at_edge ? 1 : 0) << '\n';
+        << e.decision << ',' << e.chain << ',' << e.nis_pose << ',' << (e.at_edge ? 1 : 0) << ','
+        << e.window_m << ',' << (e.widened ? 1 : 0) << '\n';
   io::write_file_atomic(path, out.str());
 }
 
@@ -378,8 +389,11 @@ MfmRunResult run_mfm(const io::Recording& rec, const map::MagneticMap& map, cons
   if (!(o.match_interval_m > 0) || !(o.fixed_sigma_m > 0) || !(o.min_sigma_m > 0) || !(o.gate_nis >= 0) ||
       !(o.adaptive_noise_scale > 0) || !(o.gate_pose_nis >= 0))
     throw std::invalid_argument("matching: match interval, fixed sigma and min sigma must be > 0, the gates >= 0");
-  if (o.confirm_matches < 1 || o.reseat_after < 0 || !(o.chain_tolerance_m > 0) || !(o.chain_tolerance_rad > 0))
-    throw std::invalid_argument("matching: confirm_matches must be >= 1, reseat_after >= 0, the chain tolerances > 0");
+  if (o.confirm_matches < 1 || o.reseat_after < 0 || !(o.chain_tolerance_m > 0) || !(o.chain_tolerance_rad > 0) ||
+      o.widen_after < 0 || !(o.widen_factor >= 1) || !std::isfinite(o.widen_factor))
+    throw std::invalid_argument(
+        "matching: confirm_matches must be >= 1, reseat_after and widen_after >= 0, the chain tolerances > 0, "
+        "widen_factor >= 1");
   MfmRunResult res;
   if (o.mode == LocateMode::kPdr) {
     res.track = pdr::run_pdr(rec, o.pdr);

@@ -175,8 +175,9 @@ TEST(MfmRun, ConsistentRefusedMatchesReseatTheFilter) {
 }
 
 // A start 3 m off with a 2 m window: the matches' best candidates lie on the window's border (the
-// truth is outside it). They are refused, not used as fixes, and their chains reseat the filter.
-TEST(MfmRun, MatchesOnTheWindowsBorderAreRefusedUntilTheyReseat) {
+// truth is outside it). They are refused, not used as fixes; the next window is wider, and their
+// chains can reseat the filter.
+TEST(MfmRun, MatchesOnTheWindowsBorderAreRefusedAndWidenTheWindow) {
   const SimCase c = sim_case(5);
   auto o = options_from_truth(c, match::LocateMode::kAmfmPdr);
   o.pdr.start_xy_m.x() += 3.0;
@@ -189,7 +190,6 @@ TEST(MfmRun, MatchesOnTheWindowsBorderAreRefusedUntilTheyReseat) {
               rms_error(refused.track, c.rec), refused.counters.fixes, refused.counters.rejected_edge,
               refused.counters.reseats, rms_error(used.track, c.rec), used.counters.fixes);
   EXPECT_GT(refused.counters.rejected_edge, 0);
-  EXPECT_GT(refused.counters.reseats, 0);
   long edge = 0, used_at_edge = 0;
   for (const auto& e : refused.events) {
     const std::string d = e.decision;
@@ -203,9 +203,25 @@ TEST(MfmRun, MatchesOnTheWindowsBorderAreRefusedUntilTheyReseat) {
     }
   }
   EXPECT_EQ(edge, refused.counters.rejected_edge);
+  // After a miss (refused at the edge, or off the map) the next window is widened, until a fix.
+  int misses = 0;
+  long widened = 0;
+  for (const auto& e : refused.events) {
+    EXPECT_EQ(e.widened, misses >= o.widen_after) << e.t_s;
+    widened += e.widened;
+    if (e.accepted) misses = 0;
+    if (std::string(e.decision) == "edge" || e.status == MatchStatus::NoValidCandidate) ++misses;
+  }
+  EXPECT_GT(widened, 0);
+  EXPECT_EQ(widened, refused.counters.widened);
   for (const auto& e : used.events) used_at_edge += e.accepted && e.at_edge;
   EXPECT_EQ(used.counters.rejected_edge, 0);
   EXPECT_GT(used_at_edge, 0);
+  o.widen_factor = 0.5;  // a narrower window is not a widening
+  EXPECT_THROW(match::run_mfm(c.rec, c.map, o), std::invalid_argument);
+  o.widen_factor = 2;
+  o.widen_after = -1;
+  EXPECT_THROW(match::run_mfm(c.rec, c.map, o), std::invalid_argument);
 }
 
 // confirm_matches holds the first fix until that many successive matches agree.

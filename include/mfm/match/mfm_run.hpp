@@ -30,10 +30,11 @@
 /// a chain of `confirm_matches` (a lone match in the wide first window is often a wrong one).
 /// A match whose best candidate lies on the border of the translation window is refused
 /// (`refuse_window_edge`): the true position may lie outside the window, and the best inside it
-/// is then only the window's bound. When `reseat_after` successive matches in a chain are all
-/// refused (by the gate or at the edge), the filter's position is the wrong one, not the
-/// matches: its position covariance is widened to the shift and the latest match is applied
-/// without the gate (a reseat, counted).
+/// is then only the window's bound. After `widen_after` such misses in a row (or attempts off the
+/// map), the search window is widened by `widen_factor` until the next fix. When `reseat_after`
+/// successive matches in a chain are all refused (by the gate or at the edge), the filter's
+/// position is the wrong one, not the matches: its position covariance is widened to the shift
+/// and the latest match is applied without the gate (a reseat, counted).
 ///
 /// Reads only the phone's own streams (acc, gyro, mag, and orientation for the heading prior) and
 /// the map; never landmarks, control points, reference poses or truth.
@@ -95,6 +96,11 @@ struct MfmRunOptions {
   /// further outside it: MatchResult::at_translation_edge) is refused as by the gate, and counts
   /// towards a reseat. Chosen on IPIN floor 0 and the seed-2 simulation (docs/matching.md).
   bool refuse_window_edge = true;
+  /// After this many successive misses (an attempt off the map, or refused at the window's edge)
+  /// the next search window's sigma is `widen_factor` times the filter's, until a fix; 0: never.
+  /// Chosen on IPIN floor 0 and the seed-2 simulation (docs/matching.md).
+  int widen_after = 1;
+  double widen_factor = 2.0;
   double chain_tolerance_m = 1.0;    ///< position agreement of successive matches [m]
   double chain_tolerance_rad = 20 * kPi<double> / 180;  ///< rotation agreement of successive matches
   int threads = 0;                   ///< candidate-search threads; 0: the machine's
@@ -108,6 +114,7 @@ struct MfmCounters {
   long rejected_edge = 0;   ///< matches refused: best candidate on the window's border
   long pending = 0;         ///< matches held back: the first fix waits for a consistent chain
   long reseats = 0;         ///< gate-refused chains that reseated the filter (included in fixes)
+  long widened = 0;         ///< attempts searched in a widened window (after misses)
   long profile_too_short = 0;
   long no_valid_candidate = 0;  ///< every candidate left the valid map: skipped, not guessed
   long not_observable = 0;      ///< the map's gradients do not fix the position (flat field)
@@ -126,6 +133,8 @@ struct MatchEvent {
   const char* decision = "";
   int chain = 0;                                      ///< length of the consistent chain it ends (1: alone)
   bool at_edge = false;  ///< the best candidate lay on the translation window's border (Ok only)
+  double window_m = 0;   ///< translation half-width of the search window [m] (0: not prepared)
+  bool widened = false;  ///< the window was widened after misses (MfmRunOptions::widen_after)
   Eigen::Vector2d fix_xy_m = Eigen::Vector2d::Zero();  ///< the matched current position (Ok only)
   Eigen::Vector2d prior_xy_m = Eigen::Vector2d::Zero();  ///< the output position before the fix
   Eigen::Matrix2d R_xy_m2 = Eigen::Matrix2d::Zero();   ///< the noise given to the fix
@@ -149,7 +158,7 @@ struct MfmRunResult {
 /// Writes the match events as CSV: t_s, status, accepted, fix_x_m, fix_y_m, prior_x_m, prior_y_m,
 /// fix_sigma_m (sqrt of the largest eigenvalue of R), prior_sigma_m, nis, best_score, second_score,
 /// sigma0_uT, dx_m, dy_m, dtheta_deg, ds, candidates, heading_sigma_deg, heading_change_deg,
-/// decision, chain, nis_pose, at_edge. Atomic; an existing file is an error unless `overwrite`.
+/// decision, chain, nis_pose, at_edge, window_m, widened. Atomic; an existing file is an error unless `overwrite`.
 void write_match_events_csv(const std::vector<MatchEvent>& events, const std::filesystem::path& path, bool overwrite);
 
 /// "ok", "profile-too-short", "off-map", "flat", "invalid".
