@@ -137,7 +137,7 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   cli.add_option("--widen-after", mo.widen_after,
                  "Successive misses (off the map, or refused at the window's edge) after which the search window is "
-                 "widened until the next fix (0: never)")
+                 "widened until a window holds a match (0: never)")
       ->check(CLI::Range(0, 100))
       ->capture_default_str();
   cli.add_option("--widen-factor", mo.widen_factor, "... by this factor on the window's sigma")

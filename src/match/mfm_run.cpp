@@ -175,20 +175,24 @@ class MfmHook {
       return;
     }
 
+    // The window held a match: the misses end here, unless it lies on the border (below).
+    misses_ = 0;
     // The chain of unused matches this one continues (see mfm_run.hpp: confirmation and recovery).
-    const bool continues = chain_length_ > 0 && continues_chain(r_fix, r.xi, p_out);
-    chain_length_ = continues ? chain_length_ + 1 : 1;
+    // A match of a widened window joins no chain: successive wide searches share most of their
+    // profile, and agree with each other on a wrong place as easily as on the right one.
+    const bool continues = !widen && chain_length_ > 0 && continues_chain(r_fix, r.xi, p_out);
+    chain_length_ = widen ? 0 : continues ? chain_length_ + 1 : 1;
     chain_fix_xy_m_ = r_fix;
     chain_xi_ = r.xi;
     chain_prior_xy_m_ = p_out;
     ev.chain = chain_length_;
-    if (!have_fix_ && chain_length_ < o_.confirm_matches) {
+    if (!have_fix_ && std::max(chain_length_, 1) < o_.confirm_matches) {
       ++c_->pending;
       ev.decision = "pending";
       note->match = "pending";
       return;
     }
-    const bool reseat = o_.reseat_after > 0 && chain_length_ >= o_.reseat_after;
+    const bool reseat = !widen && o_.reseat_after > 0 && chain_length_ >= o_.reseat_after;
     bool reseated = false;
     // A best candidate on the window's border is refused as the gate refuses (and can reseat).
     const bool at_edge = o_.refuse_window_edge && r.at_translation_edge;
@@ -255,7 +259,6 @@ class MfmHook {
     ev.decision = reseated ? "reseat" : "fix";
     chain_length_ = 0;  // the chain holds unused matches only
     have_fix_ = true;
-    misses_ = 0;
     note->match = "matched";
   }
 

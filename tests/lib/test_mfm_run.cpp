@@ -203,14 +203,21 @@ TEST(MfmRun, MatchesOnTheWindowsBorderAreRefusedAndWidenTheWindow) {
     }
   }
   EXPECT_EQ(edge, refused.counters.rejected_edge);
-  // After a miss (refused at the edge, or off the map) the next window is widened, until a fix.
+  // After a miss (refused at the edge, or off the map) the next window is widened, until a window
+  // holds a match; a widened window's match joins no chain and reseats nothing.
   int misses = 0;
   long widened = 0;
   for (const auto& e : refused.events) {
     EXPECT_EQ(e.widened, misses >= o.widen_after) << e.t_s;
     widened += e.widened;
-    if (e.accepted) misses = 0;
-    if (std::string(e.decision) == "edge" || e.status == MatchStatus::NoValidCandidate) ++misses;
+    if (e.widened && e.status == MatchStatus::Ok) {
+      EXPECT_EQ(e.chain, 0) << e.t_s;
+      EXPECT_STRNE(e.decision, "reseat") << e.t_s;
+    }
+    if (std::string(e.decision) == "edge" || e.status == MatchStatus::NoValidCandidate)
+      ++misses;
+    else if (e.status == MatchStatus::Ok)
+      misses = 0;
   }
   EXPECT_GT(widened, 0);
   EXPECT_EQ(widened, refused.counters.widened);

@@ -31,7 +31,8 @@
 /// A match whose best candidate lies on the border of the translation window is refused
 /// (`refuse_window_edge`): the true position may lie outside the window, and the best inside it
 /// is then only the window's bound. After `widen_after` such misses in a row (or attempts off the
-/// map), the search window is widened by `widen_factor` until the next fix. When `reseat_after`
+/// map), the search window is widened by `widen_factor` until a window holds a match; a widened
+/// window's match must pass the gate, and joins no chain. When `reseat_after`
 /// successive matches in a chain are all refused (by the gate or at the edge), the filter's
 /// position is the wrong one, not the matches: its position covariance is widened to the shift
 /// and the latest match is applied without the gate (a reseat, counted).
@@ -97,7 +98,8 @@ struct MfmRunOptions {
   /// towards a reseat. Chosen on IPIN floor 0 and the seed-2 simulation (docs/matching.md).
   bool refuse_window_edge = true;
   /// After this many successive misses (an attempt off the map, or refused at the window's edge)
-  /// the next search window's sigma is `widen_factor` times the filter's, until a fix; 0: never.
+  /// the next search window's sigma is `widen_factor` times the filter's, until a window holds a
+  /// match; 0: never. Its match must pass the gate: it joins no chain and cannot reseat.
   /// Chosen on IPIN floor 0 and the seed-2 simulation (docs/matching.md).
   int widen_after = 1;
   double widen_factor = 2.0;
