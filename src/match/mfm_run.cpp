@@ -296,7 +296,7 @@ class MfmHook {
   Eigen::Vector2d p_last_ = Eigen::Vector2d::Zero();  // PDR position after the previous epoch
   double last_attempt_walked_m_ = -1e300;
   bool have_fix_ = false;
-  int misses_ = 0;
+  int misses_ = 0;  // successive attempts whose window held no match (off the map, or at its edge)
   int chain_length_ = 0;                                    // unused matches in a consistent chain
   Eigen::Vector2d chain_fix_xy_m_ = Eigen::Vector2d::Zero();   // the chain's latest: its fix,
   Eigen::Vector4d chain_xi_ = Eigen::Vector4d::Zero();         // xi,

@@ -32,10 +32,10 @@
 /// (`refuse_window_edge`): the true position may lie outside the window, and the best inside it
 /// is then only the window's bound. After `widen_after` such misses in a row (or attempts off the
 /// map), the search window is widened by `widen_factor` until a window holds a match; a widened
-/// window's match must pass the gate, and joins no chain. When `reseat_after`
-/// successive matches in a chain are all refused (by the gate or at the edge), the filter's
-/// position is the wrong one, not the matches: its position covariance is widened to the shift
-/// and the latest match is applied without the gate (a reseat, counted).
+/// window's match must pass the gate, and joins no chain. When `reseat_after` successive matches
+/// in a chain are all refused (by the gate or at the edge), the filter's position is the wrong
+/// one, not the matches: its position covariance is widened to the shift and the latest match is
+/// applied without the gate (a reseat, counted).
 ///
 /// Reads only the phone's own streams (acc, gyro, mag, and orientation for the heading prior) and
 /// the map; never landmarks, control points, reference poses or truth.
@@ -95,12 +95,14 @@ struct MfmRunOptions {
   int reseat_after = 3;
   /// A match whose best candidate lies on the border of the translation window (the cost may fall
   /// further outside it: MatchResult::at_translation_edge) is refused as by the gate, and counts
-  /// towards a reseat. Chosen on IPIN floor 0 and the seed-2 simulation (docs/matching.md).
+  /// towards a reseat. Found on the match logs of IPIN rep 03 (both floors) and checked on the
+  /// seed-2 simulation and two other IPIN folds (docs/matching.md, docs/results.md).
   bool refuse_window_edge = true;
   /// After this many successive misses (an attempt off the map, or refused at the window's edge)
   /// the next search window's sigma is `widen_factor` times the filter's, until a window holds a
   /// match; 0: never. Its match must pass the gate: it joins no chain and cannot reseat.
-  /// Chosen on IPIN floor 0 and the seed-2 simulation (docs/matching.md).
+  /// Found and checked as refuse_window_edge: widen_after 1, 2 and 3 were tried on IPIN rep 03
+  /// (1 best); widening once or compounding up to 8x gave the same figures.
   int widen_after = 1;
   double widen_factor = 2.0;
   double chain_tolerance_m = 1.0;    ///< position agreement of successive matches [m]
@@ -160,7 +162,8 @@ struct MfmRunResult {
 /// Writes the match events as CSV: t_s, status, accepted, fix_x_m, fix_y_m, prior_x_m, prior_y_m,
 /// fix_sigma_m (sqrt of the largest eigenvalue of R), prior_sigma_m, nis, best_score, second_score,
 /// sigma0_uT, dx_m, dy_m, dtheta_deg, ds, candidates, heading_sigma_deg, heading_change_deg,
-/// decision, chain, nis_pose, at_edge, window_m, widened. Atomic; an existing file is an error unless `overwrite`.
+/// decision, chain, nis_pose, at_edge, window_m, widened. Atomic; an existing file is an error
+/// unless `overwrite`.
 void write_match_events_csv(const std::vector<MatchEvent>& events, const std::filesystem::path& path, bool overwrite);
 
 /// "ok", "profile-too-short", "off-map", "flat", "invalid".
