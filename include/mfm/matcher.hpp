@@ -403,19 +403,13 @@ class MagMatcher {
   /// of one translation, nt = 0, and for an index out of range).
   bool on_translation_edge(int index) const {
     if (index < 0 || index >= count_ || nt_half_ == 0) return false;
-    const int rem = index % (n_t_ * n_t_);
-    const int iy = rem / n_t_;
-    const int ix = rem - iy * n_t_;
-    return ix == 0 || ix == n_t_ - 1 || iy == 0 || iy == n_t_ - 1;
+    const GridIndex g = grid_index(index);
+    return g.ix == 0 || g.ix == n_t_ - 1 || g.iy == 0 || g.iy == n_t_ - 1;
   }
 
   /// xi = [dx, dy, dtheta, 0] of candidate `index` (see the file comment for the order).
   XiVec candidate_xi(int index) const {
-    const int per_theta = n_t_ * n_t_;
-    const int it = index / per_theta;
-    const int rem = index - it * per_theta;
-    const int iy = rem / n_t_;
-    const int ix = rem - iy * n_t_;
+    const auto [ix, iy, it] = grid_index(index);
     XiVec xi;
     xi << Scalar(ix - nt_half_) * params_.translation_step_m, Scalar(iy - nt_half_) * params_.translation_step_m,
         Scalar(it - nr_half_) * params_.rotation_step_rad, Scalar(0);
@@ -823,6 +817,18 @@ class MagMatcher {
   Scalar t_last_s_ = Scalar(0);
   Scalar translation_halfwidth_m_ = Scalar(0);
   Scalar rotation_halfwidth_rad_ = Scalar(0);
+  struct GridIndex {
+    int ix, iy, it;
+  };
+  /// Candidate `index` = (it * n_t + iy) * n_t + ix (the file comment's order).
+  GridIndex grid_index(int index) const {
+    const int per_theta = n_t_ * n_t_;
+    const int it = index / per_theta;
+    const int rem = index - it * per_theta;
+    const int iy = rem / n_t_;
+    return {rem - iy * n_t_, iy, it};
+  }
+
   int nt_half_ = 0, nr_half_ = 0, n_t_ = 1, n_r_ = 1;
   int count_ = 0;
   std::array<Point, PointCapacity> staging_{};  ///< copy of a profile for the generic prepare()

@@ -145,7 +145,7 @@ class MfmHook {
     ev.xi = r.xi;
     ev.candidates = r.candidate_count;
     ev.at_edge = r.status == MatchStatus::Ok && r.at_translation_edge;
-    ev.window_m = ps == MatchStatus::Ok ? matcher_->translation_halfwidth_m() : 0.0;
+    ev.window_m = r.translation_halfwidth_m;  // 0 when prepare() failed
     ev.widened = widen;
     if (widen) ++c_->widened;
 
@@ -195,7 +195,7 @@ class MfmHook {
     const bool reseat = !widen && o_.reseat_after > 0 && chain_length_ >= o_.reseat_after;
     bool reseated = false;
     // A best candidate on the window's border is refused as the gate refuses (and can reseat).
-    const bool at_edge = o_.refuse_window_edge && r.at_translation_edge;
+    const bool at_edge = o_.refuse_window_edge && ev.at_edge;
 
     if (o_.mode == LocateMode::kMfm) {
       // No feedback: the gate against the output's own prediction, then the output jumps to the fix.
