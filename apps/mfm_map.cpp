@@ -9,10 +9,10 @@
 #include <vector>
 
 #include "app_main.hpp"
+#include "mfm/eval/map_diff.hpp"
 #include "mfm/eval/map_prediction.hpp"
 #include "mfm/io/aalto.hpp"
 #include "mfm/map/build_map.hpp"
-#include "mfm/map/map_diff.hpp"
 #include "mfm/plot/map_figures.hpp"
 #include "mfm/types.hpp"
 #include "mfm/version.hpp"
@@ -186,11 +186,11 @@ int main(int argc, char** argv) {
       check_out(diff_png);
       const auto a = mfm::map::read_map(map_a);
       const auto b = mfm::map::read_map(map_b);
-      const auto d = mfm::map::compare_maps(a, b);
+      const auto d = mfm::eval::compare_maps(a, b);
       std::printf("common cells: %zu of %zu valid cells of A (%zu where B is measured, %zu where B is interpolated)\n",
                   d.common_cells, d.reference_valid_cells, d.measured.cells, d.interpolated.cells);
       std::printf("%-28s %8s %8s %8s %8s %8s %8s\n", "component (B - A)", "cells", "mean_uT", "RMS_uT", "68%_uT", "95%_uT", "max_uT");
-      const std::pair<const char*, mfm::map::MapDiffStats> sets[] = {
+      const std::pair<const char*, mfm::eval::MapDiffStats> sets[] = {
           {"", {d.common_cells, d.north, d.east, d.up, d.magnitude}},
           {" (B measured)", d.measured},
           {" (B interpolated)", d.interpolated}};

@@ -40,7 +40,7 @@ void save_map_png(const map::MagneticMap& m, const std::string& title, const std
                 title, false, png);
 }
 
-void save_map_diff_png(const map::MapDiff& d, const GridGeometry<double>& g, const std::string& title,
+void save_map_diff_png(const eval::MapDiff& d, const GridGeometry<double>& g, const std::string& title,
                        const std::filesystem::path& png) {
   Grid north = empty_grid(g), east = north, up = north, mag = north;
   for (std::size_t k = 0; k < d.p_xy_m.size(); ++k) {

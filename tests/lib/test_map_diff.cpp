@@ -5,8 +5,8 @@
 #include <stdexcept>
 #include <vector>
 
+#include "mfm/eval/map_diff.hpp"
 #include "mfm/eval/stats.hpp"
-#include "mfm/map/map_diff.hpp"
 
 namespace {
 
@@ -38,7 +38,7 @@ TEST(MapDiff, ConstantOffsetOnTheSameGrid) {
       mfm::map::sample_map_from_field(g, [](const Eigen::Vector2d& p) -> Eigen::Vector3d { return bilinear_field(p) + kOffset_n_uT; });
   a.clear_cell(0, 0);
   a.clear_cell(4, 3);
-  const auto d = mfm::map::compare_maps(a, b);
+  const auto d = mfm::eval::compare_maps(a, b);
   EXPECT_EQ(d.reference_valid_cells, 28u);
   EXPECT_EQ(d.common_cells, 28u);
   ASSERT_EQ(d.d_east_uT.size(), 28u);
@@ -80,7 +80,7 @@ TEST(MapDiff, KnownPerCellDifferencesGiveTheirStatistics) {
     a.set_cell(ix, iy, Eigen::Vector3d(0, 20, -40));
     b.set_cell(ix, iy, Eigen::Vector3d(0, 20 + dn, -40));
   }
-  const auto d = mfm::map::compare_maps(a, b);
+  const auto d = mfm::eval::compare_maps(a, b);
   EXPECT_EQ(d.common_cells, 10u);
   EXPECT_NEAR(d.north.rms, std::sqrt(38.5), 1e-12);
   EXPECT_NEAR(d.north.p68, 7.12, 1e-12);
@@ -100,7 +100,7 @@ TEST(MapDiff, MeasuredAndInterpolatedCellsOfBAreScoredApart) {
     const bool measured = ix < 2;  // 4 measured cells off by 1 uT north, 6 interpolated off by 3 uT
     b.set_cell(ix, iy, Eigen::Vector3d(0, 20 + (measured ? 1.0 : 3.0), -40), measured ? 5 : 0, measured ? 0.5 : 0.0);
   }
-  const auto d = mfm::map::compare_maps(a, b);
+  const auto d = mfm::eval::compare_maps(a, b);
   ASSERT_EQ(d.b_measured.size(), 10u);
   EXPECT_EQ(d.measured.cells, 4u);
   EXPECT_EQ(d.interpolated.cells, 6u);
@@ -109,7 +109,7 @@ TEST(MapDiff, MeasuredAndInterpolatedCellsOfBAreScoredApart) {
   EXPECT_NEAR(d.north.rms, std::sqrt((4 * 1.0 + 6 * 9.0) / 10), 1e-12);
   for (std::size_t i = 0; i < d.p_xy_m.size(); ++i) EXPECT_EQ(d.b_measured[i] != 0, d.p_xy_m[i].x() < 1.5);
   // A bare view has no sample counts: no split.
-  const auto dv = mfm::map::compare_maps(a.view(), b.view());
+  const auto dv = mfm::eval::compare_maps(a.view(), b.view());
   EXPECT_TRUE(dv.b_measured.empty());
   EXPECT_EQ(dv.measured.cells + dv.interpolated.cells, 0u);
 }
@@ -123,7 +123,7 @@ TEST(MapDiff, DifferentGridsCompareAtTheReferenceCellCentresInsideB) {
   const MagneticMap a = mfm::map::sample_map_from_field(ga, bilinear_field);
   const MagneticMap b =
       mfm::map::sample_map_from_field(gb, [](const Eigen::Vector2d& p) -> Eigen::Vector3d { return bilinear_field(p) + kOffset_n_uT; });
-  const auto d = mfm::map::compare_maps(a, b);
+  const auto d = mfm::eval::compare_maps(a, b);
   EXPECT_EQ(d.reference_valid_cells, 20u);
   EXPECT_EQ(d.common_cells, 12u);
   for (const auto& p : d.p_xy_m) {
@@ -144,7 +144,7 @@ TEST(MapDiff, InvalidCellsOfBAreNotCommon) {
   MagneticMap b = a;
   b.clear_cell(2, 1);
   b.clear_cell(3, 3);
-  const auto d = mfm::map::compare_maps(a, b);
+  const auto d = mfm::eval::compare_maps(a, b);
   EXPECT_EQ(d.reference_valid_cells, 16u);
   EXPECT_EQ(d.common_cells, 14u);
   EXPECT_EQ(d.north.rms, 0.0);
@@ -154,7 +154,7 @@ TEST(MapDiff, InvalidCellsOfBAreNotCommon) {
 TEST(MapDiff, DisjointMapsHaveNoCommonCells) {
   const MagneticMap a = mfm::map::sample_map_from_field(grid(0, 0, 0.3, 5, 5), bilinear_field);
   const MagneticMap b = mfm::map::sample_map_from_field(grid(10, 0, 0.3, 5, 5), bilinear_field);
-  const auto d = mfm::map::compare_maps(a, b);
+  const auto d = mfm::eval::compare_maps(a, b);
   EXPECT_EQ(d.reference_valid_cells, 25u);
   EXPECT_EQ(d.common_cells, 0u);
   EXPECT_TRUE(d.d_north_uT.empty());
@@ -167,15 +167,15 @@ TEST(MapDiff, MapsOfDifferentFloorsOrFramesAreRefused) {
   MagneticMap a = mfm::map::sample_map_from_field(g, bilinear_field);
   MagneticMap b = a;
   b.meta.floor = 1;
-  EXPECT_THROW(mfm::map::compare_maps(a, b), std::invalid_argument);
+  EXPECT_THROW(mfm::eval::compare_maps(a, b), std::invalid_argument);
   b.meta.floor = a.meta.floor;
   a.meta.origin = mfm::io::GeodeticOrigin{49.46, 11.11, 300};
   b.meta.origin = mfm::io::GeodeticOrigin{49.46, 11.12, 300};
-  EXPECT_THROW(mfm::map::compare_maps(a, b), std::invalid_argument);
+  EXPECT_THROW(mfm::eval::compare_maps(a, b), std::invalid_argument);
   b.meta.origin = a.meta.origin;
-  EXPECT_EQ(mfm::map::compare_maps(a, b).common_cells, 9u);
+  EXPECT_EQ(mfm::eval::compare_maps(a, b).common_cells, 9u);
   b.meta.origin.reset();  // one of them not geo-referenced: taken to be in the same frame
-  EXPECT_EQ(mfm::map::compare_maps(a, b).common_cells, 9u);
+  EXPECT_EQ(mfm::eval::compare_maps(a, b).common_cells, 9u);
 }
 
 TEST(MapDiff, MapAgainstTheTrueFieldIsMapMinusTruth) {
@@ -184,7 +184,7 @@ TEST(MapDiff, MapAgainstTheTrueFieldIsMapMinusTruth) {
       mfm::map::sample_map_from_field(g, [](const Eigen::Vector2d& p) -> Eigen::Vector3d { return bilinear_field(p) + kOffset_n_uT; });
   built.clear_cell(3, 3);  // an unsurveyed cell
   built.meta.floor = 2;
-  const auto d = mfm::map::compare_map_to_field(built, bilinear_field);
+  const auto d = mfm::eval::compare_map_to_field(built, bilinear_field);
   EXPECT_EQ(d.reference_valid_cells, 48u);  // the truth is known everywhere
   EXPECT_EQ(d.common_cells, 47u);           // the map where it has a value
   EXPECT_NEAR(d.east.mean, 1.0, 1e-12);

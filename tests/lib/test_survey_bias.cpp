@@ -20,8 +20,8 @@
 #include <string>
 #include <vector>
 
+#include "mfm/eval/map_diff.hpp"
 #include "mfm/map/build_map.hpp"
-#include "mfm/map/map_diff.hpp"
 #include "mfm/map/survey_bias.hpp"
 #include "mfm/sim/scenario.hpp"
 
@@ -140,7 +140,7 @@ TEST(BuildMap, SimulatedWalkMatchesTrueField) {
   EXPECT_EQ(rep.cells.measured_cells + rep.cells.interpolated_cells, m.valid_cell_count());
   EXPECT_GT(rep.cells.interpolated_cells, 0);
 
-  const auto d = mfm::map::compare_map_to_field(m, true_field);
+  const auto d = mfm::eval::compare_map_to_field(m, true_field);
   EXPECT_EQ(d.common_cells, static_cast<std::size_t>(m.valid_cell_count()));
   // Measured 0.32-0.47 uT on this walk, <= 0.78 uT on 12 walks (file comment).
   for (const auto* st : {&d.east, &d.north, &d.up, &d.magnitude}) EXPECT_LT(st->rms, 1.0);
@@ -149,7 +149,7 @@ TEST(BuildMap, SimulatedWalkMatchesTrueField) {
   o.bias = mfm::map::BiasMode::kZero;
   const auto m0 = mfm::map::build_map({{"walk1", s.rec}}, o, &rep);
   EXPECT_EQ(m0.meta.biases[0].bias_b_uT, Eigen::Vector3d::Zero());
-  const auto d0 = mfm::map::compare_map_to_field(m0, true_field);
+  const auto d0 = mfm::eval::compare_map_to_field(m0, true_field);
   EXPECT_GT(d0.magnitude.rms, 5.0);
 }
 

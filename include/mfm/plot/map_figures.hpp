@@ -5,8 +5,8 @@
 #include <filesystem>
 #include <string>
 
+#include "mfm/eval/map_diff.hpp"
 #include "mfm/map/magnetic_map.hpp"
-#include "mfm/map/map_diff.hpp"
 
 namespace mfm::plot {
 
@@ -16,7 +16,7 @@ void save_map_png(const map::MagneticMap& map, const std::string& title, const s
 
 /// The differences of a comparison (B - A) on the reference map's grid, four panels on
 /// zero-centred diverging scales; cells without a common value grey.
-void save_map_diff_png(const map::MapDiff& diff, const GridGeometry<double>& reference_grid,
+void save_map_diff_png(const eval::MapDiff& diff, const GridGeometry<double>& reference_grid,
                        const std::string& title, const std::filesystem::path& png);
 
 }  // namespace mfm::plot

@@ -1,5 +1,5 @@
 #pragma once
-/// @file map/map_diff.hpp
+/// @file eval/map_diff.hpp
 /// Comparison of two magnetic maps as in the paper's Table I (maps of one area built from different
 /// phones), and of a map against the true field (simulation).
 
@@ -12,12 +12,12 @@
 #include "mfm/grid_map.hpp"
 #include "mfm/map/magnetic_map.hpp"
 
-namespace mfm::map {
+namespace mfm::eval {
 
 /// Error statistics of the four components over a set of cells.
 struct MapDiffStats {
   std::size_t cells = 0;
-  eval::ErrorStats north, east, up, magnitude;
+  ErrorStats north, east, up, magnitude;
 };
 
 /// Differences of map B against map A, B - A [uT], on their common cells: the valid cell centres
@@ -27,10 +27,10 @@ struct MapDiff {
   std::size_t reference_valid_cells = 0;  ///< valid cells of A
   std::size_t common_cells = 0;           ///< of those, where B's lookup is Ok
 
-  eval::ErrorStats north;      ///< of d_north_uT
-  eval::ErrorStats east;       ///< of d_east_uT
-  eval::ErrorStats up;         ///< of d_up_uT (Table I's "Vertical")
-  eval::ErrorStats magnitude;  ///< of d_magnitude_uT
+  ErrorStats north;      ///< of d_north_uT
+  ErrorStats east;       ///< of d_east_uT
+  ErrorStats up;         ///< of d_up_uT (Table I's "Vertical")
+  ErrorStats magnitude;  ///< of d_magnitude_uT
 
   /// Per common cell, in A's storage order (row-major): its centre [m, x east, y north] and the
   /// differences B - A [uT], for CDFs (Fig. 11) and difference maps (Fig. 10).
@@ -53,11 +53,11 @@ MapDiff compare_maps(const GridMapView<double>& a, const GridMapView<double>& b)
 
 /// Compares map B against map A. Throws std::invalid_argument if they are of different floors, or
 /// both are geo-referenced to different origins (their coordinates would not be comparable).
-MapDiff compare_maps(const MagneticMap& a, const MagneticMap& b);
+MapDiff compare_maps(const map::MagneticMap& a, const map::MagneticMap& b);
 
 /// Errors of a map against the true field, map - truth: the true field sampled at the map's own
 /// cell centres (sample_map_from_field) is A, the map is B; so the common cells are the map's valid
 /// cells (where the true field is finite).
-MapDiff compare_map_to_field(const MagneticMap& map, const FieldFunction& true_field_n_uT);
+MapDiff compare_map_to_field(const map::MagneticMap& map, const map::FieldFunction& true_field_n_uT);
 
-}  // namespace mfm::map
+}  // namespace mfm::eval

@@ -1,9 +1,9 @@
-#include "mfm/map/map_diff.hpp"
+#include "mfm/eval/map_diff.hpp"
 
 #include <stdexcept>
 #include <string>
 
-namespace mfm::map {
+namespace mfm::eval {
 
 namespace {
 constexpr int kEast = 0, kNorth = 1, kUp = 2;  // field components of a cell (ENU)
@@ -18,10 +18,10 @@ MapDiffStats subset_stats(const MapDiff& d, std::uint8_t measured) {
     m.push_back(d.d_magnitude_uT[i]);
   }
   s.cells = n.size();
-  s.north = eval::error_stats(n);
-  s.east = eval::error_stats(e);
-  s.up = eval::error_stats(u);
-  s.magnitude = eval::error_stats(m);
+  s.north = error_stats(n);
+  s.east = error_stats(e);
+  s.up = error_stats(u);
+  s.magnitude = error_stats(m);
   return s;
 }
 
@@ -47,14 +47,14 @@ MapDiff compare_maps(const GridMapView<double>& a, const GridMapView<double>& b)
     }
   }
   d.common_cells = d.p_xy_m.size();
-  d.north = eval::error_stats(d.d_north_uT);
-  d.east = eval::error_stats(d.d_east_uT);
-  d.up = eval::error_stats(d.d_up_uT);
-  d.magnitude = eval::error_stats(d.d_magnitude_uT);
+  d.north = error_stats(d.d_north_uT);
+  d.east = error_stats(d.d_east_uT);
+  d.up = error_stats(d.d_up_uT);
+  d.magnitude = error_stats(d.d_magnitude_uT);
   return d;
 }
 
-MapDiff compare_maps(const MagneticMap& a, const MagneticMap& b) {
+MapDiff compare_maps(const map::MagneticMap& a, const map::MagneticMap& b) {
   if (a.meta.floor != b.meta.floor)
     throw std::invalid_argument("compare_maps: maps of different floors (" + std::to_string(a.meta.floor) + " and " +
                                 std::to_string(b.meta.floor) + ")");
@@ -72,11 +72,11 @@ MapDiff compare_maps(const MagneticMap& a, const MagneticMap& b) {
   return d;
 }
 
-MapDiff compare_map_to_field(const MagneticMap& map, const FieldFunction& true_field_n_uT) {
-  MagneticMap truth = sample_map_from_field(map.geometry(), true_field_n_uT);
+MapDiff compare_map_to_field(const map::MagneticMap& map, const map::FieldFunction& true_field_n_uT) {
+  map::MagneticMap truth = map::sample_map_from_field(map.geometry(), true_field_n_uT);
   truth.meta.floor = map.meta.floor;
   truth.meta.origin = map.meta.origin;
   return compare_maps(truth, map);
 }
 
-}  // namespace mfm::map
+}  // namespace mfm::eval
