@@ -174,10 +174,10 @@ int main(int argc, char** argv) {
       }
     } else if (*fieldc) {
       const auto m = mfm::map::read_map(field_map);
-      std::vector<mfm::map::FieldSample> all;
+      std::vector<mfm::io::FieldSample> all;
       for (const auto& r : field_recs) {
         const auto rec = mfm::io::read_recording(r);
-        std::vector<mfm::map::FieldSample> s;
+        std::vector<mfm::io::FieldSample> s;
         try {
           s = mfm::eval::true_field_samples(rec);
         } catch (const std::invalid_argument& e) {

@@ -210,12 +210,12 @@ int main(int argc, char** argv) {
     } else if (*aalto) {
       check_out(aalto_out);
       const auto t0 = std::chrono::steady_clock::now();
-      std::vector<mfm::map::FieldSample> pooled;
+      std::vector<mfm::io::FieldSample> pooled;
       for (int s : train) {
         const auto seq = mfm::io::read_aalto_sequence(aalto_dir, s);
         pooled.insert(pooled.end(), seq.begin(), seq.end());
       }
-      std::vector<std::vector<mfm::map::FieldSample>> tests;
+      std::vector<std::vector<mfm::io::FieldSample>> tests;
       for (int s : test) tests.push_back(mfm::io::read_aalto_sequence(aalto_dir, s));
       mfm::map::RasterStats cells;
       mfm::map::MagneticMap m = mfm::map::rasterize(pooled, aopt, &cells);

@@ -22,10 +22,10 @@ struct ErrorColumns {
 
 }  // namespace
 
-Eigen::Vector3d mean_field(const std::vector<map::FieldSample>& samples) {
+Eigen::Vector3d mean_field(const std::vector<io::FieldSample>& samples) {
   if (samples.empty()) throw std::invalid_argument("mean_field: no samples");
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-  for (const map::FieldSample& s : samples) sum += s.B_n_uT;
+  for (const io::FieldSample& s : samples) sum += s.B_n_uT;
   return sum / static_cast<double>(samples.size());
 }
 
@@ -43,12 +43,12 @@ Eigen::Vector3d map_mean_field(const map::MagneticMap& map) {
   return sum / static_cast<double>(n);
 }
 
-std::vector<map::FieldSample> true_field_samples(const io::Recording& rec) {
+std::vector<io::FieldSample> true_field_samples(const io::Recording& rec) {
   if (rec.truth.size() < 2 || rec.truth_field_n_uT.empty())
     throw std::invalid_argument("no truth.csv / truth_field.csv (the true field is known in simulated recordings only)");
   // The simulator writes truth densely (100 Hz) and without gaps; a gap of a second is not bridged.
   const map::PoseInterpolator truth(rec.truth, 1.0);
-  std::vector<map::FieldSample> out;
+  std::vector<io::FieldSample> out;
   out.reserve(rec.truth_field_n_uT.size());
   for (const io::Vec3Sample& f : rec.truth_field_n_uT) {
     Eigen::Vector3d p;
@@ -59,14 +59,14 @@ std::vector<map::FieldSample> true_field_samples(const io::Recording& rec) {
   return out;
 }
 
-FieldPredictionResult evaluate_field_prediction(const map::MagneticMap& map, const std::vector<map::FieldSample>& test,
+FieldPredictionResult evaluate_field_prediction(const map::MagneticMap& map, const std::vector<io::FieldSample>& test,
                                                 const Eigen::Vector3d& mean_field_uT) {
   const GridMapView<double> view = map.view();
   const GridGeometry<double>& g = map.geometry();
   ErrorColumns bilinear, nearest, mean, mean_all;
   FieldPredictionResult r;
   r.test_samples = test.size();
-  for (const map::FieldSample& s : test) {
+  for (const io::FieldSample& s : test) {
     mean_all.add(mean_field_uT, s.B_n_uT);
     Eigen::Vector3d B;
     if (view.lookup(s.p_xy_m, &B) != MapLookupStatus::Ok) continue;

@@ -25,9 +25,9 @@ AaltoSequenceFiles aalto_sequence_files(const std::filesystem::path& sensor_dir,
   return {sensor_dir / (n + "-time.csv"), sensor_dir / (n + "-loc.csv"), sensor_dir / (n + "-mag.csv")};
 }
 
-std::vector<map::FieldSample> parse_aalto_sequence(const std::string& time_text, const std::string& loc_text,
-                                                   const std::string& mag_text, const std::string& time_label,
-                                                   const std::string& loc_label, const std::string& mag_label) {
+std::vector<FieldSample> parse_aalto_sequence(const std::string& time_text, const std::string& loc_text,
+                                              const std::string& mag_text, const std::string& time_label,
+                                              const std::string& loc_label, const std::string& mag_label) {
   // The time file's column is checked to increase strictly by the parser (a Time first column).
   const std::vector<double> t = parse_columns(time_text, {{"t", Quantity::Time}}, time_label);
   const std::vector<double> xy =
@@ -43,7 +43,7 @@ std::vector<map::FieldSample> parse_aalto_sequence(const std::string& time_text,
   };
   check_rows(xy.size() / 2, loc_label);
   check_rows(b.size() / 3, mag_label);
-  std::vector<map::FieldSample> out(n);
+  std::vector<FieldSample> out(n);
   for (std::size_t i = 0; i < n; ++i) {
     out[i].t_s = t[i];
     out[i].p_xy_m = Eigen::Vector2d(xy[2 * i], xy[2 * i + 1]);
@@ -52,7 +52,7 @@ std::vector<map::FieldSample> parse_aalto_sequence(const std::string& time_text,
   return out;
 }
 
-std::vector<map::FieldSample> read_aalto_sequence(const std::filesystem::path& sensor_dir, int sequence) {
+std::vector<FieldSample> read_aalto_sequence(const std::filesystem::path& sensor_dir, int sequence) {
   const AaltoSequenceFiles f = aalto_sequence_files(sensor_dir, sequence);
   // Read in order, so that the first missing file is the one named.
   const std::string time_text = read_text_file(f.time);

@@ -10,7 +10,7 @@ MagneticMap build_map(const std::vector<SurveyRecording>& recordings, const Buil
                       BuildMapReport* report) {
   if (recordings.empty()) throw std::invalid_argument("build_map: no survey recordings");
   BuildMapReport rep;
-  std::vector<FieldSample> pooled;
+  std::vector<io::FieldSample> pooled;
   for (const SurveyRecording& sr : recordings) {
     const io::Recording& rec = sr.recording;
     if (rec.meta.origin != recordings.front().recording.meta.origin)
@@ -34,7 +34,7 @@ MagneticMap build_map(const std::vector<SurveyRecording>& recordings, const Buil
       } else {
         rr.bias_verdict = "zero (not calibrated)";
       }
-      FieldSamples fs = field_samples_from_poses(poses, rec.mag_uT, rr.bias_b_uT, opt.bias_options.max_pose_gap_s);
+      io::FieldSamples fs = field_samples_from_poses(poses, rec.mag_uT, rr.bias_b_uT, opt.bias_options.max_pose_gap_s);
       if (fs.samples.empty()) throw std::runtime_error("no magnetometer sample within the survey poses' span");
       rr.field_samples = fs.samples.size();
       rr.skipped_outside_span = fs.skipped_outside_span;

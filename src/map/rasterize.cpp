@@ -10,12 +10,12 @@
 
 namespace mfm::map {
 
-FieldSamples field_samples_from_poses(const std::vector<io::PoseSample>& poses,
-                                      const std::vector<io::Vec3Sample>& mag_b_uT,
-                                      const Eigen::Vector3d& bias_b_uT, double max_pose_gap_s) {
+io::FieldSamples field_samples_from_poses(const std::vector<io::PoseSample>& poses,
+                                          const std::vector<io::Vec3Sample>& mag_b_uT,
+                                          const Eigen::Vector3d& bias_b_uT, double max_pose_gap_s) {
   if (!bias_b_uT.allFinite()) throw std::invalid_argument("field samples: the magnetometer bias is not finite");
   const PoseInterpolator track(poses, max_pose_gap_s);
-  FieldSamples out;
+  io::FieldSamples out;
   out.samples.reserve(mag_b_uT.size());
   for (std::size_t i = 0; i < mag_b_uT.size(); ++i) {
     const io::Vec3Sample& m = mag_b_uT[i];
@@ -33,7 +33,7 @@ FieldSamples field_samples_from_poses(const std::vector<io::PoseSample>& poses,
       case PoseInterpolator::Status::kOk:
         break;
     }
-    FieldSample s;
+    io::FieldSample s;
     s.t_s = m.t_s;
     s.p_xy_m = p.head<2>();
     s.B_n_uT = q.toRotationMatrix() * (m.v - bias_b_uT);  // Eq. 5
@@ -53,7 +53,7 @@ long long lattice_index(double x, double anchor, double cell) {
 
 }  // namespace
 
-MagneticMap rasterize(const std::vector<FieldSample>& samples, const RasterOptions& opt, RasterStats* stats) {
+MagneticMap rasterize(const std::vector<io::FieldSample>& samples, const RasterOptions& opt, RasterStats* stats) {
   if (!(opt.cell_m > 0) || !std::isfinite(opt.cell_m))
     throw std::invalid_argument("rasterize: cell size must be positive and finite");
   if (!(opt.interpolation_radius_m >= 0) || !std::isfinite(opt.interpolation_radius_m))
@@ -66,7 +66,7 @@ MagneticMap rasterize(const std::vector<FieldSample>& samples, const RasterOptio
   long long x_lo = std::numeric_limits<long long>::max(), x_hi = std::numeric_limits<long long>::min();
   long long y_lo = x_lo, y_hi = x_hi;
   for (std::size_t i = 0; i < samples.size(); ++i) {
-    const FieldSample& s = samples[i];
+    const io::FieldSample& s = samples[i];
     if (!std::isfinite(s.t_s) || !s.p_xy_m.allFinite() || !s.B_n_uT.allFinite())
       throw std::invalid_argument("rasterize: field sample " + std::to_string(i) + " is not finite");
     kx[i] = lattice_index(s.p_xy_m.x(), opt.grid_anchor_m.x(), opt.cell_m);

@@ -15,7 +15,7 @@ namespace {
 
 using mfm::io::InputError;
 
-std::vector<mfm::map::FieldSample> parse(const std::string& t, const std::string& loc, const std::string& mag) {
+std::vector<mfm::io::FieldSample> parse(const std::string& t, const std::string& loc, const std::string& mag) {
   return mfm::io::parse_aalto_sequence(t, loc, mag, "4-time.csv", "4-loc.csv", "4-mag.csv");
 }
 
@@ -82,7 +82,7 @@ TEST(AaltoReader, ReadsSequence4) {
 TEST(AaltoMap, BilinearMapBeatsMeanFieldOnSequence4) {
   for (const char* sensor : {"invensense", "nexus"}) {
     MFM_REQUIRE_DATA(dir, std::string("aalto_magnetic/") + sensor);
-    std::vector<mfm::map::FieldSample> train;
+    std::vector<mfm::io::FieldSample> train;
     for (int k : {1, 2, 3}) {
       const auto s = mfm::io::read_aalto_sequence(dir, k);
       train.insert(train.end(), s.begin(), s.end());

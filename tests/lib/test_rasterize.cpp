@@ -14,7 +14,7 @@
 
 namespace {
 
-using mfm::map::FieldSample;
+using mfm::io::FieldSample;
 using mfm::map::MagneticMap;
 using mfm::map::RasterOptions;
 

@@ -9,9 +9,9 @@
 #include <vector>
 
 #include "mfm/eval/stats.hpp"
+#include "mfm/io/field_samples.hpp"
 #include "mfm/io/recording.hpp"
 #include "mfm/map/magnetic_map.hpp"
-#include "mfm/map/rasterize.hpp"
 
 namespace mfm::eval {
 
@@ -36,7 +36,7 @@ struct FieldPredictionResult {
 };
 
 /// Mean of the samples' fields (component by component). Throws std::invalid_argument if empty.
-Eigen::Vector3d mean_field(const std::vector<map::FieldSample>& samples);
+Eigen::Vector3d mean_field(const std::vector<io::FieldSample>& samples);
 
 /// Mean field of the map's valid cells (a map-free baseline that uses no test data). Throws
 /// std::invalid_argument if the map has no valid cell.
@@ -45,11 +45,11 @@ Eigen::Vector3d map_mean_field(const map::MagneticMap& map);
 /// The true field along a simulated recording: one sample per truth_field.csv sample, at the true
 /// phone position (truth.csv, interpolated at its time); samples outside truth's span are dropped.
 /// Throws std::invalid_argument if the recording has no truth or no truth field (a real log).
-std::vector<map::FieldSample> true_field_samples(const io::Recording& rec);
+std::vector<io::FieldSample> true_field_samples(const io::Recording& rec);
 
 /// Scores the map's predictions along `test` (see FieldPredictionResult). `mean_field_uT` is the
 /// baseline's constant (typically mean_field() of the training samples).
-FieldPredictionResult evaluate_field_prediction(const map::MagneticMap& map, const std::vector<map::FieldSample>& test,
+FieldPredictionResult evaluate_field_prediction(const map::MagneticMap& map, const std::vector<io::FieldSample>& test,
                                                 const Eigen::Vector3d& mean_field_uT);
 
 }  // namespace mfm::eval

@@ -21,7 +21,7 @@
 #include <string>
 #include <vector>
 
-#include "mfm/map/rasterize.hpp"
+#include "mfm/io/field_samples.hpp"
 
 namespace mfm::io {
 
@@ -32,11 +32,11 @@ struct AaltoSequenceFiles {
 AaltoSequenceFiles aalto_sequence_files(const std::filesystem::path& sensor_dir, int sequence);
 
 /// Parses one sequence's three file texts (labels name them in errors). Throws InputError.
-std::vector<map::FieldSample> parse_aalto_sequence(const std::string& time_text, const std::string& loc_text,
-                                                   const std::string& mag_text, const std::string& time_label,
-                                                   const std::string& loc_label, const std::string& mag_label);
+std::vector<FieldSample> parse_aalto_sequence(const std::string& time_text, const std::string& loc_text,
+                                              const std::string& mag_text, const std::string& time_label,
+                                              const std::string& loc_label, const std::string& mag_label);
 
 /// Reads sequence `sequence` of a sensor folder. Throws InputError (a missing file is line 0).
-std::vector<map::FieldSample> read_aalto_sequence(const std::filesystem::path& sensor_dir, int sequence);
+std::vector<FieldSample> read_aalto_sequence(const std::filesystem::path& sensor_dir, int sequence);
 
 }  // namespace mfm::io

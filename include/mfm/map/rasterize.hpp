@@ -11,25 +11,11 @@
 #include <cstddef>
 #include <vector>
 
+#include "mfm/io/field_samples.hpp"
 #include "mfm/io/recording.hpp"
 #include "mfm/map/magnetic_map.hpp"
 
 namespace mfm::map {
-
-/// One field sample in the navigation frame at a horizontal position.
-struct FieldSample {
-  double t_s = 0;
-  Eigen::Vector2d p_xy_m = Eigen::Vector2d::Zero();   ///< x east, y north [m]
-  Eigen::Vector3d B_n_uT = Eigen::Vector3d::Zero();   ///< east, north, up [uT]
-};
-
-/// Field samples of one recording and what was left out.
-struct FieldSamples {
-  std::vector<FieldSample> samples;
-  std::size_t skipped_outside_span = 0;  ///< magnetometer samples before the first / after the last pose
-  std::size_t skipped_in_gap = 0;        ///< magnetometer samples inside a pose gap > max_pose_gap_s
-  std::size_t skipped() const { return skipped_outside_span + skipped_in_gap; }
-};
 
 /// Eq. 5 along a survey: for each magnetometer sample m_b (raw, body frame), the pose at its time
 /// (mfm::map::PoseInterpolator: position linear, attitude slerp) gives B_n = C_b_n (m_b - bias_b_uT)
@@ -38,9 +24,9 @@ struct FieldSamples {
 /// counted. The magnetometer stream need not be sorted; output keeps its order.
 /// Throws std::invalid_argument for fewer than two poses, pose times not strictly increasing,
 /// non-finite poses, magnetometer samples or bias, or max_pose_gap_s not > 0.
-FieldSamples field_samples_from_poses(const std::vector<io::PoseSample>& poses,
-                                      const std::vector<io::Vec3Sample>& mag_b_uT,
-                                      const Eigen::Vector3d& bias_b_uT, double max_pose_gap_s);
+io::FieldSamples field_samples_from_poses(const std::vector<io::PoseSample>& poses,
+                                          const std::vector<io::Vec3Sample>& mag_b_uT,
+                                          const Eigen::Vector3d& bias_b_uT, double max_pose_gap_s);
 
 /// How samples become a grid.
 struct RasterOptions {
@@ -79,7 +65,7 @@ struct RasterStats {
 /// Throws std::invalid_argument for no samples, a non-finite sample, cell_m not > 0 or not
 /// finite, a negative or non-finite radius, a non-finite anchor, or a grid of more than
 /// kMaxRasterCells cells.
-MagneticMap rasterize(const std::vector<FieldSample>& samples, const RasterOptions& options,
+MagneticMap rasterize(const std::vector<io::FieldSample>& samples, const RasterOptions& options,
                       RasterStats* stats = nullptr);
 
 /// Largest grid rasterize() makes (25 million cells: a 1.5 km x 1.5 km floor at 0.3 m).
