@@ -51,6 +51,12 @@ Mat3<Scalar> so3_exp(const Vec3<Scalar>& phi) {
   return Mat3<Scalar>::Identity() + a * K + b * (K * K);
 }
 
+/// Rotation by `angle_rad` about the vertical (z-up) of n.
+template <class Scalar>
+Mat3<Scalar> rotation_about_up(Scalar angle_rad) {
+  return so3_exp<Scalar>(Vec3<Scalar>(Scalar(0), Scalar(0), angle_rad));
+}
+
 /// Wraps an angle [rad] into (-pi, pi].
 template <class Scalar>
 Scalar wrap_pi(Scalar a) {

@@ -17,12 +17,6 @@
 
 namespace mfm {
 
-/// Rotation by `angle_rad` about the vertical (z-up) of n.
-template <class Scalar>
-Mat3<Scalar> rotation_about_up(Scalar angle_rad) {
-  return so3_exp<Scalar>(Vec3<Scalar>(Scalar(0), Scalar(0), angle_rad));
-}
-
 /// Device heading of the phone's own orientation estimate q_b_n whose world frame is magnetic
 /// east-north-up; `declination_rad` (east positive) turns it to true north. Returns false where the
 /// device heading is undefined.

@@ -85,7 +85,6 @@
 #include "mfm/dtw.hpp"
 #include "mfm/frames.hpp"
 #include "mfm/grid_map.hpp"
-#include "mfm/heading_prior.hpp"
 #include "mfm/mag_profile.hpp"
 #include "mfm/types.hpp"
 

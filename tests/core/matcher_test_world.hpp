@@ -16,8 +16,8 @@
 #include <vector>
 
 #include "core/numdiff.hpp"
+#include "mfm/frames.hpp"
 #include "mfm/grid_map.hpp"
-#include "mfm/heading_prior.hpp"
 #include "mfm/mag_profile.hpp"
 #include "mfm/matcher.hpp"
 

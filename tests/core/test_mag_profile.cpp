@@ -11,7 +11,7 @@
 #include <cmath>
 #include <limits>
 
-#include "mfm/heading_prior.hpp"
+#include "mfm/frames.hpp"
 #include "mfm/mag_profile.hpp"
 
 namespace {
