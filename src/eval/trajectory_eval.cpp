@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "mfm/io/csv.hpp"
+#include "mfm/io/time_series.hpp"
 
 namespace mfm::eval {
 
@@ -24,8 +25,7 @@ Trajectory read_trajectory(const std::filesystem::path& csv) {
 
 bool position_at(const Trajectory& traj, double t, Eigen::Vector2d* p) {
   if (traj.t_s.empty() || t < traj.t_s.front() || t > traj.t_s.back()) return false;
-  const auto it = std::lower_bound(traj.t_s.begin(), traj.t_s.end(), t);
-  const std::size_t k = static_cast<std::size_t>(it - traj.t_s.begin());
+  const std::size_t k = io::first_at_or_after(traj.t_s, t);
   if (traj.t_s[k] == t || k == 0) {
     *p = traj.p_n_m[k];
     return true;

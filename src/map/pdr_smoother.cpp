@@ -11,6 +11,7 @@
 #include <stdexcept>
 
 #include "mfm/frames.hpp"
+#include "mfm/io/time_series.hpp"
 
 namespace mfm::map {
 namespace {
@@ -140,9 +141,7 @@ SmoothedTrack smooth_pdr(const pdr::PdrTrack& track, const std::vector<io::Landm
       throw std::invalid_argument("pdr smoother: landmark " + std::to_string(i) + " at t = " + num(l.t_s) +
                                   " s is outside the PDR track (" + num(t0) + " .. " + num(t1) + " s)");
     const double t = std::clamp(l.t_s, t0, t1);
-    const auto it = std::upper_bound(nodes.begin(), nodes.end(), t,
-                                     [](double x, const pdr::PdrTrackEpoch* e) { return x < e->t_s; });
-    std::size_t b = it == nodes.end() ? n - 1 : static_cast<std::size_t>(it - nodes.begin());
+    std::size_t b = std::min(io::first_after(nodes, t), n - 1);
     if (b == 0) b = 1;
     const std::size_t a = b - 1;
     const double w = std::clamp((t - nodes[a]->t_s) / (nodes[b]->t_s - nodes[a]->t_s), 0.0, 1.0);

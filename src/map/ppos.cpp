@@ -11,6 +11,7 @@
 #include <stdexcept>
 
 #include "mfm/frames.hpp"
+#include "mfm/io/time_series.hpp"
 
 namespace mfm::map {
 
@@ -93,20 +94,19 @@ struct LeverPrior {
 
 /// Index of the last node with t <= t_s (0 if none), for an interval [k, k + 1].
 std::size_t interval_of(const std::vector<double>& t, double t_s) {
-  const auto it = std::upper_bound(t.begin(), t.end(), t_s);
-  if (it == t.begin()) return 0;
-  const std::size_t k = static_cast<std::size_t>(it - t.begin()) - 1;
-  return std::min(k, t.size() - 2);
+  const std::size_t after = io::first_after(t, t_s);
+  if (after == 0) return 0;
+  return std::min(after - 1, t.size() - 2);
 }
 
 /// The foot INS position at time t (linear between epochs; clamped at the ends).
 Eigen::Vector2d foot_ins_at(const pdr::FootTrack& track, double t) {
   const auto& e = track.epochs;
-  const auto it = std::lower_bound(e.begin(), e.end(), t, [](const pdr::FootTrackEpoch& a, double x) { return a.t_s < x; });
-  if (it == e.begin()) return e.front().p_n_m.head<2>();
-  if (it == e.end()) return e.back().p_n_m.head<2>();
-  const auto& b = *it;
-  const auto& a = *(it - 1);
+  const std::size_t i = io::first_at_or_after(e, t);
+  if (i == 0) return e.front().p_n_m.head<2>();
+  if (i == e.size()) return e.back().p_n_m.head<2>();
+  const auto& b = e[i];
+  const auto& a = e[i - 1];
   const double w = (t - a.t_s) / (b.t_s - a.t_s);
   return ((1 - w) * a.p_n_m + w * b.p_n_m).head<2>();
 }
@@ -367,10 +367,10 @@ PposResult ppos_poses(const io::Recording& rec, const PposOptions& o, const std:
     const double u2 = u * u, u3 = u2 * u;
     const Eigen::Vector2d p = (2 * u3 - 3 * u2 + 1) * phone_node[a] + (u3 - 2 * u2 + u) * h * tangent(a) +
                               (-2 * u3 + 3 * u2) * phone_node[a + 1] + (u3 - u2) * h * tangent(a + 1);
-    const auto lo = std::lower_bound(te.begin(), te.end(), e.t_s - o.heading_window_s) - te.begin();
-    const auto hi = std::upper_bound(te.begin(), te.end(), e.t_s + o.heading_window_s) - te.begin();
-    const double s = cs[static_cast<std::size_t>(hi)] - cs[static_cast<std::size_t>(lo)];
-    const double c = cc[static_cast<std::size_t>(hi)] - cc[static_cast<std::size_t>(lo)];
+    const std::size_t lo = io::first_at_or_after(te, e.t_s - o.heading_window_s);
+    const std::size_t hi = io::first_after(te, e.t_s + o.heading_window_s);
+    const double s = cs[hi] - cs[lo];
+    const double c = cc[hi] - cc[lo];
     if (std::hypot(s, c) < 1e-6) continue;
     const double corr = std::atan2(s, c);
     const Eigen::Matrix3d C = Eigen::AngleAxisd(corr, Eigen::Vector3d::UnitZ()).toRotationMatrix() * e.C_b_n;

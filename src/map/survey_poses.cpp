@@ -6,6 +6,8 @@
 #include <stdexcept>
 #include <utility>
 
+#include "mfm/io/time_series.hpp"
+
 namespace mfm::map {
 
 namespace {
@@ -162,9 +164,7 @@ PoseInterpolator::PoseInterpolator(const std::vector<io::PoseSample>& poses, dou
 PoseInterpolator::Status PoseInterpolator::at(double t_s, Eigen::Vector3d* p_n_m, Eigen::Quaterniond* q_b_n) const {
   if (!(t_s >= poses_.front().t_s && t_s <= poses_.back().t_s)) return Status::kOutsideSpan;
   // First pose later than t: the interval is [k - 1, k].
-  const auto it = std::upper_bound(poses_.begin(), poses_.end(), t_s,
-                                   [](double t, const io::PoseSample& p) { return t < p.t_s; });
-  const std::size_t k = it == poses_.end() ? poses_.size() - 1 : static_cast<std::size_t>(it - poses_.begin());
+  const std::size_t k = std::min(io::first_after(poses_, t_s), poses_.size() - 1);
   const io::PoseSample& a = poses_[k - 1];
   const io::PoseSample& b = poses_[k];
   if (t_s == a.t_s || t_s == b.t_s) {

@@ -5,6 +5,7 @@
 #include <stdexcept>
 
 #include "mfm/frames.hpp"
+#include "mfm/io/time_series.hpp"
 
 namespace mfm::sim {
 
@@ -285,10 +286,9 @@ Walk::Walk(const WalkPlan& plan, const WalkerParams& w, Rng& rng) : w_(w) {
 double Walk::ratio(double t) const {
   // Transitions that ended before t contribute their whole step (prefix sums); only those under
   // way are evaluated. transitions_ is in time order (tabulate() keeps it so).
-  const auto first_open = std::upper_bound(transition_t0_.begin(), transition_t0_.end(), t - max_duration_) -
-                          transition_t0_.begin();
-  double r = cumulative_delta_[static_cast<std::size_t>(first_open)];
-  for (std::size_t i = static_cast<std::size_t>(first_open); i < transitions_.size() && transitions_[i].t0 <= t; ++i)
+  const std::size_t first_open = io::first_after(transition_t0_, t - max_duration_);
+  double r = cumulative_delta_[first_open];
+  for (std::size_t i = first_open; i < transitions_.size() && transitions_[i].t0 <= t; ++i)
     r += transitions_[i].delta * smoothstep((t - transitions_[i].t0) / transitions_[i].duration);
   return std::max(0.0, r);
 }
