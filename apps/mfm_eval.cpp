@@ -81,7 +81,7 @@ int main(int argc, char** argv) {
 
   return mfm::app::guarded_main("mfm_eval", cli, argc, argv, [&] {
     auto check_out = [&](const std::string& p) {
-      if (!p.empty() && fs::exists(p) && !force) throw std::runtime_error(p + ": already exists (use --force to replace it)");
+      if (!p.empty()) mfm::io::check_can_write(p, force);
     };
     if (*traj) {
       if (recs.size() != trajs.size())

@@ -12,6 +12,7 @@
 #include "mfm/eval/map_diff.hpp"
 #include "mfm/eval/map_prediction.hpp"
 #include "mfm/io/aalto.hpp"
+#include "mfm/io/text_file.hpp"
 #include "mfm/map/build_map.hpp"
 #include "mfm/plot/map_figures.hpp"
 #include "mfm/types.hpp"
@@ -146,7 +147,7 @@ int main(int argc, char** argv) {
 
   return mfm::app::guarded_main("mfm_map", cli, argc, argv, [&] {
     auto check_out = [&](const std::string& p) {
-      if (!p.empty() && fs::exists(p) && !force) throw std::runtime_error(p + ": already exists (use --force to replace it)");
+      if (!p.empty()) mfm::io::check_can_write(p, force);
     };
     if (*build) {
       check_out(out_map);

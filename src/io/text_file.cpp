@@ -7,6 +7,7 @@
 #include <cerrno>
 #include <cstring>
 #include <fstream>
+#include <stdexcept>
 #include <system_error>
 
 #include "mfm/io/error.hpp"
@@ -14,6 +15,12 @@
 namespace mfm::io {
 
 namespace fs = std::filesystem;
+
+namespace {
+std::runtime_error already_exists(const fs::path& path) {
+  return std::runtime_error(path.string() + ": already exists (use --force to replace it)");
+}
+}  // namespace
 
 std::string read_text_file(const fs::path& path) {
   const std::string label = path.string();
@@ -75,12 +82,15 @@ void write_file_atomic(const fs::path& path, const std::string& content) {
   }
 }
 
+void check_can_write(const fs::path& path, bool overwrite) {
+  if (fs::exists(path) && !overwrite) throw already_exists(path);
+}
+
 void write_directory_atomic(const fs::path& dir, bool overwrite,
                             const std::function<void(const fs::path&)>& fill) {
   std::error_code ec;
   const bool exists = fs::exists(dir, ec);
-  if (exists && !overwrite)
-    throw std::runtime_error(dir.string() + ": already exists (use --force to replace it)");
+  if (exists && !overwrite) throw already_exists(dir);
   if (exists && !fs::is_directory(dir, ec))
     throw std::runtime_error(dir.string() + ": exists and is not a directory");
   const fs::path parent = dir.parent_path();

@@ -3,6 +3,8 @@
 #include <zlib.h>
 
 #include <fstream>
+#include <stdexcept>
+#include <string>
 
 #include "mfm/io/error.hpp"
 #include "mfm/io/text_file.hpp"
@@ -77,6 +79,19 @@ TEST(TextFile, AtomicDirectoryIsRemovedWhenFillingFails) {
                                                }),
                std::runtime_error);
   EXPECT_TRUE(fs::is_empty(dir));
+}
+
+TEST(TextFile, CheckCanWriteRefusesAnExistingPathUnlessOverwriting) {
+  const fs::path dir = mfm::test::scratch_dir("text_check_can_write");
+  EXPECT_NO_THROW(mfm::io::check_can_write(dir / "new.csv", false));
+  mfm::io::write_file_atomic(dir / "old.csv", "x\n");
+  EXPECT_NO_THROW(mfm::io::check_can_write(dir / "old.csv", true));
+  try {
+    mfm::io::check_can_write(dir / "old.csv", false);
+    FAIL() << "no exception";
+  } catch (const std::runtime_error& e) {
+    EXPECT_EQ(std::string(e.what()), (dir / "old.csv").string() + ": already exists (use --force to replace it)");
+  }
 }
 
 }  // namespace
