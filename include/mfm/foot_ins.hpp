@@ -20,10 +20,8 @@
 /// bias; observing that makes the gyro bias, and with it the heading drift, observable. A
 /// zero-velocity update alone leaves the vertical gyro bias unobservable, and a turn-on bias of
 /// 0.03 deg/s (the foot IMU class of sim/sensors.hpp) alone turns the heading by 35 deg in 20
-/// minutes. On the simulated 19-minute survey walks (seeds 1, 2) the final heading error was
-/// 58-77 deg without this update and 6-10 deg with it (what remains comes from the gyro's
-/// unmodelled scale-factor and misalignment errors in the turns); the zero-rate update assumes a
-/// foot that does not rotate in stance, which a real foot approximates less well than the sim's.
+/// minutes (docs/map_building.md, tuning). The zero-rate update assumes a foot that does not
+/// rotate in stance, which a real foot approximates less well than the sim's.
 ///
 /// Step-scale state: the foot INS has no step model, so the scale error state ds (eskf::kScale)
 /// is unused: it starts with zero variance and has zero process noise (EskfNoise's
@@ -60,11 +58,7 @@ namespace mfm {
 /// |w| < sigma_g sqrt(gamma) ~ 0.30 rad/s (17 deg/s) and the pure-accelerometer one
 /// |f - g u| < sigma_a sqrt(gamma) ~ 1.7 m/s^2 (RMS over the window). The window, 5 samples
 /// (25 ms), averages the noise and is short against the 0.4-0.7 s stance of walking; a causal
-/// window recognises a stance phase W - 1 samples late.
-/// Chosen on the simulated survey walk of seed 2 (stance agreement with the walker's true stance
-/// 98.2 %: 0.8 % of samples falsely stance at the slow ends of the swing, 0.9 % missed at the start
-/// of stance). Longer windows miss more stance; a larger gamma declares more of the swing's slow
-/// ends stance, which on real feet would apply zero-velocity and zero-rate updates to a moving foot.
+/// window recognises a stance phase W - 1 samples late (docs/map_building.md, tuning).
 template <class Scalar_>
 struct ShoeParams {
   using Scalar = Scalar_;

@@ -115,8 +115,7 @@ struct MatchParams {
   Scalar max_halfwidth_m = Scalar(10);
   Scalar translation_step_m = Scalar(0.3);  ///< one map cell
   Scalar min_rotation_halfwidth_rad = Scalar(2) * kDegToRad<Scalar>;
-  /// 40 deg: 2 sigma of a phone's own heading (mfm_locate's 20 deg prior); chosen on IPIN floor 0,
-  /// where 35-50 deg all let route 04 (36 deg off) find its match and 20-30 deg do not.
+  /// Largest rotation half-width: 2 sigma of a phone's own heading prior (docs/matching.md, tuning).
   Scalar max_rotation_halfwidth_rad = Scalar(40) * kDegToRad<Scalar>;
   Scalar rotation_step_rad = Scalar(1) * kDegToRad<Scalar>;
   /// Sakoe-Chiba half-width as a fraction of the compared sequences' length (rounded up).

@@ -110,8 +110,7 @@ struct PdrParams {
   Scalar init_tilt_sigma_rad = Scalar(2) * kDegToRad<Scalar>;          ///< aligned while still
   Scalar init_tilt_sigma_moving_rad = Scalar(20) * kDegToRad<Scalar>;  ///< aligned on the timeout
   Scalar init_heading_sigma_rad = kPi<Scalar>;  ///< unknown unless the caller gives a heading
-  /// A phone gyro's bias [rad/s]: 0.002-0.01 after the OS's calibration, up to 0.09 on IPIN 2023
-  /// phones that had not calibrated (1 deg/s: chosen on the IPIN survey walks, repetitions 01-02).
+  /// Initial gyro bias sigma [rad/s]: covers a gyro the OS has not calibrated (docs/pdr.md, tuning).
   Scalar init_gyro_bias_sigma_radps = Scalar(1) * kDegToRad<Scalar>;
   Scalar init_accel_bias_sigma_mps2 = Scalar(0.1);
   Scalar init_scale_sigma = Scalar(0.1);
@@ -428,7 +427,7 @@ class Pdr {
   /// The gyro bias seen at rest (rest_gyro_bias.hpp): w_meas = b_g + noise, as the zero-rate update.
   void rest_bias_update(const RestGyroBiasObservation<Scalar>& o) {
     // Not gated: against the prior of a calibrated gyro, the bias of one that is not would fail
-    // any gate (on the IPIN survey walks a chi-square gate changed nothing).
+    // any gate (docs/pdr.md, tuning).
     if (gyro_bias_update(o.b_g_radps, o.R_radps2)) ++counters_.rest_bias_updates;
   }
 

@@ -49,7 +49,7 @@ struct RestGyroBiasParams {
   Scalar snapshot_s = Scalar(0.5);     ///< the remainder ends at a snapshot this old or older [s]
   /// Error of a gravity direction [rad]: a still hand's accelerations of ~0.2 m/s^2.
   Scalar gravity_sigma_rad = Scalar(0.02);
-  /// Error of a field direction [rad]. Chosen on the PDR of the IPIN walks' repetitions 01-02.
+  /// Error of a field direction [rad] (docs/pdr.md, tuning).
   Scalar field_sigma_rad = Scalar(0.02);
   Scalar max_rotation_rad = Scalar(20) * kDegToRad<Scalar>;            ///< larger turns: segment not used
   Scalar min_field_gravity_angle_rad = Scalar(15) * kDegToRad<Scalar>;  ///< conditioning

@@ -35,7 +35,7 @@ struct PposOptions {
   double long_stance_s = 1.0;          ///< stance runs longer than this also get nodes at both ends
   double stride_sigma_m = 0.01;        ///< foot INS displacement between consecutive stances, per axis
   double stride_sigma_rel = 0.005;     ///< plus this fraction of the stride length
-  double heading_walk_radprs = 3e-3;   ///< random walk of the heading correction [rad / sqrt(s)] (tuned on seed 2)
+  double heading_walk_radprs = 3e-3;   ///< random walk of the heading correction [rad / sqrt(s)] (docs/map_building.md, tuning)
   double control_sigma_m = 0.3;        ///< a control point: the walker passes within this of the point
   double flag_sigmas = 3.0;            ///< flag a control point whose residual exceeds this many sigmas
   /// Lever arm from the foot at mid-stance to the phone in the walking frame (x forward, y left)
