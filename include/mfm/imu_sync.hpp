@@ -13,6 +13,10 @@
 /// accelerometer stream). A gap in the gyroscope stream shows as a long time between two epochs;
 /// the PDR (pdr.hpp) reports it rather than integrating across.
 ///
+/// Time: sample and epoch times are double seconds whatever the Scalar (times counted from boot
+/// reach 1e5 s, where a float resolves only ~8 ms); the interpolation weight is computed in double
+/// and cast to Scalar.
+///
 /// Core header: fixed-capacity ring buffers, no allocation, exceptions, I/O or threads.
 
 #include <array>
@@ -22,10 +26,11 @@
 
 namespace mfm {
 
-/// One IMU epoch: time [s], angular rate w_b [rad/s] and specific force f_b [m/s^2], body frame.
+/// One IMU epoch: time [s] (double whatever the Scalar), angular rate w_b [rad/s] and specific
+/// force f_b [m/s^2], body frame.
 template <class Scalar>
 struct ImuEpoch {
-  Scalar t_s = Scalar(0);
+  double t_s = 0.0;
   Vec3<Scalar> w_b_radps = Vec3<Scalar>::Zero();
   Vec3<Scalar> f_b_mps2 = Vec3<Scalar>::Zero();
 };
@@ -57,8 +62,9 @@ class ImuSynchronizer {
   Scalar max_gap_s() const { return max_gap_s_; }
   const ImuSyncCounters& counters() const { return counters_; }
 
-  SamplePush push_gyro(Scalar t_s, const Vec3<Scalar>& w_b_radps) { return push(gyro_, t_s, w_b_radps, true); }
-  SamplePush push_acc(Scalar t_s, const Vec3<Scalar>& f_b_mps2) { return push(acc_, t_s, f_b_mps2, false); }
+  /// One sample at time t_s [s] (double seconds, e.g. since boot).
+  SamplePush push_gyro(double t_s, const Vec3<Scalar>& w_b_radps) { return push(gyro_, t_s, w_b_radps, true); }
+  SamplePush push_acc(double t_s, const Vec3<Scalar>& f_b_mps2) { return push(acc_, t_s, f_b_mps2, false); }
 
   /// The next epoch, if one is ready. Call until it returns false after each push.
   bool pop(ImuEpoch<Scalar>* out) {
@@ -79,12 +85,12 @@ class ImuSynchronizer {
       }
       if (acc_.size() < 2) return false;  // wait for the sample after g
       const Sample& a1 = acc_.at(1);
-      if (a1.t - a0.t > max_gap_s_) {  // accelerometer gap: do not interpolate across it
+      if (a1.t - a0.t > double(max_gap_s_)) {  // accelerometer gap: do not interpolate across it
         gyro_.pop_front();
         ++counters_.gyro_dropped;
         continue;
       }
-      const Scalar u = (g.t - a0.t) / (a1.t - a0.t);
+      const Scalar u = Scalar((g.t - a0.t) / (a1.t - a0.t));
       emit(g, Vec3<Scalar>(a0.v + (a1.v - a0.v) * u), out);
       return true;
     }
@@ -93,14 +99,14 @@ class ImuSynchronizer {
 
  private:
   struct Sample {
-    Scalar t = Scalar(0);
+    double t = 0.0;
     Vec3<Scalar> v = Vec3<Scalar>::Zero();
   };
   struct Ring {
     std::array<Sample, kCapacity> data{};
     int head = 0, count = 0;
     bool have_last = false;
-    Scalar last_t = Scalar(0);
+    double last_t = 0.0;
     bool empty() const { return count == 0; }
     int size() const { return count; }
     const Sample& front() const { return data[head]; }
@@ -121,7 +127,7 @@ class ImuSynchronizer {
     }
   };
 
-  SamplePush push(Ring& r, Scalar t_s, const Vec3<Scalar>& v, bool is_gyro) {
+  SamplePush push(Ring& r, double t_s, const Vec3<Scalar>& v, bool is_gyro) {
     using std::isfinite;
     if (!isfinite(t_s) || !v.allFinite()) {
       ++counters_.rejected;

@@ -18,7 +18,10 @@
 /// Every choice and default is documented in docs/pdr.md.
 ///
 /// Streaming use: feed IMU epochs (imu_sync.hpp pairs the two sensor streams) to push() in time
-/// order; read the state at any time. Core header: fixed-size Eigen, no allocation, exceptions,
+/// order; read the state at any time. Times are double seconds whatever the Scalar (times counted
+/// from boot reach 1e5 s, where a float resolves only ~8 ms): the epochs' and the stored times are
+/// double, intervals are taken in double and cast to Scalar where they enter the filter, and the
+/// duration parameters (Scalar) are compared with time differences in double. Core header: fixed-size Eigen, no allocation, exceptions,
 /// I/O or threads on the per-sample path.
 
 #include <cmath>
@@ -176,8 +179,8 @@ class Pdr {
   const Eskf<Scalar>& filter() const { return f_; }
   Eskf<Scalar>& filter() { return f_; }
   const PdrCounters& counters() const { return counters_; }
-  /// Time of the last epoch pushed [s].
-  Scalar time_s() const { return prev_.t_s; }
+  /// Time of the last epoch pushed [s] (double).
+  double time_s() const { return prev_.t_s; }
 
   Vec3<Scalar> position_n_m() const { return f_.nominal.ins.p_n_m; }
   Eigen::Matrix<Scalar, 2, 2> position_covariance_xy_m2() const { return position_covariance_xy(f_); }
@@ -270,7 +273,7 @@ class Pdr {
 
   /// One magnetometer sample (body frame, any unit; a constant bias is harmless while the phone
   /// barely turns), in time order with the IMU epochs: used only for the gyro bias at rest.
-  void push_magnetometer(Scalar t_s, const Vec3<Scalar>& m_b) { rest_bias_.push_magnetometer(t_s, m_b); }
+  void push_magnetometer(double t_s, const Vec3<Scalar>& m_b) { rest_bias_.push_magnetometer(t_s, m_b); }
 
   /// One IMU epoch (raw samples, body frame), in time order.
   PdrEpochResult<Scalar> push(const ImuEpoch<Scalar>& e) {
@@ -281,7 +284,7 @@ class Pdr {
       ++counters_.invalid;
       return r;  // InvalidInput
     }
-    if (have_prev_ && e.t_s - prev_.t_s > p_.max_gap_s) {
+    if (have_prev_ && e.t_s - prev_.t_s > double(p_.max_gap_s)) {
       handle_gap(e.t_s - prev_.t_s);
       prev_ = e;
       r.status = PdrStatus::Gap;
@@ -297,7 +300,7 @@ class Pdr {
       have_prev_ = true;
       return r;
     }
-    const Scalar dt = e.t_s - prev_.t_s;
+    const Scalar dt = Scalar(e.t_s - prev_.t_s);
     eskf_predict(f_, prev_.w_b_radps, prev_.f_b_mps2, e.w_b_radps, e.f_b_mps2, dt, p_.noise);
     const Vec3<Scalar> w_mean_b = Scalar(0.5) * (prev_.w_b_radps + e.w_b_radps);
     prev_ = e;
@@ -328,20 +331,20 @@ class Pdr {
       using std::exp;
       if (!still) still_f_mean_ = e.f_b_mps2;  // the mean of the current still period only
       else still_f_mean_ += (Scalar(1) - exp(-dt / p_.align_still_s)) * (e.f_b_mps2 - still_f_mean_);
-      if (still && e.t_s - still_.still_since_s() >= p_.align_still_s) realign();
+      if (still && e.t_s - still_.still_since_s() >= double(p_.align_still_s)) realign();
     }
     if (still) {
       r.motion = PdrMotion::Still;
-      if (e.t_s - last_still_update_t_ >= p_.still_update_interval_s) {
+      if (e.t_s - last_still_update_t_ >= double(p_.still_update_interval_s)) {
         still_updates(e);
         last_still_update_t_ = e.t_s;
       }
-    } else if (have_step_ && e.t_s - last_step_t_ <= p_.walking_timeout_s) {
+    } else if (have_step_ && e.t_s - last_step_t_ <= double(p_.walking_timeout_s)) {
       r.motion = PdrMotion::Walking;
       if (r.step) pseudo_velocity_update(&r);  // at the steps only, as the paper's step-rate PDR
     } else {
       r.motion = PdrMotion::Moving;
-      if (e.t_s - last_moving_update_t_ >= p_.moving_update_interval_s) {
+      if (e.t_s - last_moving_update_t_ >= double(p_.moving_update_interval_s)) {
         EskfObservation<Scalar, 3> obs;
         if (zero_velocity_observation(f_.nominal, p_.moving_velocity_sigma_mps, &obs) == EskfStatus::Ok &&
             eskf_update(f_, obs, Scalar(0), walking_consider()).status == EskfStatus::Ok) {
@@ -390,12 +393,12 @@ class Pdr {
       w_mean_ = e.w_b_radps;
       have_align_ = true;
     } else {
-      const Scalar k = Scalar(1) - exp(-(e.t_s - prev_.t_s) / p_.align_still_s);
+      const Scalar k = Scalar(1) - exp(-Scalar(e.t_s - prev_.t_s) / p_.align_still_s);
       f_mean_ += k * (e.f_b_mps2 - f_mean_);
       w_mean_ += k * (e.w_b_radps - w_mean_);
     }
-    const bool settled = still && e.t_s - still_.still_since_s() >= p_.align_still_s;
-    if (!settled && e.t_s - align_t0_ < p_.align_timeout_s) return;
+    const bool settled = still && e.t_s - still_.still_since_s() >= double(p_.align_still_s);
+    if (!settled && e.t_s - align_t0_ < double(p_.align_timeout_s)) return;
     Mat3<Scalar> C;
     if (!align_at_rest<Scalar>(f_mean_, start_heading_, &C)) {
       align_t0_ = e.t_s;  // e.g. screen facing down: align on a later sample
@@ -506,10 +509,11 @@ class Pdr {
     eskf_inject(f_);
   }
 
-  void handle_gap(Scalar dt) {
+  void handle_gap(double dt_s) {
     using namespace eskf;
     ++counters_.gaps;
-    counters_.gap_time_s += double(dt);
+    counters_.gap_time_s += dt_s;
+    const Scalar dt = Scalar(dt_s);
     steps_.reset();
     still_.reset();
     rest_bias_.reset();
@@ -540,11 +544,12 @@ class Pdr {
   bool have_align_ = false;
   bool provisional_alignment_ = false;  ///< aligned on the timeout: redo at the first still period
   Vec3<Scalar> still_f_mean_ = Vec3<Scalar>::Zero();  ///< mean specific force over align_still_s
-  Scalar align_t0_ = Scalar(0);
+  double align_t0_ = 0.0;
   Vec3<Scalar> f_mean_ = Vec3<Scalar>::Zero(), w_mean_ = Vec3<Scalar>::Zero();
   bool have_step_ = false, have_speed_ = false;
-  Scalar last_step_t_ = Scalar(0), step_L_ = Scalar(0), step_T_ = Scalar(1);
-  Scalar last_still_update_t_ = Scalar(0), last_moving_update_t_ = Scalar(0);
+  double last_step_t_ = 0.0;
+  Scalar step_L_ = Scalar(0), step_T_ = Scalar(1);
+  double last_still_update_t_ = 0.0, last_moving_update_t_ = 0.0;
 };
 using Pdrd = Pdr<double>;
 using Pdrf = Pdr<float>;

@@ -29,7 +29,9 @@
 /// by the still detector, is not in the fit).
 ///
 /// Streaming use (pdr.hpp feeds it): push_magnetometer() with every magnetometer sample, push()
-/// with every IMU epoch and whether the phone is still. Core header: fixed-size Eigen, no
+/// with every IMU epoch and whether the phone is still. Times are double seconds whatever the
+/// Scalar (a float time since boot resolves only milliseconds); times within a segment are
+/// taken relative to its start in double and cast to Scalar for the fits. Core header: fixed-size Eigen, no
 /// allocation, exceptions, I/O or threads.
 
 #include <Eigen/Geometry>
@@ -79,23 +81,23 @@ class RestGyroBias {
     segment_ = false;
   }
 
-  /// One magnetometer sample (body frame, any unit) at t_s [s]; non-finite samples are ignored.
-  void push_magnetometer(Scalar t_s, const Vec3<Scalar>& m_b) {
+  /// One magnetometer sample (body frame, any unit) at t_s [s] (double); non-finite samples are ignored.
+  void push_magnetometer(double t_s, const Vec3<Scalar>& m_b) {
     using std::isfinite;
     const Scalar n = m_b.norm();
     if (!isfinite(t_s) || !(n > Scalar(0)) || !isfinite(n)) return;
     t_mag_ = t_s;
     have_mag_ = true;
-    if (segment_) cur_.field.add(t_s - t0_, cur_.R_g * (m_b / n));
+    if (segment_) cur_.field.add(Scalar(t_s - t0_), cur_.R_g * (m_b / n));
   }
 
-  /// One IMU epoch at t_s: raw angular rate w_b (mean over the interval dt_s since the previous
+  /// One IMU epoch at t_s [s] (double): raw angular rate w_b (mean over the interval dt_s since the previous
   /// epoch) and specific force f_b, with whether the phone is still. Returns true, filling *obs,
   /// when a segment completes.
-  bool push(Scalar t_s, Scalar dt_s, const Vec3<Scalar>& w_b_radps, const Vec3<Scalar>& f_b_mps2, bool still,
+  bool push(double t_s, Scalar dt_s, const Vec3<Scalar>& w_b_radps, const Vec3<Scalar>& f_b_mps2, bool still,
             RestGyroBiasObservation<Scalar>* obs) {
     const Scalar fn = f_b_mps2.norm();
-    const bool mag_fresh = have_mag_ && t_s - t_mag_ <= p_.max_mag_age_s;
+    const bool mag_fresh = have_mag_ && t_s - t_mag_ <= double(p_.max_mag_age_s);
     if (!still || !mag_fresh || !(dt_s > Scalar(0)) || !(fn > Scalar(0)) || !w_b_radps.allFinite()) {
       quiet_ = false;
       if (!segment_) return false;
@@ -107,12 +109,12 @@ class RestGyroBias {
       quiet_since_ = t_s;
     }
     if (!segment_) {
-      if (t_s - quiet_since_ < p_.settle_s) return false;
+      if (t_s - quiet_since_ < double(p_.settle_s)) return false;
       start(t_s);
     } else {
       cur_.R_g = (cur_.R_g * so3_exp<Scalar>(w_b_radps * dt_s)).eval();
     }
-    cur_.t_s = t_s - t0_;
+    cur_.t_s = Scalar(t_s - t0_);
     cur_.gravity.add(cur_.t_s, cur_.R_g * (f_b_mps2 / fn));
     if (cur_.t_s >= next_snapshot_) {
       snap_[0] = snap_[1];
@@ -154,7 +156,7 @@ class RestGyroBias {
     bool valid = false;
   };
 
-  void start(Scalar t_s) {
+  void start(double t_s) {
     segment_ = true;
     t0_ = t_s;
     cur_ = State();
@@ -191,7 +193,8 @@ class RestGyroBias {
 
   RestGyroBiasParams<Scalar> p_;
   bool have_mag_ = false, quiet_ = false, segment_ = false;
-  Scalar t_mag_ = Scalar(0), quiet_since_ = Scalar(0), t0_ = Scalar(0), next_snapshot_ = Scalar(0);
+  double t_mag_ = 0.0, quiet_since_ = 0.0, t0_ = 0.0;  ///< absolute times [s]
+  Scalar next_snapshot_ = Scalar(0);                    ///< since the segment's start [s]
   State cur_, snap_[2];
 };
 using RestGyroBiasd = RestGyroBias<double>;

@@ -17,6 +17,9 @@
 /// sensors", Sensors 12(7)). The user's own scale is the filter's step-scale state s (Eq. 9): the
 /// true step is s L. The defaults and which walks they were checked on are in docs/pdr.md.
 ///
+/// Time: sample and step times are double seconds whatever the Scalar (a float time since boot
+/// resolves only milliseconds); intervals are taken in double and cast to Scalar.
+///
 /// Core header: Eigen and the standard library only, no allocation, exceptions, I/O or threads.
 
 #include <cmath>
@@ -39,7 +42,7 @@ struct StepDetectorParams {
 template <class Scalar>
 struct StepEvent {
   bool step = false;            ///< a step was detected at this sample
-  Scalar t_s = Scalar(0);       ///< step epoch (time of the peak) [s]
+  double t_s = 0.0;             ///< step epoch (time of the peak) [s], double whatever the Scalar
   Scalar interval_s = Scalar(0);///< time since the previous step [s]; 0 for the first step
   Scalar peak_mps2 = Scalar(0); ///< the peak above the mean [m/s^2]
 };
@@ -60,9 +63,9 @@ class StepDetector {
     armed_ = true;
   }
 
-  /// One sample: time [s] (strictly increasing; a non-increasing time is ignored) and specific force
+  /// One sample: time [s] (double; strictly increasing; a non-increasing time is ignored) and specific force
   /// f_b [m/s^2]. Returns whether a step ends at the previous sample (the peak is known one sample late).
-  StepEvent<Scalar> push(Scalar t_s, const Vec3<Scalar>& f_b_mps2) {
+  StepEvent<Scalar> push(double t_s, const Vec3<Scalar>& f_b_mps2) {
     using std::exp;
     StepEvent<Scalar> ev;
     const Scalar a = f_b_mps2.norm();
@@ -73,8 +76,9 @@ class StepDetector {
       initialised_ = true;
       return ev;
     }
-    const Scalar dt = t_s - t_prev_;
-    if (!(dt > Scalar(0))) return ev;
+    const double dt_s = t_s - t_prev_;
+    if (!(dt_s > 0.0)) return ev;
+    const Scalar dt = Scalar(dt_s);
     const Scalar tau_lp = Scalar(1) / (Scalar(2) * kPi<Scalar> * p_.lowpass_hz);
     const Scalar alpha = dt / (tau_lp + dt);
     y1_ += alpha * (a - y1_);
@@ -84,10 +88,10 @@ class StepDetector {
     if (!armed_ && y2_ - mean_ < -p_.valley_threshold_mps2) armed_ = true;
     // prev_y_ is a local maximum above the threshold: a step at t_prev_.
     if (armed_ && prev_y_ > prev2_y_ && prev_y_ >= y2_ && d_prev > p_.peak_threshold_mps2 &&
-        (!have_last_step_ || t_prev_ - t_last_step_ >= p_.min_step_interval_s)) {
+        (!have_last_step_ || t_prev_ - t_last_step_ >= double(p_.min_step_interval_s))) {
       ev.step = true;
       ev.t_s = t_prev_;
-      ev.interval_s = have_last_step_ ? t_prev_ - t_last_step_ : Scalar(0);
+      ev.interval_s = have_last_step_ ? Scalar(t_prev_ - t_last_step_) : Scalar(0);
       ev.peak_mps2 = d_prev;
       t_last_step_ = t_prev_;
       have_last_step_ = true;
@@ -101,7 +105,7 @@ class StepDetector {
 
   /// Whether a step has been detected since the last reset, and the time of the latest.
   bool has_step() const { return have_last_step_; }
-  Scalar last_step_time_s() const { return t_last_step_; }
+  double last_step_time_s() const { return t_last_step_; }
   /// The low-passed |f| and its slow mean [m/s^2] (for diagnostics).
   Scalar filtered_mps2() const { return y2_; }
   Scalar mean_mps2() const { return mean_; }
@@ -113,7 +117,7 @@ class StepDetector {
   bool armed_ = true;
   Scalar y1_ = Scalar(0), y2_ = Scalar(0), mean_ = Scalar(0);
   Scalar prev_y_ = Scalar(0), prev2_y_ = Scalar(0);
-  Scalar t_prev_ = Scalar(0), t_last_step_ = Scalar(0);
+  double t_prev_ = 0.0, t_last_step_ = 0.0;
 };
 using StepDetectord = StepDetector<double>;
 using StepDetectorf = StepDetector<float>;

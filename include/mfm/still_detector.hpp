@@ -11,6 +11,9 @@
 /// A phone in a standing walker's hand is never perfectly still: the defaults accept the hand's
 /// tremor and reject walking (docs/pdr.md gives the figures they were set from).
 ///
+/// Time: sample times are double seconds whatever the Scalar (a float time since boot resolves
+/// only milliseconds); intervals are taken in double and cast to Scalar for the averaging.
+///
 /// Core header: Eigen and the standard library only, no allocation, exceptions, I/O or threads.
 
 #include <cmath>
@@ -41,9 +44,9 @@ class StillDetector {
     still_since_valid_ = false;
   }
 
-  /// One sample at time t_s [s] with specific force f_b [m/s^2] and angular rate w_b [rad/s].
+  /// One sample at time t_s [s] (double) with specific force f_b [m/s^2] and angular rate w_b [rad/s].
   /// Returns whether the phone is still at this sample. A non-increasing time is ignored.
-  bool push(Scalar t_s, const Vec3<Scalar>& f_b_mps2, const Vec3<Scalar>& w_b_radps) {
+  bool push(double t_s, const Vec3<Scalar>& f_b_mps2, const Vec3<Scalar>& w_b_radps) {
     using std::exp;
     const Scalar a = f_b_mps2.norm(), w2 = w_b_radps.squaredNorm();
     if (n_ == 0) {
@@ -54,8 +57,9 @@ class StillDetector {
       ++n_;
       return false;
     }
-    const Scalar dt = t_s - t_prev_;
-    if (!(dt > Scalar(0))) return still_;
+    const double dt_s = t_s - t_prev_;
+    if (!(dt_s > 0.0)) return still_;
+    const Scalar dt = Scalar(dt_s);
     const Scalar k = Scalar(1) - exp(-dt / p_.tau_s);
     m1_ += k * (a - m1_);
     m2_ += k * (a * a - m2_);
@@ -71,14 +75,14 @@ class StillDetector {
         still_since_t_ = t_s;
         still_since_valid_ = true;
       }
-      still_ = t_s - still_since_t_ >= p_.min_duration_s;
+      still_ = t_s - still_since_t_ >= double(p_.min_duration_s);
     }
     return still_;
   }
 
   bool still() const { return still_; }
   /// Time [s] since when the current still period lasts (meaningful while still()).
-  Scalar still_since_s() const { return still_since_t_; }
+  double still_since_s() const { return still_since_t_; }
   Scalar acc_sd_mps2() const {
     using std::sqrt;
     const Scalar v = m2_ - m1_ * m1_;
@@ -94,9 +98,10 @@ class StillDetector {
  private:
   StillDetectorParams<Scalar> p_;
   long n_ = 0;
-  Scalar m1_ = Scalar(0), m2_ = Scalar(0), w2_ = Scalar(0), t_prev_ = Scalar(0);
+  Scalar m1_ = Scalar(0), m2_ = Scalar(0), w2_ = Scalar(0);
+  double t_prev_ = 0.0;
   bool still_ = false, still_since_valid_ = false;
-  Scalar still_since_t_ = Scalar(0);
+  double still_since_t_ = 0.0;
 };
 using StillDetectord = StillDetector<double>;
 using StillDetectorf = StillDetector<float>;
