@@ -28,6 +28,9 @@
 /// older points are dropped. Samples with non-finite values, or with a time before the last
 /// accepted one, are refused and counted, never stored.
 ///
+/// Time: sample and point times are double seconds whatever the Scalar (a float time since boot
+/// resolves only milliseconds).
+///
 /// Core header: fixed-size storage, no allocation, exceptions, I/O or threads.
 
 #include <array>
@@ -71,9 +74,9 @@ struct MagProfilePoint {
   Vec2<Scalar> p_xy_m = Vec2<Scalar>::Zero();      ///< mean PDR position of the bin [m, x east, y north]
   Mat3<Scalar> C_b_n = Mat3<Scalar>::Identity();   ///< PDR attitude of the sample nearest the bin's middle
   Vec3<Scalar> m_b_uT = Vec3<Scalar>::Zero();      ///< mean raw body-frame field (bias not removed) [uT]
-  Scalar t_begin_s = Scalar(0);                    ///< time of the bin's first sample [s]
-  Scalar t_end_s = Scalar(0);                      ///< time of the bin's last sample [s]
-  Scalar t_mid_s = Scalar(0);                      ///< time of the sample whose attitude is kept [s]
+  double t_begin_s = 0.0;                          ///< time of the bin's first sample [s] (double)
+  double t_end_s = 0.0;                            ///< time of the bin's last sample [s] (double)
+  double t_mid_s = 0.0;                            ///< time of the sample whose attitude is kept [s] (double)
   int sample_count = 0;                            ///< raw samples averaged into the point
 };
 
@@ -81,7 +84,7 @@ struct MagProfilePoint {
 template <class Scalar_>
 struct MagProfileRawSample {
   using Scalar = Scalar_;
-  Scalar t_s = Scalar(0);
+  double t_s = 0.0;  ///< [s], double whatever the Scalar
   Vec2<Scalar> p_xy_m = Vec2<Scalar>::Zero();
   Mat3<Scalar> C_b_n = Mat3<Scalar>::Identity();
   Vec3<Scalar> m_b_uT = Vec3<Scalar>::Zero();
@@ -141,17 +144,17 @@ class MagProfileBuffer {
     raw_head_ = 0;
     raw_count_ = 0;
     have_last_ = false;
-    last_t_s_ = Scalar(0);
+    last_t_s_ = 0.0;
     last_p_xy_m_ = Vec2::Zero();
     walked_m_ = Scalar(0);
     open_ = OpenBin{};
     counters_ = MagProfileCounters{};
   }
 
-  /// Adds one magnetometer sample with the PDR position and attitude at its time: t_s [s],
+  /// Adds one magnetometer sample with the PDR position and attitude at its time: t_s [s] (double),
   /// p_xy_m [m, x east, y north] (PDR position in the map plane), C_b_n (PDR attitude, body to
   /// ENU; assumed a rotation), m_b_uT (raw magnetometer sample, body frame, bias not removed) [uT].
-  MagProfilePushStatus push(Scalar t_s, const Vec2& p_xy_m, const Mat3& C_b_n, const Vec3& m_b_uT) {
+  MagProfilePushStatus push(double t_s, const Vec2& p_xy_m, const Mat3& C_b_n, const Vec3& m_b_uT) {
     using std::floor;
     using std::isfinite;
     if (window_points_ <= 0) {
@@ -231,12 +234,12 @@ class MagProfileBuffer {
     Vec3 m_first = Vec3::Zero();
     Vec2 sum_dp = Vec2::Zero();
     Vec3 sum_dm = Vec3::Zero();
-    Scalar t_begin = Scalar(0), t_end = Scalar(0), t_mid = Scalar(0);
+    double t_begin = 0.0, t_end = 0.0, t_mid = 0.0;
     Scalar mid_gap = Scalar(0);  ///< |distance - spacing / 2| of the kept attitude's sample
     Mat3 C_mid = Mat3::Identity();
   };
 
-  void add_to_open_bin(Scalar t_s, const Vec2& p, const Mat3& C, const Vec3& m) {
+  void add_to_open_bin(double t_s, const Vec2& p, const Mat3& C, const Vec3& m) {
     using std::abs;
     OpenBin& o = open_;
     const Scalar gap = abs(o.distance_m - Scalar(0.5) * params_.spacing_m);
@@ -282,7 +285,7 @@ class MagProfileBuffer {
     ++counters_.points_completed;
   }
 
-  void store_raw(Scalar t_s, const Vec2& p, const Mat3& C, const Vec3& m) {
+  void store_raw(double t_s, const Vec2& p, const Mat3& C, const Vec3& m) {
     if constexpr (RawCapacity > 0) {
       RawSample s;
       s.t_s = t_s;
@@ -324,7 +327,7 @@ class MagProfileBuffer {
   int raw_head_ = 0;
   int raw_count_ = 0;
   bool have_last_ = false;
-  Scalar last_t_s_ = Scalar(0);
+  double last_t_s_ = 0.0;
   Vec2 last_p_xy_m_ = Vec2::Zero();
   Scalar walked_m_ = Scalar(0);
   OpenBin open_{};

@@ -244,10 +244,11 @@ struct MatchResult {
   using Mat2 = Eigen::Matrix<Scalar, 2, 2>;
   MatchStatus status = MatchStatus::InvalidInput;
   /// Matched position of the last profile point (the current position fix) and of the first
-  /// [m, x east, y north]; t_last_s is the time of the last point's middle sample [s].
+  /// [m, x east, y north]; t_last_s is the time of the last point's middle sample [s] (double
+  /// whatever the Scalar, as the profile's times).
   Vec2<Scalar> p_last_xy_m = Vec2<Scalar>::Zero();
   Vec2<Scalar> p_first_xy_m = Vec2<Scalar>::Zero();
-  Scalar t_last_s = Scalar(0);
+  double t_last_s = 0.0;
   Eigen::Matrix<Scalar, match::kXiDim, 1> xi = Eigen::Matrix<Scalar, match::kXiDim, 1>::Zero();  ///< refined [dx, dy] [m], dtheta [rad], ds [-]
   Eigen::Matrix<Scalar, match::kXiDim, 1> xi_grid = Eigen::Matrix<Scalar, match::kXiDim, 1>::Zero();  ///< best grid candidate (ds 0)
   int best_index = -1;
@@ -814,7 +815,7 @@ class MagMatcher {
   std::array<Vec3, PointCapacity> obs_full_{};  ///< differential observed sequence, all points
   int n_obs_full_ = 0;
   int max_invalid_ = 0;  ///< points a candidate may lose to invalid cells
-  Scalar t_last_s_ = Scalar(0);
+  double t_last_s_ = 0.0;
   Scalar translation_halfwidth_m_ = Scalar(0);
   Scalar rotation_halfwidth_rad_ = Scalar(0);
   struct GridIndex {
