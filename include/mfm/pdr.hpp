@@ -188,12 +188,32 @@ class Pdr {
   bool heading_rad(Scalar* psi) const { return device_heading<Scalar>(f_.nominal.ins.C_b_n, psi); }
   bool heading_sigma_rad(Scalar* sigma) const { return heading_sigma(f_, sigma); }
 
+  /// Odometry: the walk as the PDR's own increments made it, which the external corrections
+  /// (position and pose fixes, set_position_xy, set_heading) leave untouched. Each epoch's
+  /// horizontal displacement is added in the odometry frame, i.e. turned back by the heading the
+  /// corrections have turned since reset_odometry(); a correction's own jump is not walking. The
+  /// matching's observed profile (Eq. 17) is built on it, so it keeps the walk's shape.
+  /// Odometry position [m] (x east, y north in the frame of reset_odometry()).
+  const Vec2<Scalar>& odometry_xy_m() const { return odo_xy_m_; }
+  /// Rotation from the filter's frame to the odometry frame: undoes the heading the corrections
+  /// turned since reset_odometry() (identity until a correction turns it).
+  const Mat3<Scalar>& odometry_rotation() const { return C_n_odo_; }
+  /// The filter's attitude in the odometry frame, odometry_rotation() * C_b_n.
+  Mat3<Scalar> odometry_C_b_n() const { return C_n_odo_ * f_.nominal.ins.C_b_n; }
+  /// Starts the odometry at the current position with no rotation.
+  void reset_odometry() {
+    odo_xy_m_ = f_.nominal.ins.p_n_m.template head<2>();
+    odo_last_xy_m_ = odo_xy_m_;
+    C_n_odo_.setIdentity();
+  }
+
   /// Resets the horizontal position to p_xy [m] with standard deviation sigma_m [m] (uncorrelated
   /// with the rest of the state), e.g. at the caller's initial fix.
   void set_position_xy(const Vec2<Scalar>& p_xy_m, Scalar sigma_m) {
     using namespace eskf;
     f_.nominal.ins.p_n_m.template head<2>() = p_xy_m;
     reset_states(kPos, 2, sigma_m);
+    odo_last_xy_m_ = p_xy_m;  // a jump, not walking
   }
 
   /// An external horizontal position fix (Eq. 22), e.g. from the magnetic matching: r_xy [m] with
@@ -207,8 +227,12 @@ class Pdr {
     if (!aligned_) return r;
     EskfObservation<Scalar, 2> obs;
     if ((r.status = position_observation(f_.nominal, r_xy_m, R_xy_m2, &obs)) != EskfStatus::Ok) return r;
+    const Correction c = begin_correction();
     r = eskf_update(f_, obs, nis_gate);
-    if (r.status == EskfStatus::Ok) eskf_inject(f_);
+    if (r.status == EskfStatus::Ok) {
+      eskf_inject(f_);
+      end_correction(c);
+    }
     return r;
   }
 
@@ -241,8 +265,12 @@ class Pdr {
       r.status = EskfStatus::Rejected;
       return r;
     }
+    const Correction c = begin_correction();
     r.status = eskf_update(f_, obs).status;
-    if (r.status == EskfStatus::Ok) eskf_inject(f_);
+    if (r.status == EskfStatus::Ok) {
+      eskf_inject(f_);
+      end_correction(c);
+    }
     return r;
   }
 
@@ -267,6 +295,7 @@ class Pdr {
     T.template block<3, 3>(kAtt, kAtt) = R;
     f_.P = (T * f_.P * T.transpose()).eval();
     reset_states(kAtt + 2, 1, sigma_rad);
+    C_n_odo_ = (C_n_odo_ * rotation_about_up(-wrap_pi(heading_rad - psi0))).eval();
     return true;
   }
 
@@ -353,10 +382,31 @@ class Pdr {
         last_moving_update_t_ = e.t_s;
       }
     }
+    const Vec2<Scalar> p_xy = f_.nominal.ins.p_n_m.template head<2>();
+    odo_xy_m_ += C_n_odo_.template topLeftCorner<2, 2>() * (p_xy - odo_last_xy_m_);
+    odo_last_xy_m_ = p_xy;
     return r;
   }
 
  private:
+  /// The heading before an external correction (end_correction() removes what it turned).
+  struct Correction {
+    bool have_heading = false;
+    Scalar heading_rad = Scalar(0);
+  };
+  Correction begin_correction() const {
+    Correction c;
+    c.have_heading = device_heading<Scalar>(f_.nominal.ins.C_b_n, &c.heading_rad);
+    return c;
+  }
+  /// After an applied correction: its jump is not walking, nor the heading it turned.
+  void end_correction(const Correction& c) {
+    odo_last_xy_m_ = f_.nominal.ins.p_n_m.template head<2>();
+    Scalar psi_after = Scalar(0);
+    if (c.have_heading && device_heading<Scalar>(f_.nominal.ins.C_b_n, &psi_after))
+      C_n_odo_ = (C_n_odo_ * rotation_about_up(-wrap_pi(psi_after - c.heading_rad))).eval();
+  }
+
   /// Makes error states [off, off + n) uncorrelated with the rest, each with standard deviation sigma.
   void reset_states(int off, int n, Scalar sigma) {
     for (int i = off; i < off + n; ++i) {
@@ -549,6 +599,9 @@ class Pdr {
   double last_step_t_ = 0.0;
   Scalar step_L_ = Scalar(0), step_T_ = Scalar(1);
   double last_still_update_t_ = 0.0, last_moving_update_t_ = 0.0;
+  Vec2<Scalar> odo_xy_m_ = Vec2<Scalar>::Zero();       ///< odometry position (see odometry_xy_m())
+  Vec2<Scalar> odo_last_xy_m_ = Vec2<Scalar>::Zero();  ///< filter position after the last epoch or correction
+  Mat3<Scalar> C_n_odo_ = Mat3<Scalar>::Identity();   ///< filter frame to odometry frame
 };
 using Pdrd = Pdr<double>;
 using Pdrf = Pdr<float>;

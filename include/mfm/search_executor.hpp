@@ -1,0 +1,76 @@
+#pragma once
+/// @file search_executor.hpp
+/// How the matcher's candidate search (Section V-B) is spread over workers. The core owns no
+/// threads: a caller that has them passes an executor (the library's mfm::match::ThreadPool,
+/// made once and kept), and without one the search runs on the calling thread (SerialExecutor).
+///
+/// The candidates are cut into contiguous ranges, one per worker, each scored with its own
+/// workspace, and merged in range order with merge_search_results() (matcher.hpp): the best and
+/// second-best candidate and their scores do not depend on the number of workers.
+///
+/// Core header: no allocation, exceptions, I/O or threads.
+
+#include <algorithm>
+#include <array>
+#include <cstdint>
+
+#include "mfm/matcher.hpp"
+
+namespace mfm {
+
+/// Runs `count` independent tasks task(context, 0) ... task(context, count - 1), possibly at the
+/// same time on different threads, and returns when all are done. Tasks must not throw.
+class SearchExecutor {
+ public:
+  using Task = void (*)(void* context, int index);
+  virtual ~SearchExecutor() = default;
+  /// How many tasks can run at once (>= 1).
+  virtual int workers() const = 0;
+  virtual void run(int count, Task task, void* context) = 0;
+};
+
+/// Every task on the calling thread, in order.
+class SerialExecutor final : public SearchExecutor {
+ public:
+  int workers() const override { return 1; }
+  void run(int count, Task task, void* context) override {
+    for (int i = 0; i < count; ++i) task(context, i);
+  }
+};
+
+/// Below this many candidates per worker, another worker costs more than it saves.
+inline constexpr int kMinCandidatesPerWorker = 256;
+
+/// The candidate search of a prepared matcher on `executor` (nullptr: the calling thread), with
+/// one workspace per worker from `workspaces` (at most MaxWorkers workers). Returns the merged
+/// result, independent of the number of workers.
+template <class Scalar, int PointCapacity, std::size_t MaxWorkers>
+MatchSearchResult<Scalar> search_candidates(const MagMatcher<Scalar, PointCapacity>& matcher,
+                                            SearchExecutor* executor,
+                                            std::array<MatchWorkspace<Scalar, PointCapacity>, MaxWorkers>& workspaces) {
+  static_assert(MaxWorkers >= 1, "at least one workspace");
+  const int count = matcher.candidate_count();
+  const int available = executor ? std::max(1, executor->workers()) : 1;
+  const int t = std::max(1, std::min({available, static_cast<int>(MaxWorkers), count / kMinCandidatesPerWorker}));
+  if (t == 1) return matcher.search(0, count, workspaces[0]);
+  struct Job {
+    const MagMatcher<Scalar, PointCapacity>* matcher;
+    MatchWorkspace<Scalar, PointCapacity>* workspaces;
+    std::array<MatchSearchResult<Scalar>, MaxWorkers> part;
+    int count, t;
+  } job{&matcher, workspaces.data(), {}, count, t};
+  executor->run(
+      t,
+      [](void* context, int i) {
+        Job& j = *static_cast<Job*>(context);
+        const int b = static_cast<int>(static_cast<std::int64_t>(j.count) * i / j.t);
+        const int e = static_cast<int>(static_cast<std::int64_t>(j.count) * (i + 1) / j.t);
+        j.part[static_cast<std::size_t>(i)] = j.matcher->search(b, e, j.workspaces[i]);
+      },
+      &job);
+  MatchSearchResult<Scalar> r = job.part[0];
+  for (int i = 1; i < t; ++i) r = merge_search_results(r, job.part[static_cast<std::size_t>(i)]);
+  return r;
+}
+
+}  // namespace mfm

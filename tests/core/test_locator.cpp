@@ -1,0 +1,240 @@
+// The core Locator (locator.hpp) alone, for float and double: a simulated walk (locator_test_walk.hpp)
+// pushed sample by sample end to end in each mode; the per-sample path allocates nothing after
+// the warm-up; the candidate search gives the same output on one worker and on four threads.
+
+#include <gtest/gtest.h>
+
+#include "core/scalars.hpp"
+
+#include <atomic>
+#include <cstdlib>
+#include <memory>
+#include <new>
+#include <thread>
+#include <vector>
+
+#include "core/locator_test_walk.hpp"
+#include "mfm/locator.hpp"
+
+// Every heap allocation of the process is counted while `g_count_allocations` is set (the test
+// binary's own operator new; the Locator must never reach it on the per-sample path).
+namespace {
+std::atomic<bool> g_count_allocations{false};
+std::atomic<long> g_allocations{0};
+}  // namespace
+
+// GCC pairs the replaced operator new with the free() below once it inlines both (a false
+// -Wmismatched-new-delete: they are the same allocator).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+void* operator new(std::size_t n) {
+  if (g_count_allocations.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+#pragma GCC diagnostic pop
+
+namespace {
+
+using locator_test::Sample;
+using locator_test::SimWalk;
+
+template <class T>
+class Locator : public ::testing::Test {};
+using Scalars = mfm_test::Scalars;
+TYPED_TEST_SUITE(Locator, Scalars);
+
+template <class T>
+using Loc = mfm::Locator<T, 64, 4>;
+
+template <class T>
+mfm::LocatorParams<T> params(mfm::LocateMode mode) {
+  mfm::LocatorParams<T> p;
+  p.mode = mode;
+  return p;
+}
+
+/// The start: true position (1 m sigma), heading 8 deg off with a 10 deg sigma, at 9 s.
+template <class T>
+mfm::LocatorStart<T> start_of(const SimWalk& w) {
+  mfm::LocatorStart<T> s;
+  s.t_s = 9.0;
+  s.p_xy_m = w.start_xy_m().cast<T>();
+  s.sigma_m = T(1);
+  s.heading_rad = T(w.start_heading_rad() + 8 * kDeg);
+  s.heading_sigma_rad = T(10 * kDeg);
+  return s;
+}
+
+struct RunOutput {
+  std::vector<Eigen::Vector2d> p;  ///< output positions
+  std::vector<double> t;
+  std::vector<double> err;         ///< their errors against the truth [m]
+  long events = 0;
+  mfm::LocatorCounters counters;
+};
+
+/// Pushes every sample into `loc`, draining epochs and events after each push.
+template <class L>
+RunOutput run(L& loc, const SimWalk& w, const std::vector<Sample>& samples) {
+  using T = typename L::Scalar;
+  RunOutput o;
+  typename L::Epoch e;
+  typename L::Event ev;
+  for (const Sample& s : samples) {
+    const mfm::Vec3<T> v = s.v.cast<T>();
+    switch (s.kind) {
+      case Sample::kAcc: loc.push_acc(s.t_s, v); break;
+      case Sample::kGyro: loc.push_gyro(s.t_s, v); break;
+      case Sample::kMag: loc.push_mag(s.t_s, v); break;
+    }
+    while (loc.pop_epoch(&e)) {
+      Eigen::Vector2d truth;
+      double yaw = 0;
+      w.truth(e.t_s, &truth, &yaw);
+      o.t.push_back(e.t_s);
+      o.p.push_back(e.p_n_m.template head<2>().template cast<double>());
+      o.err.push_back((o.p.back() - truth).norm());
+    }
+    while (loc.pop_event(&ev)) ++o.events;
+  }
+  o.counters = loc.counters();
+  return o;
+}
+
+double rms(const std::vector<double>& e, std::size_t from) {
+  double s = 0;
+  for (std::size_t i = from; i < e.size(); ++i) s += e[i] * e[i];
+  return std::sqrt(s / double(e.size() - from));
+}
+
+// End to end on the core alone: the PDR drifts (wrong step length, wrong start heading); the
+// paper's modes with feedback bring the walk back onto the truth; the Mfm mode leaves the PDR
+// inside untouched and offsets the output.
+TYPED_TEST(Locator, LocatesASimulatedWalkInEveryMode) {
+  using T = TypeParam;
+  const SimWalk w;
+  const auto samples = w.samples();
+  const TestMap<T> map;
+  double pdr_rms = 0;
+  for (auto mode : {mfm::LocateMode::kPdr, mfm::LocateMode::kMfm, mfm::LocateMode::kMfmPdr, mfm::LocateMode::kAmfmPdr}) {
+    auto loc = std::make_unique<Loc<T>>(params<T>(mode), map.view(), start_of<T>(w));
+    ASSERT_TRUE(loc->is_valid()) << loc->invalid_reason();
+    const RunOutput o = run(*loc, w, samples);
+    ASSERT_TRUE(loc->started());
+    EXPECT_NEAR(loc->start_time_s(), 9.0, 0.011);
+    ASSERT_GT(o.err.size(), 800u);  // 10 Hz over 91 s
+    const double r = rms(o.err, o.err.size() / 2);  // the second lap
+    if (mode == mfm::LocateMode::kPdr) {
+      pdr_rms = r;
+      EXPECT_EQ(o.events, 0);
+      EXPECT_GT(pdr_rms, 2.0);  // the walk needs the matching (2.6-2.7 m on the second lap)
+      continue;
+    }
+    EXPECT_EQ(o.events, o.counters.attempts);
+    EXPECT_GT(o.counters.attempts, 30);
+    EXPECT_GT(o.counters.fixes, 10);
+    EXPECT_LT(r, 0.5 * pdr_rms) << int(mode);
+    if (mode == mfm::LocateMode::kAmfmPdr) {
+      EXPECT_LT(r, 1.0);
+    }
+  }
+}
+
+// Before the start and with bad parameters the Locator says so, never guesses.
+TYPED_TEST(Locator, RefusesBadParametersAndAnEmptyMap) {
+  using T = TypeParam;
+  const SimWalk w;
+  const TestMap<T> map;
+  auto p = params<T>(mfm::LocateMode::kAmfmPdr);
+  p.match_interval_m = T(0);
+  auto bad = std::make_unique<Loc<T>>(p, map.view(), start_of<T>(w));
+  EXPECT_FALSE(bad->is_valid());
+  EXPECT_NE(bad->invalid_reason(), nullptr);
+  EXPECT_EQ(bad->push_acc(0.0, mfm::Vec3<T>::Zero()), mfm::SamplePush::NotFinite);
+  auto no_map = std::make_unique<Loc<T>>(params<T>(mfm::LocateMode::kAmfmPdr), mfm::GridMapView<T>(), start_of<T>(w));
+  EXPECT_FALSE(no_map->is_valid());
+  auto pdr_only = std::make_unique<Loc<T>>(params<T>(mfm::LocateMode::kPdr), mfm::GridMapView<T>(), start_of<T>(w));
+  EXPECT_TRUE(pdr_only->is_valid());
+  EXPECT_FALSE(pdr_only->started());
+  EXPECT_EQ(pdr_only->push_mag(std::nan(""), mfm::Vec3<T>::Zero()), mfm::SamplePush::NotFinite);
+  EXPECT_EQ(pdr_only->push_mag(2.0, mfm::Vec3<T>::Zero()), mfm::SamplePush::Accepted);
+  EXPECT_EQ(pdr_only->push_mag(1.0, mfm::Vec3<T>::Zero()), mfm::SamplePush::NotIncreasing);
+}
+
+// After the warm-up (the first matching attempts), pushing samples, matching included, makes no
+// heap allocation at all (the process's operator new is counted).
+TYPED_TEST(Locator, PerSamplePathAllocatesNothing) {
+  using T = TypeParam;
+  const SimWalk w;
+  const auto samples = w.samples();
+  const TestMap<T> map;
+  auto loc = std::make_unique<Loc<T>>(params<T>(mfm::LocateMode::kAmfmPdr), map.view(), start_of<T>(w));
+  typename Loc<T>::Epoch e;
+  typename Loc<T>::Event ev;
+  std::size_t i = 0;
+  auto push = [&](const Sample& s) {
+    const mfm::Vec3<T> v = s.v.cast<T>();
+    if (s.kind == Sample::kAcc) loc->push_acc(s.t_s, v);
+    else if (s.kind == Sample::kGyro) loc->push_gyro(s.t_s, v);
+    else loc->push_mag(s.t_s, v);
+    while (loc->pop_epoch(&e)) {}
+    while (loc->pop_event(&ev)) {}
+  };
+  for (; i < samples.size() && loc->counters().attempts < 3; ++i) push(samples[i]);
+  ASSERT_EQ(loc->counters().attempts, 3);
+  const long attempts_before = loc->counters().attempts;
+  g_allocations = 0;
+  g_count_allocations = true;
+  for (; i < samples.size(); ++i) push(samples[i]);
+  g_count_allocations = false;
+  EXPECT_EQ(g_allocations.load(), 0);
+  EXPECT_GT(loc->counters().attempts - attempts_before, 20);  // the matching did run meanwhile
+  // The counter is live: an allocation while armed is seen.
+  g_count_allocations = true;
+  auto probe = std::make_unique<int>(1);
+  g_count_allocations = false;
+  EXPECT_EQ(g_allocations.load(), 1);
+}
+
+/// An executor on `n` threads started per run (a test's; the library's ThreadPool keeps them).
+class ThreadsExecutor final : public mfm::SearchExecutor {
+ public:
+  explicit ThreadsExecutor(int n) : n_(n) {}
+  int workers() const override { return n_; }
+  void run(int count, Task task, void* context) override {
+    std::vector<std::thread> threads;
+    for (int i = 1; i < count; ++i) threads.emplace_back([=] { task(context, i); });
+    if (count > 0) task(context, 0);
+    for (auto& t : threads) t.join();
+    ++runs_;
+  }
+  int runs() const { return runs_; }
+
+ private:
+  int n_;
+  int runs_ = 0;
+};
+
+// The output does not depend on the executor: one worker and four threads give the same bits.
+TYPED_TEST(Locator, OutputDoesNotDependOnTheNumberOfSearchThreads) {
+  using T = TypeParam;
+  const SimWalk w;
+  const auto samples = w.samples();
+  const TestMap<T> map;
+  mfm::SerialExecutor serial;
+  ThreadsExecutor four(4);
+  auto a = std::make_unique<Loc<T>>(params<T>(mfm::LocateMode::kAmfmPdr), map.view(), start_of<T>(w), &serial);
+  auto b = std::make_unique<Loc<T>>(params<T>(mfm::LocateMode::kAmfmPdr), map.view(), start_of<T>(w), &four);
+  const RunOutput ra = run(*a, w, samples);
+  const RunOutput rb = run(*b, w, samples);
+  EXPECT_GE(four.runs(), 5);  // the wider searches did go to four threads (6 of them)
+  ASSERT_EQ(ra.p.size(), rb.p.size());
+  for (std::size_t i = 0; i < ra.p.size(); ++i) ASSERT_EQ(ra.p[i], rb.p[i]) << "epoch " << i;
+  EXPECT_EQ(ra.counters.fixes, rb.counters.fixes);
+  EXPECT_EQ(ra.counters.candidates, rb.counters.candidates);
+}
+
+}  // namespace
