@@ -11,6 +11,8 @@
 #include "app_main.hpp"
 #include "mfm/frames.hpp"
 #include "mfm/io/recording.hpp"
+#include "mfm/io/text_file.hpp"
+#include "mfm/io/track_files.hpp"
 #include "mfm/map/magnetic_map.hpp"
 #include "mfm/match/mfm_run.hpp"
 #include "mfm/pdr/pdr_run.hpp"
@@ -65,24 +67,24 @@ int main(int argc, char** argv) {
   cli.add_option("--threads", mo.threads, "Threads of the candidate search (0: the machine's)")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
-  cli.add_option("--match-interval", mo.match_interval_m, "Walking between matching attempts [m]")
+  cli.add_option("--match-interval", mo.locator.match_interval_m, "Walking between matching attempts [m]")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
-  cli.add_option("--profile-length", mo.profile.length_m, "Length of the matched profile [m]")
+  cli.add_option("--profile-length", mo.locator.profile.length_m, "Length of the matched profile [m]")
       ->check(CLI::Range(2.0, 19.0))
       ->capture_default_str();
-  cli.add_option("--dtw-band", mo.match.dtw_band_fraction, "DTW band half-width as a fraction of the profile")
+  cli.add_option("--dtw-band", mo.locator.match.dtw_band_fraction, "DTW band half-width as a fraction of the profile")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
-  double translation_step = mo.match.translation_step_m, rotation_step_deg = mo.match.rotation_step_rad * mfm::kRadToDeg<double>;
+  double translation_step = mo.locator.match.translation_step_m, rotation_step_deg = mo.locator.match.rotation_step_rad * mfm::kRadToDeg<double>;
   cli.add_option("--search-step", translation_step, "Translation step of the candidate grid [m]")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   cli.add_option("--search-rotation-step", rotation_step_deg, "Rotation step of the candidate grid [deg]")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
-  double max_rotation_deg = mo.match.max_rotation_halfwidth_rad * mfm::kRadToDeg<double>;
-  cli.add_option("--max-window", mo.match.max_halfwidth_m,
+  double max_rotation_deg = mo.locator.match.max_rotation_halfwidth_rad * mfm::kRadToDeg<double>;
+  cli.add_option("--max-window", mo.locator.match.max_halfwidth_m,
                  "Largest translation half-width of the search window [m] (it is 3 sigma of the position, at least 1 m)")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
@@ -90,64 +92,64 @@ int main(int argc, char** argv) {
                  "Largest rotation half-width of the search window [deg] (3 sigma of the heading, at least 2 deg)")
       ->check(CLI::Range(2.0, 180.0))
       ->capture_default_str();
-  cli.add_option("--min-valid", mo.match.min_valid_fraction,
+  cli.add_option("--min-valid", mo.locator.match.min_valid_fraction,
                  "Fraction of the profile a candidate must have on valid map cells")
       ->check(CLI::Range(0.1, 1.0))
       ->capture_default_str();
-  cli.add_option("--fixed-sigma", mo.fixed_sigma_m, "mfm-pdr: the fixed noise of a match [m]")
+  cli.add_option("--fixed-sigma", mo.locator.fixed_sigma_m, "mfm-pdr: the fixed noise of a match [m]")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
-  cli.add_option("--min-sigma", mo.min_sigma_m, "amfm-pdr: floor of the adaptive match noise [m]")
+  cli.add_option("--min-sigma", mo.locator.min_sigma_m, "amfm-pdr: floor of the adaptive match noise [m]")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
-  cli.add_option("--noise-scale", mo.adaptive_noise_scale, "amfm-pdr: factor on the Eqs. 23-26 match sigma")
+  cli.add_option("--noise-scale", mo.locator.adaptive_noise_scale, "amfm-pdr: factor on the Eqs. 23-26 match sigma")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   bool no_refine_scale = false;
   cli.add_flag("--no-scale-refinement", no_refine_scale,
                "Refine a match's translation and rotation only, not the profile's scale (the paper's xi)");
-  double min_heading_sigma_deg = mo.min_heading_sigma_rad * mfm::kRadToDeg<double>;
+  double min_heading_sigma_deg = mo.locator.min_heading_sigma_rad * mfm::kRadToDeg<double>;
   cli.add_option("--min-heading-sigma", min_heading_sigma_deg, "amfm-pdr: floor of a heading fix's sigma [deg]")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   bool no_heading_feedback = false;
   cli.add_flag("--no-heading-feedback", no_heading_feedback,
                "amfm-pdr: feed the match's position alone, not its rotation as a heading (the paper's scheme)");
-  cli.add_option("--gate", mo.gate_nis, "Reject a match whose normalised innovation squared exceeds this (0: no gate)")
+  cli.add_option("--gate", mo.locator.gate_nis, "Reject a match whose normalised innovation squared exceeds this (0: no gate)")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
-  cli.add_option("--pose-gate", mo.gate_pose_nis,
+  cli.add_option("--pose-gate", mo.locator.gate_pose_nis,
                  "amfm-pdr with heading feedback: also reject a match whose pose (position and heading) NIS exceeds "
                  "this (0: the position gate alone)")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
-  cli.add_option("--confirm", mo.confirm_matches,
+  cli.add_option("--confirm", mo.locator.confirm_matches,
                  "Consistent successive matches required before the first fix (1: use the first match)")
       ->check(CLI::Range(1, 20))
       ->capture_default_str();
-  cli.add_option("--reseat-after", mo.reseat_after,
+  cli.add_option("--reseat-after", mo.locator.reseat_after,
                  "Gate-refused, mutually consistent successive matches that reseat the filter on the match (0: never)")
       ->check(CLI::Range(0, 100))
       ->capture_default_str();
-  std::string window_edge = mo.refuse_window_edge ? "refuse" : "use";
+  std::string window_edge = mo.locator.refuse_window_edge ? "refuse" : "use";
   cli.add_option("--window-edge", window_edge,
                  "A match whose best candidate lies on the border of the translation window: refuse it (it counts "
                  "towards a reseat) or use it")
       ->check(CLI::IsMember({"refuse", "use"}))
       ->capture_default_str();
-  cli.add_option("--widen-after", mo.widen_after,
+  cli.add_option("--widen-after", mo.locator.widen_after,
                  "Successive misses (off the map, or refused at the window's edge) after which the search window is "
                  "widened until a window holds a match (0: never)")
       ->check(CLI::Range(0, 100))
       ->capture_default_str();
-  cli.add_option("--widen-factor", mo.widen_factor, "... by this factor on the window's sigma")
+  cli.add_option("--widen-factor", mo.locator.widen_factor, "... by this factor on the window's sigma")
       ->check(CLI::Range(1.0, 100.0))
       ->capture_default_str();
-  cli.add_option("--chain-tolerance", mo.chain_tolerance_m,
+  cli.add_option("--chain-tolerance", mo.locator.chain_tolerance_m,
                  "Successive matches agree when the later is within this of the earlier carried by the PDR [m]")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
-  double chain_tolerance_deg = mo.chain_tolerance_rad * mfm::kRadToDeg<double>;
+  double chain_tolerance_deg = mo.locator.chain_tolerance_rad * mfm::kRadToDeg<double>;
   cli.add_option("--chain-rotation-tolerance", chain_tolerance_deg,
                  "... and their rotations within this [deg]")
       ->check(CLI::PositiveNumber)
@@ -167,7 +169,7 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   cli.add_option("--declination", declination_deg, "Magnetic declination, east positive [deg], for the phone's heading")
       ->capture_default_str();
-  cli.add_option("--scale-sigma", mo.pdr.params.init_scale_sigma,
+  cli.add_option("--scale-sigma", mo.locator.pdr.init_scale_sigma,
                  "Prior standard deviation of the step-length scale (the fixes estimate it)")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
@@ -180,17 +182,17 @@ int main(int argc, char** argv) {
   cli.add_flag("--force", force, "Replace the output file if it exists");
 
   return mfm::app::guarded_main("mfm_locate", cli, argc, argv, [&] {
-    mfm::pdr::PdrRunOptions& o = mo.pdr;
-    mo.mode = mfm::match::parse_locate_mode(mode);
-    mo.heading_feedback = !no_heading_feedback;
-    mo.min_heading_sigma_rad = min_heading_sigma_deg * mfm::kDegToRad<double>;
-    mo.chain_tolerance_rad = chain_tolerance_deg * mfm::kDegToRad<double>;
-    mo.refuse_window_edge = window_edge == "refuse";
-    mo.match.refine_scale = !no_refine_scale;
-    mo.match.translation_step_m = translation_step;
-    mo.match.rotation_step_rad = rotation_step_deg * mfm::kDegToRad<double>;
-    mo.match.max_rotation_halfwidth_rad = max_rotation_deg * mfm::kDegToRad<double>;
-    if (mo.mode != mfm::match::LocateMode::kPdr && map_file.empty())
+    mfm::pdr::StartOptions& o = mo.start;
+    mo.locator.mode = mfm::match::parse_locate_mode(mode);
+    mo.locator.heading_feedback = !no_heading_feedback;
+    mo.locator.min_heading_sigma_rad = min_heading_sigma_deg * mfm::kDegToRad<double>;
+    mo.locator.chain_tolerance_rad = chain_tolerance_deg * mfm::kDegToRad<double>;
+    mo.locator.refuse_window_edge = window_edge == "refuse";
+    mo.locator.match.refine_scale = !no_refine_scale;
+    mo.locator.match.translation_step_m = translation_step;
+    mo.locator.match.rotation_step_rad = rotation_step_deg * mfm::kDegToRad<double>;
+    mo.locator.match.max_rotation_halfwidth_rad = max_rotation_deg * mfm::kDegToRad<double>;
+    if (mo.locator.mode != mfm::match::LocateMode::kPdr && map_file.empty())
       throw std::runtime_error("--mode " + mode + " needs --map MAP (or --mode pdr)");
     if (!init.empty()) {
       const auto v = parse_numbers(init, "--init");
@@ -201,11 +203,11 @@ int main(int argc, char** argv) {
     if (!step_model.empty()) {
       const auto v = parse_numbers(step_model, "--step-model");
       if (v.size() != 2) throw std::runtime_error("--step-model: give A,B");
-      o.params.step_length.a_m = v[0];
-      o.params.step_length.b_m_per_hz = v[1];
+      mo.locator.pdr.step_length.a_m = v[0];
+      mo.locator.pdr.step_length.b_m_per_hz = v[1];
     }
     if (!(init_sigma >= 0)) throw std::runtime_error("--init-sigma must not be negative");
-    o.params.init_gyro_bias_sigma_radps = gyro_bias_sigma_dps * mfm::kDegToRad<double>;
+    mo.locator.pdr.init_gyro_bias_sigma_radps = gyro_bias_sigma_dps * mfm::kDegToRad<double>;
     o.start_time_s = init_time;
     o.start_sigma_m = init_sigma;
     o.start_heading_sigma_rad = heading_sigma_deg * mfm::kDegToRad<double>;
@@ -214,25 +216,23 @@ int main(int argc, char** argv) {
     o.heading_source = heading_source == "orientation"    ? mfm::pdr::HeadingSource::Orientation
                        : heading_source == "magnetometer" ? mfm::pdr::HeadingSource::Magnetometer
                                                           : mfm::pdr::HeadingSource::Auto;
-    o.output_rate_hz = rate_hz;
-    if (std::filesystem::exists(out) && !force) throw std::runtime_error(out + ": already exists (use --force to replace it)");
-    if (!match_log.empty() && std::filesystem::exists(match_log) && !force)
-      throw std::runtime_error(match_log + ": already exists (use --force to replace it)");
+    mo.locator.output_rate_hz = rate_hz;
+    mfm::io::check_can_write(out, force);
+    if (!match_log.empty()) mfm::io::check_can_write(match_log, force);
 
     const auto rec = mfm::io::read_recording(rec_dir);
     std::optional<mfm::map::MagneticMap> map;
-    if (mo.mode != mfm::match::LocateMode::kPdr) {
+    if (mo.locator.mode != mfm::match::LocateMode::kPdr) {
       map = mfm::map::read_map(map_file);
       if (rec.meta.origin && map->meta.origin && *rec.meta.origin != *map->meta.origin)
         throw std::runtime_error(map_file + ": the map's geodetic origin differs from the recording's (different local frames)");
     }
-    const mfm::map::MagneticMap empty_map;
     const auto t0 = std::chrono::steady_clock::now();
-    const auto res = mfm::match::run_mfm(rec, map ? *map : empty_map, mo);
+    const auto res = mfm::match::run_mfm(rec, map ? &*map : nullptr, mo);
     const double run_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     const auto& track = res.track;
-    mfm::pdr::write_track_csv(track, out, mode, rec.meta.origin, force);
-    if (!match_log.empty()) mfm::match::write_match_events_csv(res.events, match_log, force);
+    mfm::io::write_track_csv(track.epochs, out, mode, rec.meta.origin, force);
+    if (!match_log.empty()) mfm::io::write_match_log_csv(res.events, match_log, force);
 
     double dist = 0;
     for (std::size_t i = 1; i < track.epochs.size(); ++i)
@@ -246,7 +246,7 @@ int main(int argc, char** argv) {
                  mfm::compass_from_enu_yaw(track.start_heading_rad) * mfm::kRadToDeg<double>, track.heading_source.c_str(),
                  c.steps, c.forward_updates, c.gaps, c.gap_time_s, c.rest_bias_updates, dist,
                  track.epochs.empty() ? 1.0 : track.epochs.back().step_scale, track.epochs.size(), out.c_str());
-    if (mo.mode != mfm::match::LocateMode::kPdr) {
+    if (mo.locator.mode != mfm::match::LocateMode::kPdr) {
       const auto& m = res.counters;
       const double span = track.epochs.empty() ? 0.0 : track.epochs.back().t_s - track.epochs.front().t_s;
       std::fprintf(stderr,

@@ -4,7 +4,7 @@
 //   BM_MatchUpdate/threads:1 / BM_PdrEpoch      PDR epochs one matching update costs (a 44-point
 //                                               profile, ~11k candidates): with 100 Hz epochs and
 //                                               an update every 2 m, the matching's share of the load
-//   BM_MatchUpdate threads:1 / threads:2        speed-up of parallel_search on two threads
+//   BM_MatchUpdate threads:1 / threads:2        speed-up of the candidate search on two threads (persistent pool)
 //   BM_MatchUpdateWide / BM_MatchUpdate/threads:1
 //                                               cost of a wide window (10 m clamp, +-21 deg,
 //                                               ~193k candidates) against the default one; compare
@@ -28,6 +28,8 @@
 #include "mfm/mag_profile.hpp"
 #include "mfm/map/magnetic_map.hpp"
 #include "mfm/match/mfm_run.hpp"
+#include "mfm/match/thread_pool.hpp"
+#include "mfm/search_executor.hpp"
 #include "mfm/matcher.hpp"
 #include "mfm/pdr.hpp"
 #include "mfm/sim/scenario.hpp"
@@ -188,7 +190,7 @@ std::unique_ptr<Profile> synthetic_profile() {
 }
 
 /// One complete matching update as run_mfm makes it: prepare (profile copy, candidate grid),
-/// parallel_search on `threads` threads (workspaces kept across updates, as run_mfm does), finish
+/// the candidate search on a pool of `threads` threads (workspaces kept across updates, as run_mfm does), finish
 /// (Gauss-Newton, noise).
 void match_update(benchmark::State& state, double sigma_xy_m, double heading_sigma_rad, int threads) {
   const SyntheticMap map;
@@ -196,15 +198,16 @@ void match_update(benchmark::State& state, double sigma_xy_m, double heading_sig
   if (!profile->full() || profile->point_count() != 44)
     return state.SkipWithError("the synthetic profile does not hold 44 points");
   auto matcher = std::make_unique<Matcher>();
-  std::vector<Matcher::Workspace> ws(1);
+  auto ws = std::make_unique<std::array<Matcher::Workspace, 8>>();
+  mfm::match::ThreadPool pool(threads);  // made once, as run_mfm makes it
   const Eigen::Matrix2d P = Eigen::Matrix2d::Identity() * (sigma_xy_m * sigma_xy_m);
   const mfm::MatchParams<double> params;
   mfm::MatchResult<double> r;
   for (auto _ : state) {
     if (matcher->prepare(map.view(), *profile, P, heading_sigma_rad, params) != mfm::MatchStatus::Ok)
       return state.SkipWithError("prepare() failed");
-    const mfm::MatchSearchResult<double> s = mfm::match::parallel_search(*matcher, threads, &ws);
-    r = matcher->finish(s, ws[0]);
+    const mfm::MatchSearchResult<double> s = mfm::search_candidates(*matcher, &pool, *ws);
+    r = matcher->finish(s, (*ws)[0]);
     benchmark::DoNotOptimize(r);
   }
   if (r.status != mfm::MatchStatus::Ok) return state.SkipWithError("the match did not give an Ok fix");
@@ -264,15 +267,15 @@ const SimWalk& sim_walk() {
 void BM_LocateWalk(benchmark::State& state, mfm::match::LocateMode mode) {
   const SimWalk& c = sim_walk();
   mfm::match::MfmRunOptions o;
-  o.mode = mode;
-  o.pdr.start_time_s = c.start.t_s;
-  o.pdr.start_xy_m = c.start.p_n_m.head<2>();
-  o.pdr.start_sigma_m = 1.0;
+  o.locator.mode = mode;
+  o.start.start_time_s = c.start.t_s;
+  o.start.start_xy_m = c.start.p_n_m.head<2>();
+  o.start.start_sigma_m = 1.0;
   double psi0 = 0;
   if (!mfm::device_heading<double>(c.start.q_b_n.toRotationMatrix(), &psi0))
     return state.SkipWithError("the start heading is undefined");
-  o.pdr.start_heading_rad = psi0;
-  o.pdr.start_heading_sigma_rad = 5.0 * kDeg;
+  o.start.start_heading_rad = psi0;
+  o.start.start_heading_sigma_rad = 5.0 * kDeg;
   o.threads = 1;
   mfm::match::MfmRunResult r;
   for (auto _ : state) {

@@ -106,7 +106,7 @@ SmoothedTrack smooth_pdr(const pdr::PdrTrack& track, const std::vector<io::Landm
     throw std::invalid_argument("pdr smoother: " + std::to_string(landmarks_in.size()) +
                                 " landmark(s); at least 2 are needed");
   // Nodes: every decimation-th epoch and the last one.
-  std::vector<const pdr::PdrTrackEpoch*> nodes;
+  std::vector<const pdr::TrackEpoch*> nodes;
   for (std::size_t i = 0; i < track.epochs.size(); i += o.decimation) nodes.push_back(&track.epochs[i]);
   if (!track.epochs.empty() && nodes.back() != &track.epochs.back()) nodes.push_back(&track.epochs.back());
   if (nodes.size() < 2) throw std::invalid_argument("pdr smoother: the PDR track has fewer than 2 epochs");
@@ -275,7 +275,7 @@ SmoothedTrack smooth_pdr(const pdr::PdrTrack& track, const std::vector<io::Landm
 
   out.epochs.resize(n);
   for (std::size_t k = 0; k < n; ++k) {
-    const pdr::PdrTrackEpoch& e = *nodes[k];
+    const pdr::TrackEpoch& e = *nodes[k];
     SmoothedEpoch& s = out.epochs[k];
     s.t_s = e.t_s;
     s.p_n_m = Eigen::Vector3d(x[k].x(), x[k].y(), e.p_n_m.z());

@@ -342,7 +342,7 @@ PposResult ppos_poses(const io::Recording& rec, const PposOptions& o, const std:
   // (interpolated between the nodes) minus the phone's device heading. Taken over continuous time,
   // not at the nodes only: at one gait phase the hand's yaw sway would alias into a constant offset.
   std::vector<double> te, cs{0.0}, cc{0.0};  // epoch times, prefix sums of sin and cos
-  for (const pdr::PdrTrackEpoch& e : ph.epochs) {
+  for (const pdr::TrackEpoch& e : ph.epochs) {
     if (e.t_s < tn.front() || e.t_s > tn.back() || !std::isfinite(e.heading_rad)) continue;
     const std::size_t a = interval_of(tn, e.t_s);
     const double u = std::clamp((e.t_s - tn[a]) / (tn[a + 1] - tn[a]), 0.0, 1.0);
@@ -359,7 +359,7 @@ PposResult ppos_poses(const io::Recording& rec, const PposOptions& o, const std:
     if (tn[b] - tn[a] <= 0) return Eigen::Vector2d::Zero();
     return (phone_node[b] - phone_node[a]) / (tn[b] - tn[a]);
   };
-  for (const pdr::PdrTrackEpoch& e : ph.epochs) {
+  for (const pdr::TrackEpoch& e : ph.epochs) {
     if (e.t_s < tn.front() || e.t_s > tn.back() || !std::isfinite(e.heading_rad)) continue;
     const std::size_t a = interval_of(tn, e.t_s);
     const double h = tn[a + 1] - tn[a];

@@ -11,6 +11,7 @@
 
 #include "mfm/frames.hpp"
 #include "mfm/map/magnetic_map.hpp"
+#include "mfm/io/track_files.hpp"
 #include "mfm/match/mfm_run.hpp"
 #include "mfm/sim/scenario.hpp"
 
@@ -44,14 +45,14 @@ SimCase sim_case(std::uint64_t seed) {
 
 match::MfmRunOptions options_from_truth(const SimCase& c, match::LocateMode mode) {
   match::MfmRunOptions o;
-  o.mode = mode;
-  o.pdr.start_time_s = c.start.t_s;
-  o.pdr.start_xy_m = c.start.p_n_m.head<2>();
-  o.pdr.start_sigma_m = 1.0;
+  o.locator.mode = mode;
+  o.start.start_time_s = c.start.t_s;
+  o.start.start_xy_m = c.start.p_n_m.head<2>();
+  o.start.start_sigma_m = 1.0;
   double psi0 = 0;
   EXPECT_TRUE(device_heading<double>(c.start.q_b_n.toRotationMatrix(), &psi0));
-  o.pdr.start_heading_rad = psi0;
-  o.pdr.start_heading_sigma_rad = 5.0 * kDegToRad<double>;
+  o.start.start_heading_rad = psi0;
+  o.start.start_heading_sigma_rad = 5.0 * kDegToRad<double>;
   o.threads = 2;
   return o;
 }
@@ -93,16 +94,16 @@ TEST(MfmRun, MatchingOnTheTrueFieldBeatsThePdr) {
   // The output says per epoch what the matching did; a fix reaches the 10 Hz output.
   long matched = 0, coasting = 0;
   for (const auto& e : amfm.track.epochs) {
-    matched += e.note.match == "matched";
-    coasting += e.note.match == "coasting";
-    EXPECT_TRUE(e.note.match == "matched" || e.note.match == "coasting" || e.note.match == "waiting" ||
-                e.note.match == "rejected" || e.note.match == "off-map" || e.note.match == "flat" ||
-                e.note.match == "failed" || e.note.match == "pending")
-        << e.note.match;
+    matched += std::string(io::match_state_name(e.match)) == "matched";
+    coasting += std::string(io::match_state_name(e.match)) == "coasting";
+    EXPECT_TRUE(std::string(io::match_state_name(e.match)) == "matched" || std::string(io::match_state_name(e.match)) == "coasting" || std::string(io::match_state_name(e.match)) == "waiting" ||
+                std::string(io::match_state_name(e.match)) == "rejected" || std::string(io::match_state_name(e.match)) == "off-map" || std::string(io::match_state_name(e.match)) == "flat" ||
+                std::string(io::match_state_name(e.match)) == "failed" || std::string(io::match_state_name(e.match)) == "pending")
+        << std::string(io::match_state_name(e.match));
   }
   EXPECT_EQ(matched, amfm.counters.fixes);
   EXPECT_GT(coasting, matched);
-  for (const auto& e : pdr.track.epochs) EXPECT_EQ(e.note.match, "none");
+  for (const auto& e : pdr.track.epochs) EXPECT_EQ(std::string(io::match_state_name(e.match)), "none");
 
   // The other two modes run and match too; mfm has no feedback: the PDR inside is untouched, so
   // the output differs from the PDR's by the offset only.
@@ -113,7 +114,7 @@ TEST(MfmRun, MatchingOnTheTrueFieldBeatsThePdr) {
     if (mode == match::LocateMode::kMfm) {
       ASSERT_EQ(r.track.epochs.size(), pdr.track.epochs.size());
       for (std::size_t i = 0; i < r.track.epochs.size(); ++i)
-        ASSERT_LT((r.track.epochs[i].p_n_m.head<2>() - r.track.epochs[i].note.offset_xy_m -
+        ASSERT_LT((r.track.epochs[i].p_n_m.head<2>() - r.track.epochs[i].offset_xy_m -
                    pdr.track.epochs[i].p_n_m.head<2>()).norm(),
                   1e-9);
     }
@@ -144,12 +145,12 @@ TEST(MfmRun, ResultDoesNotDependOnTheThreadCount) {
 TEST(MfmRun, ConsistentRefusedMatchesReseatTheFilter) {
   const SimCase c = sim_case(5);
   auto o = options_from_truth(c, match::LocateMode::kAmfmPdr);
-  o.gate_nis = 1e-4;
-  o.gate_pose_nis = 1e-4;
-  o.match.max_halfwidth_m = 3;  // the uncorrected PDR's window would grow to 10 m: slow, and not the point
-  o.reseat_after = 0;
+  o.locator.gate_nis = 1e-4;
+  o.locator.gate_pose_nis = 1e-4;
+  o.locator.match.max_halfwidth_m = 3;  // the uncorrected PDR's window would grow to 10 m: slow, and not the point
+  o.locator.reseat_after = 0;
   const auto never = match::run_mfm(c.rec, c.map, o);
-  o.reseat_after = 3;
+  o.locator.reseat_after = 3;
   const auto reseated = match::run_mfm(c.rec, c.map, o);
   const double e_never = rms_error(never.track, c.rec), e_reseat = rms_error(reseated.track, c.rec);
   std::printf("[ info     ] gate 1e-4: %.2f m (%ld fixes); with reseats %.2f m (%ld fixes, %ld reseats)\n", e_never,
@@ -162,12 +163,12 @@ TEST(MfmRun, ConsistentRefusedMatchesReseatTheFilter) {
   int run = 0;
   for (const auto& e : reseated.events) {
     if (e.status != MatchStatus::Ok) continue;
-    const std::string d = e.decision;
+    const std::string d = io::match_decision_name(e.decision);
     EXPECT_TRUE(d == "fix" || d == "reseat" || d == "rejected" || d == "edge") << d;
     if (d == "reseat") {
       EXPECT_TRUE(e.accepted);
-      EXPECT_GE(e.chain, o.reseat_after);
-      EXPECT_GE(run, o.reseat_after - 1);
+      EXPECT_GE(e.chain, o.locator.reseat_after);
+      EXPECT_GE(run, o.locator.reseat_after - 1);
     }
     run = d == "rejected" || d == "edge" ? run + 1 : 0;
   }
@@ -180,11 +181,11 @@ TEST(MfmRun, ConsistentRefusedMatchesReseatTheFilter) {
 TEST(MfmRun, MatchesOnTheWindowsBorderAreRefusedAndWidenTheWindow) {
   const SimCase c = sim_case(5);
   auto o = options_from_truth(c, match::LocateMode::kAmfmPdr);
-  o.pdr.start_xy_m.x() += 3.0;
-  o.pdr.start_sigma_m = 0.5;
-  o.match.max_halfwidth_m = 2;
+  o.start.start_xy_m.x() += 3.0;
+  o.start.start_sigma_m = 0.5;
+  o.locator.match.max_halfwidth_m = 2;
   const auto refused = match::run_mfm(c.rec, c.map, o);
-  o.refuse_window_edge = false;
+  o.locator.refuse_window_edge = false;
   const auto used = match::run_mfm(c.rec, c.map, o);
   std::printf("[ info     ] refused: %.2f m (%ld fixes, %ld at the edge, %ld reseats); used: %.2f m (%ld fixes)\n",
               rms_error(refused.track, c.rec), refused.counters.fixes, refused.counters.rejected_edge,
@@ -192,7 +193,7 @@ TEST(MfmRun, MatchesOnTheWindowsBorderAreRefusedAndWidenTheWindow) {
   EXPECT_GT(refused.counters.rejected_edge, 0);
   long edge = 0, used_at_edge = 0;
   for (const auto& e : refused.events) {
-    const std::string d = e.decision;
+    const std::string d = io::match_decision_name(e.decision);
     if (d == "edge") {
       ++edge;
       EXPECT_TRUE(e.at_edge);
@@ -208,13 +209,13 @@ TEST(MfmRun, MatchesOnTheWindowsBorderAreRefusedAndWidenTheWindow) {
   int misses = 0;
   long widened = 0;
   for (const auto& e : refused.events) {
-    EXPECT_EQ(e.widened, misses >= o.widen_after) << e.t_s;
+    EXPECT_EQ(e.widened, misses >= o.locator.widen_after) << e.t_s;
     widened += e.widened;
     if (e.widened && e.status == MatchStatus::Ok) {
       EXPECT_EQ(e.chain, 0) << e.t_s;
-      EXPECT_STRNE(e.decision, "reseat") << e.t_s;
+      EXPECT_STRNE(io::match_decision_name(e.decision), "reseat") << e.t_s;
     }
-    if (std::string(e.decision) == "edge" || e.status == MatchStatus::NoValidCandidate)
+    if (std::string(io::match_decision_name(e.decision)) == "edge" || e.status == MatchStatus::NoValidCandidate)
       ++misses;
     else if (e.status == MatchStatus::Ok)
       misses = 0;
@@ -224,10 +225,10 @@ TEST(MfmRun, MatchesOnTheWindowsBorderAreRefusedAndWidenTheWindow) {
   for (const auto& e : used.events) used_at_edge += e.accepted && e.at_edge;
   EXPECT_EQ(used.counters.rejected_edge, 0);
   EXPECT_GT(used_at_edge, 0);
-  o.widen_factor = 0.5;  // a narrower window is not a widening
+  o.locator.widen_factor = 0.5;  // a narrower window is not a widening
   EXPECT_THROW(match::run_mfm(c.rec, c.map, o), std::invalid_argument);
-  o.widen_factor = 2;
-  o.widen_after = -1;
+  o.locator.widen_factor = 2;
+  o.locator.widen_after = -1;
   EXPECT_THROW(match::run_mfm(c.rec, c.map, o), std::invalid_argument);
 }
 
@@ -235,7 +236,7 @@ TEST(MfmRun, MatchesOnTheWindowsBorderAreRefusedAndWidenTheWindow) {
 TEST(MfmRun, FirstFixWaitsForAConsistentChain) {
   const SimCase c = sim_case(5);
   auto o = options_from_truth(c, match::LocateMode::kAmfmPdr);
-  o.confirm_matches = 3;
+  o.locator.confirm_matches = 3;
   const auto r = match::run_mfm(c.rec, c.map, o);
   ASSERT_GT(r.counters.fixes, 5);
   EXPECT_GE(r.counters.pending, 2);
@@ -247,15 +248,15 @@ TEST(MfmRun, FirstFixWaitsForAConsistentChain) {
       EXPECT_GE(e.chain, 3);
       first = false;
     }
-    EXPECT_EQ(std::string(e.decision) == "pending", first);
-    pending += std::string(e.decision) == "pending";
+    EXPECT_EQ(std::string(io::match_decision_name(e.decision)) == "pending", first);
+    pending += std::string(io::match_decision_name(e.decision)) == "pending";
   }
   EXPECT_EQ(pending, r.counters.pending);
   long epochs_pending = 0;
-  for (const auto& e : r.track.epochs) epochs_pending += e.note.match == "pending";
+  for (const auto& e : r.track.epochs) epochs_pending += std::string(io::match_state_name(e.match)) == "pending";
   EXPECT_GT(epochs_pending, 0);
   // Bad values are refused.
-  o.confirm_matches = 0;
+  o.locator.confirm_matches = 0;
   EXPECT_THROW(match::run_mfm(c.rec, c.map, o), std::invalid_argument);
 }
 
@@ -280,7 +281,7 @@ TEST(MfmRun, ProfileOffTheMapIsSkippedNotGuessed) {
 TEST(MfmRun, BadInputIsRefused) {
   SimCase c = sim_case(5);
   auto o = options_from_truth(c, match::LocateMode::kAmfmPdr);
-  o.match_interval_m = 0;
+  o.locator.match_interval_m = 0;
   EXPECT_THROW(match::run_mfm(c.rec, c.map, o), std::invalid_argument);
   o = options_from_truth(c, match::LocateMode::kAmfmPdr);
   EXPECT_THROW(match::run_mfm(c.rec, map::MagneticMap(), o), std::invalid_argument);  // no cells

@@ -20,6 +20,7 @@
 #include "mfm/io/getsensordata.hpp"
 #include "mfm/io/recording.hpp"
 #include "mfm/io/text_file.hpp"
+#include "mfm/io/track_files.hpp"
 #include "mfm/pdr/pdr_run.hpp"
 #include "mfm/sim/scenario.hpp"
 #include "test_data.hpp"
@@ -135,7 +136,7 @@ TEST(PdrRun, TrajectoryFileReadsBack) {
   const SimRun r = run_sim_walk(4, 50.0);
   const auto dir = test::scratch_dir("pdr_run_csv");
   const auto path = dir / "traj.csv";
-  pdr::write_track_csv(r.track, path, "pdr", r.rec.meta.origin, true);
+  io::write_track_csv(r.track.epochs, path, "pdr", r.rec.meta.origin, true);
   const eval::Trajectory t = eval::read_trajectory(path);
   ASSERT_EQ(t.t_s.size(), r.track.epochs.size());
   EXPECT_NEAR((t.p_n_m.back() - r.track.epochs.back().p_n_m.head<2>()).norm(), 0.0, 1e-6);
@@ -143,7 +144,7 @@ TEST(PdrRun, TrajectoryFileReadsBack) {
   EXPECT_EQ(text.substr(0, text.find('\n')),
             std::string(r.rec.meta.origin ? "t_s,x_m,y_m,lat_deg,lon_deg," : "t_s,x_m,y_m,") +
                 "heading_deg,heading_sigma_deg,sigma_m,step_scale,mode,motion,match,match_score");
-  EXPECT_THROW(pdr::write_track_csv(r.track, path, "pdr", r.rec.meta.origin, false), std::runtime_error);
+  EXPECT_THROW(io::write_track_csv(r.track.epochs, path, "pdr", r.rec.meta.origin, false), std::runtime_error);
 }
 
 TEST(PdrRun, UnusableInputIsAClearError) {
