@@ -15,6 +15,7 @@ option(MFM_BUILD_TESTS   "Build the GoogleTest suite" ${MFM_TOP_LEVEL})
 option(MFM_BUILD_BENCH   "Build the Google Benchmark programs in bench/" ${MFM_TOP_LEVEL})
 option(MFM_INSTALL       "Generate install rules" ${MFM_TOP_LEVEL})
 option(MFM_SANITIZE      "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(MFM_TEST_ONE_SCALAR "Typed core tests on double only (every core test, half the compiling; CI's sanitizer stage)" OFF)
 set(MFM_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH
     "Folder holding the real data sets (ipin2023_track3/, aalto_magnetic/); tests may use it")
 

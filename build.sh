@@ -3,7 +3,8 @@
 #
 #   ./build.sh demo        build, then run the demo on the default data
 #   ./build.sh test        build and run the whole test suite (ctest)
-#   ./build.sh sanitize    build with ASan + UBSan in build-asan/ and run the test suite there
+#   ./build.sh sanitize    build with ASan + UBSan in build-asan/ (typed core tests on double only, line-table
+#                          debug info) and run the test suite there
 #   ./build.sh bench       build and run the Google Benchmark programs in bench/
 #   ./build.sh import-ipin import all 36 IPIN 2023 logs into build/ipin/ and time it
 #   ./build.sh deps        only install the dependencies
@@ -126,7 +127,8 @@ case "$cmd" in
   test) deps; configure_and_build build; run_tests build ;;
   sanitize)
     deps
-    configure_and_build build-asan -DCMAKE_BUILD_TYPE=Debug "-DCMAKE_CXX_FLAGS_DEBUG=-O1 -g" -DMFM_SANITIZE=ON -DMFM_BUILD_BENCH=OFF
+    configure_and_build build-asan -DCMAKE_BUILD_TYPE=Debug "-DCMAKE_CXX_FLAGS_DEBUG=-O1 -g1" -DMFM_SANITIZE=ON -DMFM_BUILD_BENCH=OFF \
+      -DMFM_TEST_ONE_SCALAR=ON
     ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 run_tests build-asan ;;
   bench)
     deps; configure_and_build build

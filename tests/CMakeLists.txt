@@ -1,6 +1,14 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
+# The test programs carry no debug info in the optimised builds (it is a large part of their
+# compile time; the library and the tools keep the build type's). The sanitizer build keeps the
+# line tables its reports need (build.sh sanitize: -g1). Configure a Debug build to debug a test.
+set(MFM_TEST_DEBUG_INFO)
+if(NOT MFM_SANITIZE AND NOT CMAKE_BUILD_TYPE STREQUAL "Debug")
+  set(MFM_TEST_DEBUG_INFO -g0)
+endif()
+
 # Core: header-only and templated; float and double are both instantiated by typed tests.
 # tests/core/: tests of mfm::core alone; tests/lib/: tests of mfm::mfm. Every test_*.cpp is picked up.
 file(GLOB MFM_CORE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/test_*.cpp)
@@ -9,7 +17,10 @@ target_include_directories(mfm_core_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 # Every translation unit sees the same allocation guard before Eigen (see the header).
 target_compile_options(mfm_core_tests PRIVATE -include ${CMAKE_CURRENT_SOURCE_DIR}/core/eigen_malloc_guard.hpp)
 target_link_libraries(mfm_core_tests PRIVATE mfm::core GTest::gtest_main)
-target_compile_options(mfm_core_tests PRIVATE ${MFM_WARNINGS})
+target_compile_options(mfm_core_tests PRIVATE ${MFM_WARNINGS} ${MFM_TEST_DEBUG_INFO})
+if(MFM_TEST_ONE_SCALAR)
+  target_compile_definitions(mfm_core_tests PRIVATE MFM_TEST_ONE_SCALAR)
+endif()
 gtest_discover_tests(mfm_core_tests DISCOVERY_TIMEOUT 60)
 
 # Every core header compiles on its own with Eigen only and without exceptions.
@@ -24,7 +35,7 @@ foreach(h ${MFM_CORE_HEADERS})
 endforeach()
 add_library(mfm_core_standalone OBJECT ${_standalone_sources})
 target_link_libraries(mfm_core_standalone PRIVATE mfm::core)
-target_compile_options(mfm_core_standalone PRIVATE -fno-exceptions ${MFM_WARNINGS})
+target_compile_options(mfm_core_standalone PRIVATE -fno-exceptions ${MFM_WARNINGS} ${MFM_TEST_DEBUG_INFO})
 
 add_test(NAME core_headers_have_no_io
          COMMAND ${CMAKE_COMMAND} -DINCLUDE_DIR=${PROJECT_SOURCE_DIR}/include/mfm
@@ -35,7 +46,7 @@ if(MFM_BUILD_LIBRARY)
   add_executable(mfm_tests ${MFM_LIB_TEST_SOURCES})
   target_include_directories(mfm_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(mfm_tests PRIVATE mfm::mfm GTest::gtest_main ZLIB::ZLIB nlohmann_json::nlohmann_json)
-  target_compile_options(mfm_tests PRIVATE ${MFM_WARNINGS})
+  target_compile_options(mfm_tests PRIVATE ${MFM_WARNINGS} ${MFM_TEST_DEBUG_INFO})
   target_compile_definitions(mfm_tests PRIVATE MFM_TEST_DATA_DIR="${MFM_DATA_DIR}")
   gtest_discover_tests(mfm_tests DISCOVERY_TIMEOUT 60
                        PROPERTIES ENVIRONMENT "MFM_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp")

@@ -5,6 +5,8 @@
 // units so that the sanitizer build compiles the typed tests on both cores.
 #include <gtest/gtest.h>
 
+#include "core/scalars.hpp"
+
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
@@ -162,6 +164,6 @@ mfm::MatchResult<T> match_walk(const TestMap<T>& map, const Walk& w, const mfm::
   return r;
 }
 
-using Scalars = ::testing::Types<float, double>;
+using Scalars = mfm_test::Scalars;
 
 }  // namespace

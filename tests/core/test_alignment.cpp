@@ -1,6 +1,8 @@
 // Initial alignment at rest: roll/pitch from the accelerometer, heading as asked.
 #include <gtest/gtest.h>
 
+#include "core/scalars.hpp"
+
 #include <random>
 
 #include "mfm/alignment.hpp"
@@ -9,7 +11,7 @@ namespace {
 
 template <class T>
 class Alignment : public ::testing::Test {};
-using Scalars = ::testing::Types<float, double>;
+using Scalars = mfm_test::Scalars;
 TYPED_TEST_SUITE(Alignment, Scalars);
 
 TYPED_TEST(Alignment, RecoversAttitudeOfPhonesAtRestFromFlatToUpright) {

@@ -8,6 +8,8 @@
 
 #include <gtest/gtest.h>
 
+#include "core/scalars.hpp"
+
 #include <cmath>
 #include <limits>
 #include <random>
@@ -21,7 +23,7 @@ constexpr int kCap = 64;
 
 template <class T>
 class Dtw : public ::testing::Test {};
-using Scalars = ::testing::Types<float, double>;
+using Scalars = mfm_test::Scalars;
 TYPED_TEST_SUITE(Dtw, Scalars);
 
 template <class T>

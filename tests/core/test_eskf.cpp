@@ -7,6 +7,8 @@
 
 #include <gtest/gtest.h>
 
+#include "core/scalars.hpp"
+
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <Eigen/Eigenvalues>
@@ -26,7 +28,7 @@ constexpr double kPiD = mfm::kPi<double>;
 
 template <class T>
 class Eskf : public ::testing::Test {};
-using Scalars = ::testing::Types<float, double>;
+using Scalars = mfm_test::Scalars;
 TYPED_TEST_SUITE(Eskf, Scalars);
 
 template <class T> using Vec16 = mfm::ErrorVec<T>;

@@ -8,6 +8,8 @@
 
 #include <gtest/gtest.h>
 
+#include "core/scalars.hpp"
+
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <cmath>
@@ -32,7 +34,7 @@ template <class T>
 class ShoeDetection : public ::testing::Test {};
 template <class T>
 class FootInsCore : public ::testing::Test {};
-using Scalars = ::testing::Types<float, double>;
+using Scalars = mfm_test::Scalars;
 TYPED_TEST_SUITE(ShoeDetection, Scalars);
 TYPED_TEST_SUITE(FootInsCore, Scalars);
 

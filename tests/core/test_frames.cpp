@@ -1,6 +1,8 @@
 // Frame conventions with worked geometric examples, for float and double.
 #include <gtest/gtest.h>
 
+#include "core/scalars.hpp"
+
 #include "mfm/frames.hpp"
 
 namespace {
@@ -10,7 +12,7 @@ class Frames : public ::testing::Test {
  protected:
   static T tol() { return std::is_same<T, float>::value ? T(2e-6) : T(1e-12); }
 };
-using Scalars = ::testing::Types<float, double>;
+using Scalars = mfm_test::Scalars;
 TYPED_TEST_SUITE(Frames, Scalars);
 
 TYPED_TEST(Frames, SkewIsCrossProduct) {

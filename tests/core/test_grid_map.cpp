@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include "core/scalars.hpp"
+
 #include <Eigen/Core>
 #include <cmath>
 #include <cstdint>
@@ -86,7 +88,7 @@ class GridMap : public ::testing::Test {
   static T rel_tol() { return std::is_same<T, float>::value ? T(4e-6) : T(1e-13); }
   static constexpr T kFieldScale_uT = T(100);
 };
-using Scalars = ::testing::Types<float, double>;
+using Scalars = mfm_test::Scalars;
 TYPED_TEST_SUITE(GridMap, Scalars);
 
 TYPED_TEST(GridMap, ReproducesABilinearFieldAndItsGradientEverywhereInside) {

@@ -2,6 +2,8 @@
 // observability test, for float and double.
 #include <gtest/gtest.h>
 
+#include "core/scalars.hpp"
+
 #include <Eigen/Eigenvalues>
 #include <cmath>
 #include <type_traits>
@@ -25,7 +27,7 @@ class MagCalibration : public ::testing::Test {
     return o;
   }
 };
-using Scalars = ::testing::Types<float, double>;
+using Scalars = mfm_test::Scalars;
 TYPED_TEST_SUITE(MagCalibration, Scalars);
 
 // A field like Nuremberg's (ENU: small east, ~20 north, ~-44 up) and a bias of tens of uT.

@@ -8,6 +8,8 @@
 
 #include <gtest/gtest.h>
 
+#include "core/scalars.hpp"
+
 #include <cmath>
 #include <limits>
 
@@ -20,7 +22,7 @@ using mfm::MagProfilePushStatus;
 
 template <class T>
 class MagProfile : public ::testing::Test {};
-using Scalars = ::testing::Types<float, double>;
+using Scalars = mfm_test::Scalars;
 TYPED_TEST_SUITE(MagProfile, Scalars);
 
 /// A field linear in x so that the mean over a bin is the field at the bin's mean position [uT].

@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include "core/scalars.hpp"
+
 #include <Eigen/Geometry>
 #include <cmath>
 #include <random>
@@ -21,7 +23,7 @@ constexpr double kG = 9.80665;
 
 template <class T>
 class Pdr : public ::testing::Test {};
-using Scalars = ::testing::Types<float, double>;
+using Scalars = mfm_test::Scalars;
 TYPED_TEST_SUITE(Pdr, Scalars);
 
 /// A phone in the reading pose: yaw (ENU) then pitched up by `pitch` about its x axis.

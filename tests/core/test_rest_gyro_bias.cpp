@@ -6,6 +6,8 @@
 
 #include <gtest/gtest.h>
 
+#include "core/scalars.hpp"
+
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 #include <cmath>
@@ -23,7 +25,7 @@ constexpr double kG = 9.80665;
 
 template <class T>
 class RestGyroBias : public ::testing::Test {};
-using Scalars = ::testing::Types<float, double>;
+using Scalars = mfm_test::Scalars;
 TYPED_TEST_SUITE(RestGyroBias, Scalars);
 
 /// One sample of the synthetic phone.

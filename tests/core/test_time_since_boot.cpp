@@ -7,6 +7,8 @@
 
 #include <gtest/gtest.h>
 
+#include "core/scalars.hpp"
+
 #include <Eigen/Geometry>
 #include <cmath>
 #include <random>
@@ -26,7 +28,7 @@ constexpr double kAfterBoot_s = 1e5 + 0.37;  // 27.8 h since boot
 
 template <class T>
 class TimeSinceBoot : public ::testing::Test {};
-using Scalars = ::testing::Types<float, double>;
+using Scalars = mfm_test::Scalars;
 TYPED_TEST_SUITE(TimeSinceBoot, Scalars);
 
 /// What a run of the phone pipeline produced, its times relative to its first sample.
