@@ -2,8 +2,9 @@
 """Compares two folders written by tools/regress_trajectories.sh (before / after a change).
 
 For every trajectory of BEFORE (traj/MODE/NAME.csv) the same file of AFTER must exist with the same
-epochs (t_s); prints per mode the number of walks, the largest horizontal position difference and
-the walk where it occurs, and lists every walk above the tolerance. Match logs (NAME.matches.csv)
+epochs (t_s); prints per mode the number of walks, how many are byte-identical (trajectory and
+match log), the largest horizontal position difference and the walk where it occurs, and lists
+every walk above the tolerance. Match logs (NAME.matches.csv)
 are compared on their decisions. Exit 1 if any walk differs by more than --tol metres or a file is
 missing.
 
@@ -30,7 +31,7 @@ def main():
     before, after = pathlib.Path(a.before) / "traj", pathlib.Path(a.after) / "traj"
     bad = 0
     for mode_dir in sorted(p for p in before.iterdir() if p.is_dir()):
-        worst, worst_name, n, over = 0.0, "", 0, []
+        worst, worst_name, n, over, identical = 0.0, "", 0, [], 0
         for f in sorted(mode_dir.glob("*.csv")):
             if f.name.endswith(".matches.csv"):
                 continue
@@ -44,6 +45,9 @@ def main():
                 print(f"{mode_dir.name}/{f.name}: epochs differ ({len(rb)} vs {len(ra)} rows)")
                 bad += 1
                 continue
+            mb, ma = f.with_suffix(".matches.csv"), g.with_suffix(".matches.csv")
+            same = f.read_bytes() == g.read_bytes() and (not mb.exists() or (ma.exists() and mb.read_bytes() == ma.read_bytes()))
+            identical += same
             d = max((math.hypot(float(x["x_m"]) - float(y["x_m"]), float(x["y_m"]) - float(y["y_m"]))
                      for x, y in zip(rb, ra)), default=0.0)
             n += 1
@@ -51,13 +55,13 @@ def main():
                 worst, worst_name = d, f.stem
             if d > a.tol:
                 over.append((f.stem, d))
-            mb, ma = f.with_suffix(".matches.csv"), g.with_suffix(".matches.csv")
             if mb.exists():
                 db = [(r["t_s"], r["status"], r["decision"]) for r in read(mb)]
                 da = [(r["t_s"], r["status"], r["decision"]) for r in read(ma)] if ma.exists() else []
                 if db != da:
                     over.append((f.stem + " (match log decisions)", d))
-        print(f"{mode_dir.name:9s} {n:3d} walks  max position difference {worst:.3e} m ({worst_name})")
+        print(f"{mode_dir.name:9s} {n:3d} walks ({identical} byte-identical, match log included)  "
+              f"max position difference {worst:.3e} m ({worst_name})")
         for name, d in over:
             print(f"    above {a.tol} m or decisions differ: {name}: {d:.4f} m")
         bad += len(over)
