@@ -15,6 +15,7 @@ option(MFM_BUILD_TESTS   "Build the GoogleTest suite" ${MFM_TOP_LEVEL})
 option(MFM_BUILD_BENCH   "Build the Google Benchmark programs in bench/" ${MFM_TOP_LEVEL})
 option(MFM_INSTALL       "Generate install rules" ${MFM_TOP_LEVEL})
 option(MFM_SANITIZE      "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(MFM_EXTERN_TEMPLATES "Compile the heavy core templates (filter, PDR, foot INS, matcher, Locator) once per scalar, in src/instances/ and tests/core/instances_*.cpp, not in every unit using them" ON)
 option(MFM_TEST_ONE_SCALAR "Typed core tests on double only (every core test, half the compiling; CI's sanitizer stage)" OFF)
 set(MFM_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH
     "Folder holding the real data sets (ipin2023_track3/, aalto_magnetic/); tests may use it")
@@ -50,6 +51,12 @@ target_link_libraries(mfm_core INTERFACE Eigen3::Eigen)
 target_compile_definitions(mfm_core INTERFACE $<$<CONFIG:Debug>:EIGEN_INITIALIZE_MATRICES_BY_NAN>)
 
 set(MFM_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)
+# Compile definitions of this project's own targets (PRIVATE: an SDK including the core headers
+# instantiates the templates where it uses them, as usual).
+set(MFM_BUILD_DEFINITIONS)
+if(MFM_EXTERN_TEMPLATES)
+  list(APPEND MFM_BUILD_DEFINITIONS MFM_EXTERN_TEMPLATES)
+endif()
 
 # ---------------------------------------------------------------------------------------------
 # mfm::mfm: the compiled library (file I/O, importers, later Ceres problems and threads).
@@ -67,6 +74,7 @@ if(MFM_BUILD_LIBRARY)
   set_target_properties(mfm_mfm PROPERTIES EXPORT_NAME mfm OUTPUT_NAME mfm
                         VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
   target_compile_options(mfm_mfm PRIVATE ${MFM_WARNINGS})
+  target_compile_definitions(mfm_mfm PRIVATE ${MFM_BUILD_DEFINITIONS})
   target_link_libraries(mfm_mfm
     PUBLIC mfm::core
     PRIVATE ZLIB::ZLIB GeographicLib::GeographicLib Threads::Threads Ceres::ceres

@@ -5,3 +5,4 @@ target_compile_definitions(mfm_bench_io PRIVATE MFM_BENCH_DATA_DIR="${MFM_DATA_D
 add_executable(mfm_bench_matching bench_matching.cpp)
 target_link_libraries(mfm_bench_matching PRIVATE mfm::mfm benchmark::benchmark)
 target_compile_options(mfm_bench_matching PRIVATE ${MFM_WARNINGS})
+target_compile_definitions(mfm_bench_matching PRIVATE ${MFM_BUILD_DEFINITIONS})

@@ -11,8 +11,14 @@ endif()
 
 # Core: header-only and templated; float and double are both instantiated by typed tests.
 # tests/core/: tests of mfm::core alone; tests/lib/: tests of mfm::mfm. Every test_*.cpp is picked up.
+# core/instances_*.cpp compile the heavy templates once for the whole program (instances.hpp).
 file(GLOB MFM_CORE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/test_*.cpp)
-add_executable(mfm_core_tests ${MFM_CORE_TEST_SOURCES})
+set(MFM_CORE_INSTANCE_SOURCES)
+if(MFM_EXTERN_TEMPLATES)
+  file(GLOB MFM_CORE_INSTANCE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/instances_*.cpp)
+endif()
+add_executable(mfm_core_tests ${MFM_CORE_INSTANCE_SOURCES} ${MFM_CORE_TEST_SOURCES})
+target_compile_definitions(mfm_core_tests PRIVATE ${MFM_BUILD_DEFINITIONS})
 target_include_directories(mfm_core_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 # Every translation unit sees the same allocation guard before Eigen (see the header).
 target_compile_options(mfm_core_tests PRIVATE -include ${CMAKE_CURRENT_SOURCE_DIR}/core/eigen_malloc_guard.hpp)
@@ -47,7 +53,7 @@ if(MFM_BUILD_LIBRARY)
   target_include_directories(mfm_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(mfm_tests PRIVATE mfm::mfm GTest::gtest_main ZLIB::ZLIB nlohmann_json::nlohmann_json)
   target_compile_options(mfm_tests PRIVATE ${MFM_WARNINGS} ${MFM_TEST_DEBUG_INFO})
-  target_compile_definitions(mfm_tests PRIVATE MFM_TEST_DATA_DIR="${MFM_DATA_DIR}")
+  target_compile_definitions(mfm_tests PRIVATE MFM_TEST_DATA_DIR="${MFM_DATA_DIR}" ${MFM_BUILD_DEFINITIONS})
   gtest_discover_tests(mfm_tests DISCOVERY_TIMEOUT 60
                        PROPERTIES ENVIRONMENT "MFM_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp")
 endif()

@@ -223,8 +223,9 @@ ErrorMat<Scalar> eskf_Phi(const ErrorMat<Scalar>& F, Scalar dt) {
 template <class Scalar>
 ErrorMat<Scalar> eskf_Q(const ErrorMat<Scalar>& Phi, const NoiseJacobian<Scalar>& G,
                         const Eigen::Matrix<Scalar, eskf::kNoiseDim, 1>& qc_diagonal, Scalar dt) {
-  const ErrorMat<Scalar> GQG = G * qc_diagonal.asDiagonal() * G.transpose();
-  ErrorMat<Scalar> Q = (Phi * GQG * Phi.transpose() + GQG) * (dt * Scalar(0.5));
+  const NoiseJacobian<Scalar> GQc = G * qc_diagonal.asDiagonal();
+  const ErrorMat<Scalar> GQG = mul(GQc, G.transpose());
+  ErrorMat<Scalar> Q = (mul(mul(Phi, GQG), Phi.transpose()) + GQG) * (dt * Scalar(0.5));
   return ((Q + Q.transpose()) * Scalar(0.5)).eval();
 }
 
@@ -246,8 +247,8 @@ EskfStatus eskf_predict(Eskf<Scalar>& f, const Vec3<Scalar>& w0_meas, const Vec3
   eskf_nominal_step(f.nominal, w0_meas, f0_meas, w1_meas, f1_meas, dt, noise, &f_n);
   const ErrorMat<Scalar> Phi = eskf_Phi(eskf_F(C0, f_n, noise), dt);
   const ErrorMat<Scalar> Q = eskf_Q(Phi, eskf_G(C0), eskf_Qc_diagonal(noise), dt);
-  f.dx = (Phi * f.dx).eval();
-  const ErrorMat<Scalar> P = Phi * f.P * Phi.transpose() + Q;
+  f.dx = mul(Phi, f.dx);
+  const ErrorMat<Scalar> P = mul(mul(Phi, f.P), Phi.transpose()) + Q;
   f.P = (P + P.transpose()) * Scalar(0.5);
   if (Phi_out != nullptr) *Phi_out = Phi;
   return EskfStatus::Ok;
@@ -263,11 +264,11 @@ template <class Scalar, int M>
 EskfStatus eskf_nis(const Eskf<Scalar>& f, const EskfObservation<Scalar, M>& obs, Scalar* nis) {
   using MatM = Eigen::Matrix<Scalar, M, M>;
   if (!obs.dz.allFinite() || !obs.H.allFinite() || !obs.R.allFinite()) return EskfStatus::InvalidInput;
-  MatM S = obs.H * f.P * obs.H.transpose() + obs.R;
+  MatM S = mul(mul(obs.H, f.P), obs.H.transpose()) + obs.R;
   S = ((S + S.transpose()) * Scalar(0.5)).eval();
   const Eigen::LLT<MatM> llt(S);
   if (llt.info() != Eigen::Success || !S.allFinite()) return EskfStatus::NotPositiveDefinite;
-  *nis = llt.matrixL().solve(Eigen::Matrix<Scalar, M, 1>(obs.dz - obs.H * f.dx)).squaredNorm();
+  *nis = llt.matrixL().solve(Eigen::Matrix<Scalar, M, 1>(obs.dz - mul(obs.H, f.dx))).squaredNorm();
   return EskfStatus::Ok;
 }
 
@@ -291,9 +292,9 @@ EskfUpdateResult<Scalar> eskf_update(Eskf<Scalar>& f, const EskfObservation<Scal
   using MatMN = Eigen::Matrix<Scalar, M, kDim>;
   EskfUpdateResult<Scalar> result;
   if (!obs.dz.allFinite() || !obs.H.allFinite() || !obs.R.allFinite()) return result;  // InvalidInput
-  const VecM y = obs.dz - obs.H * f.dx;
-  const MatMN HP = obs.H * f.P;
-  MatM S = HP * obs.H.transpose() + obs.R;
+  const VecM y = obs.dz - mul(obs.H, f.dx);
+  const MatMN HP = mul(obs.H, f.P);
+  MatM S = mul(HP, obs.H.transpose()) + obs.R;
   S = ((S + S.transpose()) * Scalar(0.5)).eval();
   const Eigen::LLT<MatM> llt(S);
   if (llt.info() != Eigen::Success || !S.allFinite()) {
@@ -306,13 +307,16 @@ EskfUpdateResult<Scalar> eskf_update(Eskf<Scalar>& f, const EskfObservation<Scal
     ++f.updates_rejected;
     return result;
   }
-  MatMN Kt = llt.solve(HP);  // K^T = S^-1 H P (P symmetric)
+  // K^T = S^-1 H P (P symmetric), column by column: Eigen's solve with a matrix right-hand side
+  // would instantiate its blocked triangular kernels (see mul).
+  MatMN Kt;
+  for (int j = 0; j < kDim; ++j) Kt.col(j) = llt.solve(HP.col(j));
   for (int i = 0; i < kDim; ++i)
     if ((consider_states >> i) & 1u) Kt.col(i).setZero();
   const Eigen::Matrix<Scalar, kDim, M> K = Kt.transpose();
-  f.dx += K * y;
-  const ErrorMat<Scalar> A = ErrorMat<Scalar>::Identity() - K * obs.H;
-  const ErrorMat<Scalar> P = A * f.P * A.transpose() + K * obs.R * Kt;
+  f.dx += mul(K, y);
+  const ErrorMat<Scalar> A = ErrorMat<Scalar>::Identity() - mul(K, obs.H);
+  const ErrorMat<Scalar> P = mul(mul(A, f.P), A.transpose()) + mul(mul(K, obs.R), Kt);
   f.P = (P + P.transpose()) * Scalar(0.5);
   ++f.updates_accepted;
   result.status = EskfStatus::Ok;
@@ -453,5 +457,25 @@ bool heading_sigma(const Eskf<Scalar>& f, Scalar* sigma_rad) {
   *sigma_rad = sqrt(var > Scalar(0) ? var : Scalar(0));
   return true;
 }
+
+// ---------------------------------------------------------------------------------------------
+// Explicit instantiation of the filter's heavy function templates for scalar S:
+// MFM_ESKF_INSTANCES(extern, S) declares them, MFM_ESKF_INSTANCES(, S) defines them (in one unit).
+#define MFM_ESKF_INSTANCES(EXTERN, S)                                                                       \
+  EXTERN template EskfStatus eskf_predict<S>(Eskf<S>&, const Vec3<S>&, const Vec3<S>&, const Vec3<S>&,      \
+                                             const Vec3<S>&, S, const EskfNoise<S>&, ErrorMat<S>*);         \
+  EXTERN template EskfStatus eskf_nis<S, 2>(const Eskf<S>&, const EskfObservation<S, 2>&, S*);              \
+  EXTERN template EskfStatus eskf_nis<S, 3>(const Eskf<S>&, const EskfObservation<S, 3>&, S*);              \
+  EXTERN template EskfUpdateResult<S> eskf_update<S, 2>(Eskf<S>&, const EskfObservation<S, 2>&, S, unsigned); \
+  EXTERN template EskfUpdateResult<S> eskf_update<S, 3>(Eskf<S>&, const EskfObservation<S, 3>&, S, unsigned);
+
+// With MFM_EXTERN_TEMPLATES defined (this project's own build), the float and double instances
+// are compiled once, in the units of src/instances/ and tests/core/instances_*.cpp, and not in every
+// unit that uses them (docs/architecture.md, "Build"). Without it (an SDK including the headers)
+// they are instantiated where used, as usual.
+#ifdef MFM_EXTERN_TEMPLATES
+MFM_ESKF_INSTANCES(extern, float)
+MFM_ESKF_INSTANCES(extern, double)
+#endif
 
 }  // namespace mfm

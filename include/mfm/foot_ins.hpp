@@ -291,37 +291,7 @@ class FootIns {
   /// Returns false (nothing changed) for invalid parameters, non-finite inputs, negative sigmas
   /// or a C_b_n that is not a rotation (|C C^T - I| > 1e-3, det <= 0).
   bool initialise(double t_s, const Vec3<Scalar>& p_n_m, const Mat3<Scalar>& C_b_n,
-                  const FootInsInitialSigmas<Scalar>& sig = FootInsInitialSigmas<Scalar>()) {
-    using namespace eskf;
-    using std::isfinite;
-    if (!params_valid() || !isfinite(t_s) || !p_n_m.allFinite() || !C_b_n.allFinite()) return false;
-    if (!((C_b_n * C_b_n.transpose() - Mat3<Scalar>::Identity()).cwiseAbs().maxCoeff() <= Scalar(1e-3)) ||
-        !(C_b_n.determinant() > Scalar(0)))
-      return false;
-    const Scalar s[] = {sig.position_m, sig.velocity_mps, sig.tilt_rad, sig.heading_rad, sig.gyro_bias_radps,
-                        sig.accel_bias_mps2};
-    for (Scalar v : s)
-      if (!(v >= Scalar(0)) || !isfinite(v)) return false;
-    f_ = Eskf<Scalar>();
-    f_.nominal.ins.p_n_m = p_n_m;
-    f_.nominal.ins.v_n_mps.setZero();
-    f_.nominal.ins.C_b_n = C_b_n;
-    f_.P.setZero();
-    f_.P.template block<3, 3>(kPos, kPos).diagonal().setConstant(sig.position_m * sig.position_m);
-    f_.P.template block<3, 3>(kVel, kVel).diagonal().setConstant(sig.velocity_mps * sig.velocity_mps);
-    f_.P(kAtt + 0, kAtt + 0) = sig.tilt_rad * sig.tilt_rad;  // phi is in n: x, y tilt, z heading
-    f_.P(kAtt + 1, kAtt + 1) = sig.tilt_rad * sig.tilt_rad;
-    f_.P(kAtt + 2, kAtt + 2) = sig.heading_rad * sig.heading_rad;
-    f_.P.template block<3, 3>(kBg, kBg).diagonal().setConstant(sig.gyro_bias_radps * sig.gyro_bias_radps);
-    f_.P.template block<3, 3>(kBa, kBa).diagonal().setConstant(sig.accel_bias_mps2 * sig.accel_bias_mps2);
-    f_.P(kScale, kScale) = Scalar(0);  // the step scale is unused by the foot INS
-    detector_.reset();
-    t_ = t_s;
-    have_prev_ = false;
-    initialised_ = true;
-    samples_ = stance_epochs_ = gaps_ = invalid_ = zupts_rejected_ = 0;
-    return true;
-  }
+                  const FootInsInitialSigmas<Scalar>& sig = FootInsInitialSigmas<Scalar>());
 
   /// One foot IMU sample at t_s [s]: raw gyroscope w_meas [rad/s] and accelerometer f_meas
   /// [m/s^2] in the IMU body frame.
@@ -337,51 +307,7 @@ class FootIns {
   ///   += (gap_speed dt)^2 per axis (dt <= 0: no time passed, no inflation). Status Gap.
   /// - The first sample after initialise() starts the integration (status Ok, nothing to predict).
   /// - Non-finite time or samples: ignored (InvalidInput), counted.
-  FootInsStep<Scalar> push(double t_s, const Vec3<Scalar>& w_meas, const Vec3<Scalar>& f_meas) {
-    using namespace eskf;
-    using std::isfinite;
-    FootInsStep<Scalar> out;
-    if (!initialised_) return out;  // NotInitialised
-    if (!isfinite(t_s) || !w_meas.allFinite() || !f_meas.allFinite()) {
-      ++invalid_;
-      out.status = FootInsStatus::InvalidInput;
-      return out;
-    }
-    ++samples_;
-    out.status = FootInsStatus::Ok;
-    if (have_prev_) {
-      const double dt = t_s - t_;
-      if (!(dt > 0.0) || dt > p_.max_gap_s) {
-        ++gaps_;
-        out.status = FootInsStatus::Gap;
-        detector_.reset();
-        if (dt > 0.0) {
-          const Scalar vg = p_.gap_speed_mps, pg = p_.gap_speed_mps * static_cast<Scalar>(dt);
-          f_.P.template block<3, 3>(kVel, kVel).diagonal().array() += vg * vg;
-          f_.P.template block<3, 3>(kPos, kPos).diagonal().array() += pg * pg;
-        }
-      } else {
-        // Eq. 8 (nominal) and Eq. 11 (covariance) over the interval.
-        if (eskf_predict(f_, w_prev_, f_prev_, w_meas, f_meas, static_cast<Scalar>(dt), p_.noise) !=
-            EskfStatus::Ok) {
-          ++invalid_;  // cannot happen after the checks above; kept as a guard
-        }
-      }
-    }
-    w_prev_ = w_meas;
-    f_prev_ = f_meas;
-    t_ = t_s;
-    have_prev_ = true;
-
-    // The detector sees the bias-corrected samples (the gyro term of T is then free of the bias).
-    out.stance = detector_.push(Vec3<Scalar>(f_meas - f_.nominal.b_a), Vec3<Scalar>(w_meas - f_.nominal.b_g));
-    out.statistic = detector_.statistic();
-    if (out.stance) {
-      ++stance_epochs_;
-      out.zupt_applied = stance_update(w_meas);
-    }
-    return out;
-  }
+  FootInsStep<Scalar> push(double t_s, const Vec3<Scalar>& w_meas, const Vec3<Scalar>& f_meas);
 
   bool initialised() const { return initialised_; }
   const Params& params() const { return p_; }
@@ -409,32 +335,7 @@ class FootIns {
 
  private:
   /// Zero-velocity update (with the zero-angular-rate update when enabled) and injection.
-  bool stance_update(const Vec3<Scalar>& w_meas) {
-    using namespace eskf;
-    EskfObservation<Scalar, 3> zv;
-    if (zero_velocity_observation(f_.nominal, p_.zupt_sigma_mps, &zv) != EskfStatus::Ok) return false;
-    bool ok = false;
-    if (p_.zaru_sigma_radps > Scalar(0)) {
-      EskfObservation<Scalar, 6> obs;
-      obs.dz.template head<3>() = zv.dz;
-      obs.dz.template tail<3>() = w_meas - f_.nominal.b_g;  // the foot does not rotate in stance
-      obs.H.setZero();
-      obs.H.template topRows<3>() = zv.H;
-      obs.H.template block<3, 3>(3, kBg) = -Mat3<Scalar>::Identity();
-      obs.R.setZero();
-      obs.R.template topLeftCorner<3, 3>() = zv.R;
-      obs.R.template bottomRightCorner<3, 3>().diagonal().setConstant(p_.zaru_sigma_radps * p_.zaru_sigma_radps);
-      ok = eskf_update(f_, obs).status == EskfStatus::Ok;
-    } else {
-      ok = eskf_update(f_, zv).status == EskfStatus::Ok;
-    }
-    if (!ok) {
-      ++zupts_rejected_;
-      return false;
-    }
-    eskf_inject(f_);
-    return true;
-  }
+  bool stance_update(const Vec3<Scalar>& w_meas);
 
   Params p_;
   ShoeDetector<Scalar> detector_;
@@ -444,7 +345,130 @@ class FootIns {
   bool have_prev_ = false, initialised_ = false;
   long samples_ = 0, stance_epochs_ = 0, gaps_ = 0, invalid_ = 0, zupts_rejected_ = 0;
 };
+
+// ---------------------------------------------------------------------------------------------
+// FootIns's working members, defined out of the class body: not implicitly inline, so that the
+// extern template declarations at the end of this header keep them out of every unit but one
+// (docs/architecture.md, "Build").
+
+template <class Scalar_>
+bool FootIns<Scalar_>::initialise(double t_s, const Vec3<Scalar>& p_n_m, const Mat3<Scalar>& C_b_n,
+                                  const FootInsInitialSigmas<Scalar>& sig) {
+  using namespace eskf;
+  using std::isfinite;
+  if (!params_valid() || !isfinite(t_s) || !p_n_m.allFinite() || !C_b_n.allFinite()) return false;
+  if (!((C_b_n * C_b_n.transpose() - Mat3<Scalar>::Identity()).cwiseAbs().maxCoeff() <= Scalar(1e-3)) ||
+      !(C_b_n.determinant() > Scalar(0)))
+    return false;
+  const Scalar s[] = {sig.position_m, sig.velocity_mps, sig.tilt_rad, sig.heading_rad, sig.gyro_bias_radps,
+                      sig.accel_bias_mps2};
+  for (Scalar v : s)
+    if (!(v >= Scalar(0)) || !isfinite(v)) return false;
+  f_ = Eskf<Scalar>();
+  f_.nominal.ins.p_n_m = p_n_m;
+  f_.nominal.ins.v_n_mps.setZero();
+  f_.nominal.ins.C_b_n = C_b_n;
+  f_.P.setZero();
+  f_.P.template block<3, 3>(kPos, kPos).diagonal().setConstant(sig.position_m * sig.position_m);
+  f_.P.template block<3, 3>(kVel, kVel).diagonal().setConstant(sig.velocity_mps * sig.velocity_mps);
+  f_.P(kAtt + 0, kAtt + 0) = sig.tilt_rad * sig.tilt_rad;  // phi is in n: x, y tilt, z heading
+  f_.P(kAtt + 1, kAtt + 1) = sig.tilt_rad * sig.tilt_rad;
+  f_.P(kAtt + 2, kAtt + 2) = sig.heading_rad * sig.heading_rad;
+  f_.P.template block<3, 3>(kBg, kBg).diagonal().setConstant(sig.gyro_bias_radps * sig.gyro_bias_radps);
+  f_.P.template block<3, 3>(kBa, kBa).diagonal().setConstant(sig.accel_bias_mps2 * sig.accel_bias_mps2);
+  f_.P(kScale, kScale) = Scalar(0);  // the step scale is unused by the foot INS
+  detector_.reset();
+  t_ = t_s;
+  have_prev_ = false;
+  initialised_ = true;
+  samples_ = stance_epochs_ = gaps_ = invalid_ = zupts_rejected_ = 0;
+  return true;
+}
+
+template <class Scalar_>
+auto FootIns<Scalar_>::push(double t_s, const Vec3<Scalar>& w_meas, const Vec3<Scalar>& f_meas) -> FootInsStep<Scalar> {
+  using namespace eskf;
+  using std::isfinite;
+  FootInsStep<Scalar> out;
+  if (!initialised_) return out;  // NotInitialised
+  if (!isfinite(t_s) || !w_meas.allFinite() || !f_meas.allFinite()) {
+    ++invalid_;
+    out.status = FootInsStatus::InvalidInput;
+    return out;
+  }
+  ++samples_;
+  out.status = FootInsStatus::Ok;
+  if (have_prev_) {
+    const double dt = t_s - t_;
+    if (!(dt > 0.0) || dt > p_.max_gap_s) {
+      ++gaps_;
+      out.status = FootInsStatus::Gap;
+      detector_.reset();
+      if (dt > 0.0) {
+        const Scalar vg = p_.gap_speed_mps, pg = p_.gap_speed_mps * static_cast<Scalar>(dt);
+        f_.P.template block<3, 3>(kVel, kVel).diagonal().array() += vg * vg;
+        f_.P.template block<3, 3>(kPos, kPos).diagonal().array() += pg * pg;
+      }
+    } else {
+      // Eq. 8 (nominal) and Eq. 11 (covariance) over the interval.
+      if (eskf_predict(f_, w_prev_, f_prev_, w_meas, f_meas, static_cast<Scalar>(dt), p_.noise) !=
+          EskfStatus::Ok) {
+        ++invalid_;  // cannot happen after the checks above; kept as a guard
+      }
+    }
+  }
+  w_prev_ = w_meas;
+  f_prev_ = f_meas;
+  t_ = t_s;
+  have_prev_ = true;
+
+  // The detector sees the bias-corrected samples (the gyro term of T is then free of the bias).
+  out.stance = detector_.push(Vec3<Scalar>(f_meas - f_.nominal.b_a), Vec3<Scalar>(w_meas - f_.nominal.b_g));
+  out.statistic = detector_.statistic();
+  if (out.stance) {
+    ++stance_epochs_;
+    out.zupt_applied = stance_update(w_meas);
+  }
+  return out;
+}
+
+template <class Scalar_>
+bool FootIns<Scalar_>::stance_update(const Vec3<Scalar>& w_meas) {
+  using namespace eskf;
+  EskfObservation<Scalar, 3> zv;
+  if (zero_velocity_observation(f_.nominal, p_.zupt_sigma_mps, &zv) != EskfStatus::Ok) return false;
+  bool ok = false;
+  if (p_.zaru_sigma_radps > Scalar(0)) {
+    EskfObservation<Scalar, 6> obs;
+    obs.dz.template head<3>() = zv.dz;
+    obs.dz.template tail<3>() = w_meas - f_.nominal.b_g;  // the foot does not rotate in stance
+    obs.H.setZero();
+    obs.H.template topRows<3>() = zv.H;
+    obs.H.template block<3, 3>(3, kBg) = -Mat3<Scalar>::Identity();
+    obs.R.setZero();
+    obs.R.template topLeftCorner<3, 3>() = zv.R;
+    obs.R.template bottomRightCorner<3, 3>().diagonal().setConstant(p_.zaru_sigma_radps * p_.zaru_sigma_radps);
+    ok = eskf_update(f_, obs).status == EskfStatus::Ok;
+  } else {
+    ok = eskf_update(f_, zv).status == EskfStatus::Ok;
+  }
+  if (!ok) {
+    ++zupts_rejected_;
+    return false;
+  }
+  eskf_inject(f_);
+  return true;
+}
 using FootInsd = FootIns<double>;
 using FootInsf = FootIns<float>;
+
+// With MFM_EXTERN_TEMPLATES defined (this project's own build), the float and double instances
+// are compiled once, in the units of src/instances/ and tests/core/instances_*.cpp, and not in every
+// unit that uses them (docs/architecture.md, "Build"). Without it (an SDK including the headers)
+// they are instantiated where used, as usual.
+#ifdef MFM_EXTERN_TEMPLATES
+extern template class FootIns<float>;
+extern template class FootIns<double>;
+#endif
 
 }  // namespace mfm

@@ -319,26 +319,7 @@ class Locator {
   /// the matching modes, after the start) the profile.
   /// A sample with a non-finite time, or a time before the previous one, is refused
   /// (NotFinite / NotIncreasing); non-finite field values are refused by the profile (counted there).
-  SamplePush push_mag(double t_s, const Vec3& m_b_uT) {
-    using std::isfinite;
-    if (!is_valid() || !isfinite(t_s)) return SamplePush::NotFinite;
-    if (have_mag_ && t_s < last_mag_t_s_) return SamplePush::NotIncreasing;
-    have_mag_ = true;
-    last_mag_t_s_ = t_s;
-    SamplePush result = SamplePush::Accepted;
-    MagSample s;
-    s.t_s = t_s;
-    s.m_b_uT = m_b_uT;
-    if (mag_.size() == kMagCapacity) {  // no IMU epoch for a long time: the oldest goes to the rest bias only
-      if (mag_rest_ == 0) pdr_.push_magnetometer(mag_.front().t_s, mag_.front().m_b_uT);
-      else --mag_rest_;
-      mag_.pop_front();
-      ++counters_.mag_dropped;
-      result = SamplePush::Overflow;
-    }
-    mag_.push_back(s);
-    return result;
-  }
+  SamplePush push_mag(double t_s, const Vec3& m_b_uT);
 
   /// The latest epoch's pose (before the start: not meaningful; see started()).
   Epoch pose() const { return snapshot(last_t_s_, last_motion_, note_); }
@@ -384,62 +365,7 @@ class Locator {
     while (sync_.pop(&e)) on_epoch(e);
   }
 
-  void on_epoch(const ImuEpoch<Scalar>& e) {
-    const double t = e.t_s;
-    // 1. The magnetometer up to the epoch feeds the rest gyro bias.
-    for (; mag_rest_ < mag_.size() && mag_.at(mag_rest_).t_s <= t; ++mag_rest_)
-      pdr_.push_magnetometer(mag_.at(mag_rest_).t_s, mag_.at(mag_rest_).m_b_uT);
-    // 2. The PDR.
-    const PdrEpochResult<Scalar> r = pdr_.push(e);
-    if (r.status == PdrStatus::Aligning || r.status == PdrStatus::InvalidInput || !pdr_.aligned()) {
-      drop_old_mag(t);
-      return;
-    }
-    // 3. The start.
-    if (!started_) {
-      if (!have_aligned_) {
-        have_aligned_ = true;
-        aligned_at_s_ = t;
-      }
-      if (t < start_.t_s) {
-        drop_old_mag(t);
-        return;
-      }
-      pdr_.set_position_xy(start_.p_xy_m, start_.sigma_m);
-      pdr_.set_heading(start_.heading_rad, start_.heading_sigma_rad);
-      pdr_.reset_odometry();
-      started_ = true;
-      start_time_s_ = t;
-      next_output_t_ = t;
-      // Magnetometer samples before the start are not part of the profile.
-      drop_old_mag(t);
-    }
-    last_t_s_ = t;
-    last_motion_ = r.motion;
-    // 4. The matching.
-    if (p_.mode != LocateMode::kPdr) {
-      note_.event = false;
-      match_epoch(t);
-      if (note_.event) {
-        held_ = note_;
-        have_held_ = true;
-      }
-    } else {
-      drop_old_mag(t);
-    }
-    // 5. The output.
-    if (t + 1e-9 >= next_output_t_) {
-      Note out = note_;
-      if (have_held_) {  // the event's state and score, with the current offset
-        out.match = held_.match;
-        out.match_score = held_.match_score;
-        have_held_ = false;
-      }
-      if (!epochs_.push_back(snapshot(t, r.motion, out))) ++counters_.epochs_dropped;
-      const double dt = 1.0 / p_.output_rate_hz;
-      while (next_output_t_ <= t + 1e-9) next_output_t_ += dt;
-    }
-  }
+  void on_epoch(const ImuEpoch<Scalar>& e);
 
   /// Drops queued magnetometer samples already given to the rest bias that no later epoch can
   /// pair with the profile (older than kMagPairing_s before t).
@@ -450,48 +376,10 @@ class Locator {
     }
   }
 
-  Epoch snapshot(double t, PdrMotion motion, const Note& note) const {
-    Epoch e;
-    e.t_s = t;
-    e.p_n_m = pdr_.position_n_m();
-    e.p_n_m.template head<2>() += note.offset_xy_m;
-    e.offset_xy_m = note.offset_xy_m;
-    e.match = note.match;
-    e.match_score = note.match_score;
-    Scalar psi = std::numeric_limits<Scalar>::quiet_NaN(), sig = std::numeric_limits<Scalar>::quiet_NaN();
-    pdr_.heading_rad(&psi);
-    pdr_.heading_sigma_rad(&sig);
-    e.heading_rad = psi;
-    e.heading_sigma_rad = sig;
-    e.P_xy_m2 = pdr_.position_covariance_xy_m2();
-    const Eigen::SelfAdjointEigenSolver<Mat2> es(e.P_xy_m2, Eigen::EigenvaluesOnly);
-    using std::sqrt;
-    e.sigma_m = sqrt(std::max(Scalar(0), es.eigenvalues().maxCoeff()));
-    e.step_scale = pdr_.step_scale();
-    e.C_b_n = pdr_.filter().nominal.ins.C_b_n;
-    e.motion = motion;
-    return e;
-  }
+  Epoch snapshot(double t, PdrMotion motion, const Note& note) const;
 
   /// The matching at one epoch after the start: the profile, and an attempt when due.
-  void match_epoch(double t) {
-    const Vec2 p_now = pdr_.position_n_m().template head<2>();
-    const Vec2 p_odo = pdr_.odometry_xy_m();
-    const Mat3 C_b_odo = pdr_.odometry_C_b_n();
-    while (!mag_.empty() && mag_.front().t_s <= t) {
-      const MagSample m = mag_.front();
-      mag_.pop_front();
-      if (mag_rest_ > 0) --mag_rest_;
-      if (m.t_s >= t - kMagPairing_s) (void)profile_.push(m.t_s, p_odo, C_b_odo, m.m_b_uT);  // refusals counted there
-    }
-    if (profile_.full() && profile_.walked_length_m() - last_attempt_walked_m_ >= p_.match_interval_m) {
-      last_attempt_walked_m_ = profile_.walked_length_m();
-      attempt(t, p_now, p_odo);
-    } else {
-      note_.match = have_fix_ ? MatchState::Coasting : MatchState::Waiting;
-    }
-    if (p_.mode == LocateMode::kMfm) note_.offset_xy_m = offset_xy_m_;
-  }
+  void match_epoch(double t);
 
   /// `P` with its eigenvalues raised to at least floor_m2.
   static Mat2 floor_covariance(const Mat2& P, Scalar floor_m2) {
@@ -504,180 +392,13 @@ class Locator {
   /// J = d(r_fix, psi_fix)/d(dx, dy, dtheta, ds), scaled by noise_scale^2; the position block
   /// floored at min_sigma_m per axis and the heading at min_heading_sigma_rad (Eqs. 23-26, 29).
   Mat3 pose_covariance(const Eigen::Matrix<Scalar, match::kXiDim, match::kXiDim>& P_xi,
-                       const Eigen::Matrix<Scalar, 2, match::kXiDim>& dr_dxi) const {
-    Eigen::Matrix<Scalar, 3, match::kXiDim> J = Eigen::Matrix<Scalar, 3, match::kXiDim>::Zero();
-    J.template topRows<2>() = dr_dxi;
-    J(2, match::kDtheta) = 1;
-    const Scalar k = p_.adaptive_noise_scale;
-    Mat3 R = J * P_xi * J.transpose() * (k * k);
-    R = (Scalar(0.5) * (R + R.transpose())).eval();
-    R.template topLeftCorner<2, 2>() = floor_covariance(R.template topLeftCorner<2, 2>(), p_.min_sigma_m * p_.min_sigma_m);
-    R(2, 2) = std::max(R(2, 2), p_.min_heading_sigma_rad * p_.min_heading_sigma_rad);
-    return R;
-  }
+                       const Eigen::Matrix<Scalar, 2, match::kXiDim>& dr_dxi) const;
 
-  void attempt(double t, const Vec2& p_now, const Vec2& p_odo) {
-    ++counters_.attempts;
-    note_.event = true;
-    Event ev;
-    ev.t_s = t;
-    const double t0 = clock_ ? clock_() : 0.0;
-    // The profile anchored at the current output position (the PDR's, plus the Mfm offset), turned
-    // by the heading the fixes turned so far (one rigid rotation: the matcher's own model).
-    const Vec2 p_out = p_now + (p_.mode == LocateMode::kMfm ? offset_xy_m_ : Vec2(Vec2::Zero()));
-    const Mat3 R_redo = pdr_.odometry_rotation().transpose();
-    const int n = std::min(profile_.point_count(), ProfileCapacity);
-    const int first = profile_.point_count() - n;
-    for (int i = 0; i < n; ++i) {
-      MagProfilePoint<Scalar>& q = points_[static_cast<std::size_t>(i)];
-      q = profile_.point(first + i);
-      q.p_xy_m = R_redo.template topLeftCorner<2, 2>() * (q.p_xy_m - p_odo) + p_out;
-      q.C_b_n = R_redo * q.C_b_n;
-    }
-    Mat2 P_out = pdr_.position_covariance_xy_m2();
-    if (p_.mode == LocateMode::kMfm && have_fix_) P_out = R_fix_ + (P_out - P_pdr_at_fix_);
-    P_out = floor_covariance(P_out, Scalar(1e-6));
-    Scalar heading_sigma = 0;
-    using std::isfinite;
-    if (!pdr_.heading_sigma_rad(&heading_sigma) || !isfinite(heading_sigma)) heading_sigma = kPi<Scalar>;
-
-    // After misses the search looks wider than the filter's covariance says (the gate still tests).
-    const bool widen = p_.widen_after > 0 && misses_ >= p_.widen_after;
-    const Mat2 P_search = widen ? Mat2(P_out * (p_.widen_factor * p_.widen_factor)) : P_out;
-    const MatchStatus ps = matcher_.prepare(map_, points_.data(), n, P_search, heading_sigma, p_.match);
-    MatchResult<Scalar> r;
-    if (ps == MatchStatus::Ok) {
-      const MatchSearchResult<Scalar> s = search_candidates(matcher_, executor_, workspaces_);
-      r = matcher_.finish(s, workspaces_[0]);
-      counters_.candidates += s.evaluated;
-    } else {
-      r.status = ps;
-    }
-    if (clock_) {
-      ev.search_s = clock_() - t0;
-      counters_.search_s += ev.search_s;
-    }
-    note_.match_score = r.best_score;
-    ev.status = r.status;
-    ev.prior_xy_m = p_out;
-    ev.P_prior_xy_m2 = P_out;
-    ev.best_score = r.best_score;
-    ev.second_score = r.second_score;
-    ev.sigma0_uT = r.sigma0_uT;
-    ev.xi = r.xi;
-    ev.candidates = r.candidate_count;
-    ev.at_edge = r.status == MatchStatus::Ok && r.at_translation_edge;
-    ev.window_m = r.translation_halfwidth_m;  // 0 when prepare() failed
-    ev.widened = widen;
-    if (widen) ++counters_.widened;
-    decide(ev, r, widen, p_now, p_out, P_out);
-    if (!events_.push_back(ev)) ++counters_.events_dropped;
-  }
+  void attempt(double t, const Vec2& p_now, const Vec2& p_odo);
 
   /// What becomes of a match: the gate, the chain, the window edge, the reseat, the fix.
   void decide(Event& ev, const MatchResult<Scalar>& r, bool widen, const Vec2& p_now, const Vec2& p_out,
-              const Mat2& P_out) {
-    switch (r.status) {
-      case MatchStatus::Ok: break;
-      case MatchStatus::ProfileTooShort: ++counters_.profile_too_short; note_.match = MatchState::Failed; return;
-      case MatchStatus::NoValidCandidate: ++counters_.no_valid_candidate; ++misses_; note_.match = MatchState::OffMap; return;
-      case MatchStatus::NotObservable: ++counters_.not_observable; note_.match = MatchState::Flat; return;
-      case MatchStatus::InvalidInput: ++counters_.other_failures; note_.match = MatchState::Failed; return;
-    }
-    // The fix for now: the refined xi applied to the current (anchored) position (Eq. 18).
-    Eigen::Matrix<Scalar, 2, match::kXiDim> dr_dxi;
-    const Vec2 r_fix = matcher_.transformed_position_xy_m(r.xi, p_out, &dr_dxi);
-    // AmfmPdr: the adaptive noise of Eqs. 23-26 at the current point, with the heading's;
-    // otherwise the fixed noise.
-    const Mat3 R_pose = pose_covariance(r.P_xi, dr_dxi);
-    const Mat2 R = p_.mode == LocateMode::kAmfmPdr ? Mat2(R_pose.template topLeftCorner<2, 2>())
-                                                   : Mat2(Mat2::Identity() * (p_.fixed_sigma_m * p_.fixed_sigma_m));
-    ev.fix_xy_m = r_fix;
-    ev.R_xy_m2 = R;
-    if (!R.allFinite() || !r_fix.allFinite()) {
-      ++counters_.other_failures;
-      note_.match = MatchState::Failed;
-      return;
-    }
-    misses_ = 0;  // the window held a match (unless on its border: below)
-    // A widened window's match joins no chain: successive wide searches share most of their
-    // profile, and agree with each other on a wrong place as easily as on the right one.
-    const bool continues = !widen && chain_length_ > 0 && continues_chain(r_fix, r.xi, p_out);
-    chain_length_ = widen ? 0 : continues ? chain_length_ + 1 : 1;
-    chain_fix_xy_m_ = r_fix;
-    chain_xi_ = r.xi;
-    chain_prior_xy_m_ = p_out;
-    ev.chain = chain_length_;
-    if (!have_fix_ && std::max(chain_length_, 1) < p_.confirm_matches) {
-      ++counters_.pending;
-      ev.decision = MatchDecision::Pending;
-      note_.match = MatchState::Pending;
-      return;
-    }
-    const bool reseat = !widen && p_.reseat_after > 0 && chain_length_ >= p_.reseat_after;
-    bool reseated = false;
-    const bool at_edge = p_.refuse_window_edge && ev.at_edge;
-
-    if (p_.mode == LocateMode::kMfm) {
-      // No feedback: the gate against the output's own prediction, then the output jumps to the fix.
-      const Vec2 nu = r_fix - p_out;
-      const Mat2 S = P_out + R;
-      const Scalar nis = nu.dot(S.ldlt().solve(nu));
-      ev.nis = nis;
-      if (at_edge || (p_.gate_nis > 0 && !(nis <= p_.gate_nis))) {
-        if (!reseat) {
-          reject(ev, at_edge);
-          return;
-        }
-        reseated = true;
-      }
-      offset_xy_m_ += nu;
-      R_fix_ = R;
-      P_pdr_at_fix_ = pdr_.position_covariance_xy_m2();
-    } else {
-      Scalar psi_before = 0;
-      const bool have_psi = pdr_.heading_rad(&psi_before);
-      auto apply = [&](Scalar gate) {
-        if (p_.mode == LocateMode::kAmfmPdr && p_.heading_feedback && have_psi) {
-          // The match's rotation as a heading observation, jointly with the position (one xi).
-          using std::sqrt;
-          ev.heading_sigma_rad = sqrt(R_pose(2, 2));
-          return pdr_.apply_pose_fix(r_fix, psi_before + r.xi[match::kDtheta], R_pose, gate,
-                                     gate > 0 ? p_.gate_pose_nis : Scalar(0), gate > 0 ? &ev.nis_pose : nullptr);
-        }
-        return pdr_.apply_position_fix(r_fix, R, gate);
-      };
-      EskfUpdateResult<Scalar> u;
-      if (at_edge)
-        u.status = EskfStatus::Rejected;
-      else
-        u = apply(p_.gate_nis);
-      ev.nis = u.nis;
-      if (u.status == EskfStatus::Rejected && reseat) {
-        // The filter's position is the outlier: widened to the shift, then the match applied.
-        pdr_.set_position_xy(pdr_.position_n_m().template head<2>(), std::max((r_fix - p_now).norm(), p_.min_sigma_m));
-        u = apply(Scalar(0));
-        reseated = true;
-      } else if (u.status == EskfStatus::Rejected) {
-        reject(ev, at_edge);
-        return;
-      }
-      if (u.status != EskfStatus::Ok) {
-        ++counters_.other_failures;
-        note_.match = MatchState::Failed;
-        return;
-      }
-      Scalar psi_after = 0;
-      if (have_psi && pdr_.heading_rad(&psi_after)) ev.heading_change_rad = wrap_pi(psi_after - psi_before);
-    }
-    if (reseated) ++counters_.reseats;
-    ++counters_.fixes;
-    ev.accepted = true;
-    ev.decision = reseated ? MatchDecision::Reseat : MatchDecision::Fix;
-    chain_length_ = 0;  // the chain holds unused matches only
-    have_fix_ = true;
-    note_.match = MatchState::Matched;
-  }
+              const Mat2& P_out);
 
   void reject(Event& ev, bool at_edge) {
     ++(at_edge ? counters_.rejected_edge : counters_.rejected_gate);
@@ -735,5 +456,323 @@ class Locator {
   Mat2 R_fix_ = Mat2::Zero();             ///< Mfm: noise of the latest fix
   Mat2 P_pdr_at_fix_ = Mat2::Zero();      ///< Mfm: PDR covariance at the latest fix
 };
+
+// ---------------------------------------------------------------------------------------------
+// Locator's working members, defined out of the class body: not implicitly inline, so that the
+// extern template declarations at the end of this header keep them out of every unit but one
+// (docs/architecture.md, "Build").
+
+template <class Scalar_, int ProfileCapacity, std::size_t MaxWorkers>
+auto Locator<Scalar_, ProfileCapacity, MaxWorkers>::push_mag(double t_s, const Vec3& m_b_uT) -> SamplePush {
+  using std::isfinite;
+  if (!is_valid() || !isfinite(t_s)) return SamplePush::NotFinite;
+  if (have_mag_ && t_s < last_mag_t_s_) return SamplePush::NotIncreasing;
+  have_mag_ = true;
+  last_mag_t_s_ = t_s;
+  SamplePush result = SamplePush::Accepted;
+  MagSample s;
+  s.t_s = t_s;
+  s.m_b_uT = m_b_uT;
+  if (mag_.size() == kMagCapacity) {  // no IMU epoch for a long time: the oldest goes to the rest bias only
+    if (mag_rest_ == 0) pdr_.push_magnetometer(mag_.front().t_s, mag_.front().m_b_uT);
+    else --mag_rest_;
+    mag_.pop_front();
+    ++counters_.mag_dropped;
+    result = SamplePush::Overflow;
+  }
+  mag_.push_back(s);
+  return result;
+}
+
+template <class Scalar_, int ProfileCapacity, std::size_t MaxWorkers>
+void Locator<Scalar_, ProfileCapacity, MaxWorkers>::on_epoch(const ImuEpoch<Scalar>& e) {
+  const double t = e.t_s;
+  // 1. The magnetometer up to the epoch feeds the rest gyro bias.
+  for (; mag_rest_ < mag_.size() && mag_.at(mag_rest_).t_s <= t; ++mag_rest_)
+    pdr_.push_magnetometer(mag_.at(mag_rest_).t_s, mag_.at(mag_rest_).m_b_uT);
+  // 2. The PDR.
+  const PdrEpochResult<Scalar> r = pdr_.push(e);
+  if (r.status == PdrStatus::Aligning || r.status == PdrStatus::InvalidInput || !pdr_.aligned()) {
+    drop_old_mag(t);
+    return;
+  }
+  // 3. The start.
+  if (!started_) {
+    if (!have_aligned_) {
+      have_aligned_ = true;
+      aligned_at_s_ = t;
+    }
+    if (t < start_.t_s) {
+      drop_old_mag(t);
+      return;
+    }
+    pdr_.set_position_xy(start_.p_xy_m, start_.sigma_m);
+    pdr_.set_heading(start_.heading_rad, start_.heading_sigma_rad);
+    pdr_.reset_odometry();
+    started_ = true;
+    start_time_s_ = t;
+    next_output_t_ = t;
+    // Magnetometer samples before the start are not part of the profile.
+    drop_old_mag(t);
+  }
+  last_t_s_ = t;
+  last_motion_ = r.motion;
+  // 4. The matching.
+  if (p_.mode != LocateMode::kPdr) {
+    note_.event = false;
+    match_epoch(t);
+    if (note_.event) {
+      held_ = note_;
+      have_held_ = true;
+    }
+  } else {
+    drop_old_mag(t);
+  }
+  // 5. The output.
+  if (t + 1e-9 >= next_output_t_) {
+    Note out = note_;
+    if (have_held_) {  // the event's state and score, with the current offset
+      out.match = held_.match;
+      out.match_score = held_.match_score;
+      have_held_ = false;
+    }
+    if (!epochs_.push_back(snapshot(t, r.motion, out))) ++counters_.epochs_dropped;
+    const double dt = 1.0 / p_.output_rate_hz;
+    while (next_output_t_ <= t + 1e-9) next_output_t_ += dt;
+  }
+}
+
+template <class Scalar_, int ProfileCapacity, std::size_t MaxWorkers>
+auto Locator<Scalar_, ProfileCapacity, MaxWorkers>::snapshot(
+    double t, PdrMotion motion, const Note& note) const -> Epoch {
+  Epoch e;
+  e.t_s = t;
+  e.p_n_m = pdr_.position_n_m();
+  e.p_n_m.template head<2>() += note.offset_xy_m;
+  e.offset_xy_m = note.offset_xy_m;
+  e.match = note.match;
+  e.match_score = note.match_score;
+  Scalar psi = std::numeric_limits<Scalar>::quiet_NaN(), sig = std::numeric_limits<Scalar>::quiet_NaN();
+  pdr_.heading_rad(&psi);
+  pdr_.heading_sigma_rad(&sig);
+  e.heading_rad = psi;
+  e.heading_sigma_rad = sig;
+  e.P_xy_m2 = pdr_.position_covariance_xy_m2();
+  const Eigen::SelfAdjointEigenSolver<Mat2> es(e.P_xy_m2, Eigen::EigenvaluesOnly);
+  using std::sqrt;
+  e.sigma_m = sqrt(std::max(Scalar(0), es.eigenvalues().maxCoeff()));
+  e.step_scale = pdr_.step_scale();
+  e.C_b_n = pdr_.filter().nominal.ins.C_b_n;
+  e.motion = motion;
+  return e;
+}
+
+template <class Scalar_, int ProfileCapacity, std::size_t MaxWorkers>
+void Locator<Scalar_, ProfileCapacity, MaxWorkers>::match_epoch(double t) {
+  const Vec2 p_now = pdr_.position_n_m().template head<2>();
+  const Vec2 p_odo = pdr_.odometry_xy_m();
+  const Mat3 C_b_odo = pdr_.odometry_C_b_n();
+  while (!mag_.empty() && mag_.front().t_s <= t) {
+    const MagSample m = mag_.front();
+    mag_.pop_front();
+    if (mag_rest_ > 0) --mag_rest_;
+    if (m.t_s >= t - kMagPairing_s) (void)profile_.push(m.t_s, p_odo, C_b_odo, m.m_b_uT);  // refusals counted there
+  }
+  if (profile_.full() && profile_.walked_length_m() - last_attempt_walked_m_ >= p_.match_interval_m) {
+    last_attempt_walked_m_ = profile_.walked_length_m();
+    attempt(t, p_now, p_odo);
+  } else {
+    note_.match = have_fix_ ? MatchState::Coasting : MatchState::Waiting;
+  }
+  if (p_.mode == LocateMode::kMfm) note_.offset_xy_m = offset_xy_m_;
+}
+
+template <class Scalar_, int ProfileCapacity, std::size_t MaxWorkers>
+auto Locator<Scalar_, ProfileCapacity, MaxWorkers>::pose_covariance(
+    const Eigen::Matrix<Scalar, match::kXiDim, match::kXiDim>& P_xi,
+    const Eigen::Matrix<Scalar, 2, match::kXiDim>& dr_dxi) const -> Mat3 {
+  Eigen::Matrix<Scalar, 3, match::kXiDim> J = Eigen::Matrix<Scalar, 3, match::kXiDim>::Zero();
+  J.template topRows<2>() = dr_dxi;
+  J(2, match::kDtheta) = 1;
+  const Scalar k = p_.adaptive_noise_scale;
+  Mat3 R = J * P_xi * J.transpose() * (k * k);
+  R = (Scalar(0.5) * (R + R.transpose())).eval();
+  R.template topLeftCorner<2, 2>() = floor_covariance(R.template topLeftCorner<2, 2>(), p_.min_sigma_m * p_.min_sigma_m);
+  R(2, 2) = std::max(R(2, 2), p_.min_heading_sigma_rad * p_.min_heading_sigma_rad);
+  return R;
+}
+
+template <class Scalar_, int ProfileCapacity, std::size_t MaxWorkers>
+void Locator<Scalar_, ProfileCapacity, MaxWorkers>::attempt(double t, const Vec2& p_now, const Vec2& p_odo) {
+  ++counters_.attempts;
+  note_.event = true;
+  Event ev;
+  ev.t_s = t;
+  const double t0 = clock_ ? clock_() : 0.0;
+  // The profile anchored at the current output position (the PDR's, plus the Mfm offset), turned
+  // by the heading the fixes turned so far (one rigid rotation: the matcher's own model).
+  const Vec2 p_out = p_now + (p_.mode == LocateMode::kMfm ? offset_xy_m_ : Vec2(Vec2::Zero()));
+  const Mat3 R_redo = pdr_.odometry_rotation().transpose();
+  const int n = std::min(profile_.point_count(), ProfileCapacity);
+  const int first = profile_.point_count() - n;
+  for (int i = 0; i < n; ++i) {
+    MagProfilePoint<Scalar>& q = points_[static_cast<std::size_t>(i)];
+    q = profile_.point(first + i);
+    q.p_xy_m = R_redo.template topLeftCorner<2, 2>() * (q.p_xy_m - p_odo) + p_out;
+    q.C_b_n = R_redo * q.C_b_n;
+  }
+  Mat2 P_out = pdr_.position_covariance_xy_m2();
+  if (p_.mode == LocateMode::kMfm && have_fix_) P_out = R_fix_ + (P_out - P_pdr_at_fix_);
+  P_out = floor_covariance(P_out, Scalar(1e-6));
+  Scalar heading_sigma = 0;
+  using std::isfinite;
+  if (!pdr_.heading_sigma_rad(&heading_sigma) || !isfinite(heading_sigma)) heading_sigma = kPi<Scalar>;
+
+  // After misses the search looks wider than the filter's covariance says (the gate still tests).
+  const bool widen = p_.widen_after > 0 && misses_ >= p_.widen_after;
+  const Mat2 P_search = widen ? Mat2(P_out * (p_.widen_factor * p_.widen_factor)) : P_out;
+  const MatchStatus ps = matcher_.prepare(map_, points_.data(), n, P_search, heading_sigma, p_.match);
+  MatchResult<Scalar> r;
+  if (ps == MatchStatus::Ok) {
+    const MatchSearchResult<Scalar> s = search_candidates(matcher_, executor_, workspaces_);
+    r = matcher_.finish(s, workspaces_[0]);
+    counters_.candidates += s.evaluated;
+  } else {
+    r.status = ps;
+  }
+  if (clock_) {
+    ev.search_s = clock_() - t0;
+    counters_.search_s += ev.search_s;
+  }
+  note_.match_score = r.best_score;
+  ev.status = r.status;
+  ev.prior_xy_m = p_out;
+  ev.P_prior_xy_m2 = P_out;
+  ev.best_score = r.best_score;
+  ev.second_score = r.second_score;
+  ev.sigma0_uT = r.sigma0_uT;
+  ev.xi = r.xi;
+  ev.candidates = r.candidate_count;
+  ev.at_edge = r.status == MatchStatus::Ok && r.at_translation_edge;
+  ev.window_m = r.translation_halfwidth_m;  // 0 when prepare() failed
+  ev.widened = widen;
+  if (widen) ++counters_.widened;
+  decide(ev, r, widen, p_now, p_out, P_out);
+  if (!events_.push_back(ev)) ++counters_.events_dropped;
+}
+
+template <class Scalar_, int ProfileCapacity, std::size_t MaxWorkers>
+void Locator<Scalar_, ProfileCapacity, MaxWorkers>::decide(Event& ev, const MatchResult<Scalar>& r, bool widen,
+                                                           const Vec2& p_now, const Vec2& p_out, const Mat2& P_out) {
+  switch (r.status) {
+    case MatchStatus::Ok: break;
+    case MatchStatus::ProfileTooShort: ++counters_.profile_too_short; note_.match = MatchState::Failed; return;
+    case MatchStatus::NoValidCandidate: ++counters_.no_valid_candidate; ++misses_; note_.match = MatchState::OffMap; return;
+    case MatchStatus::NotObservable: ++counters_.not_observable; note_.match = MatchState::Flat; return;
+    case MatchStatus::InvalidInput: ++counters_.other_failures; note_.match = MatchState::Failed; return;
+  }
+  // The fix for now: the refined xi applied to the current (anchored) position (Eq. 18).
+  Eigen::Matrix<Scalar, 2, match::kXiDim> dr_dxi;
+  const Vec2 r_fix = matcher_.transformed_position_xy_m(r.xi, p_out, &dr_dxi);
+  // AmfmPdr: the adaptive noise of Eqs. 23-26 at the current point, with the heading's;
+  // otherwise the fixed noise.
+  const Mat3 R_pose = pose_covariance(r.P_xi, dr_dxi);
+  const Mat2 R = p_.mode == LocateMode::kAmfmPdr ? Mat2(R_pose.template topLeftCorner<2, 2>())
+                                                 : Mat2(Mat2::Identity() * (p_.fixed_sigma_m * p_.fixed_sigma_m));
+  ev.fix_xy_m = r_fix;
+  ev.R_xy_m2 = R;
+  if (!R.allFinite() || !r_fix.allFinite()) {
+    ++counters_.other_failures;
+    note_.match = MatchState::Failed;
+    return;
+  }
+  misses_ = 0;  // the window held a match (unless on its border: below)
+  // A widened window's match joins no chain: successive wide searches share most of their
+  // profile, and agree with each other on a wrong place as easily as on the right one.
+  const bool continues = !widen && chain_length_ > 0 && continues_chain(r_fix, r.xi, p_out);
+  chain_length_ = widen ? 0 : continues ? chain_length_ + 1 : 1;
+  chain_fix_xy_m_ = r_fix;
+  chain_xi_ = r.xi;
+  chain_prior_xy_m_ = p_out;
+  ev.chain = chain_length_;
+  if (!have_fix_ && std::max(chain_length_, 1) < p_.confirm_matches) {
+    ++counters_.pending;
+    ev.decision = MatchDecision::Pending;
+    note_.match = MatchState::Pending;
+    return;
+  }
+  const bool reseat = !widen && p_.reseat_after > 0 && chain_length_ >= p_.reseat_after;
+  bool reseated = false;
+  const bool at_edge = p_.refuse_window_edge && ev.at_edge;
+
+  if (p_.mode == LocateMode::kMfm) {
+    // No feedback: the gate against the output's own prediction, then the output jumps to the fix.
+    const Vec2 nu = r_fix - p_out;
+    const Mat2 S = P_out + R;
+    const Scalar nis = nu.dot(S.ldlt().solve(nu));
+    ev.nis = nis;
+    if (at_edge || (p_.gate_nis > 0 && !(nis <= p_.gate_nis))) {
+      if (!reseat) {
+        reject(ev, at_edge);
+        return;
+      }
+      reseated = true;
+    }
+    offset_xy_m_ += nu;
+    R_fix_ = R;
+    P_pdr_at_fix_ = pdr_.position_covariance_xy_m2();
+  } else {
+    Scalar psi_before = 0;
+    const bool have_psi = pdr_.heading_rad(&psi_before);
+    auto apply = [&](Scalar gate) {
+      if (p_.mode == LocateMode::kAmfmPdr && p_.heading_feedback && have_psi) {
+        // The match's rotation as a heading observation, jointly with the position (one xi).
+        using std::sqrt;
+        ev.heading_sigma_rad = sqrt(R_pose(2, 2));
+        return pdr_.apply_pose_fix(r_fix, psi_before + r.xi[match::kDtheta], R_pose, gate,
+                                   gate > 0 ? p_.gate_pose_nis : Scalar(0), gate > 0 ? &ev.nis_pose : nullptr);
+      }
+      return pdr_.apply_position_fix(r_fix, R, gate);
+    };
+    EskfUpdateResult<Scalar> u;
+    if (at_edge)
+      u.status = EskfStatus::Rejected;
+    else
+      u = apply(p_.gate_nis);
+    ev.nis = u.nis;
+    if (u.status == EskfStatus::Rejected && reseat) {
+      // The filter's position is the outlier: widened to the shift, then the match applied.
+      pdr_.set_position_xy(pdr_.position_n_m().template head<2>(), std::max((r_fix - p_now).norm(), p_.min_sigma_m));
+      u = apply(Scalar(0));
+      reseated = true;
+    } else if (u.status == EskfStatus::Rejected) {
+      reject(ev, at_edge);
+      return;
+    }
+    if (u.status != EskfStatus::Ok) {
+      ++counters_.other_failures;
+      note_.match = MatchState::Failed;
+      return;
+    }
+    Scalar psi_after = 0;
+    if (have_psi && pdr_.heading_rad(&psi_after)) ev.heading_change_rad = wrap_pi(psi_after - psi_before);
+  }
+  if (reseated) ++counters_.reseats;
+  ++counters_.fixes;
+  ev.accepted = true;
+  ev.decision = reseated ? MatchDecision::Reseat : MatchDecision::Fix;
+  chain_length_ = 0;  // the chain holds unused matches only
+  have_fix_ = true;
+  note_.match = MatchState::Matched;
+}
+
+// With MFM_EXTERN_TEMPLATES defined (this project's own build), the float and double instances
+// are compiled once, in the units of src/instances/ and tests/core/instances_*.cpp, and not in every
+// unit that uses them (docs/architecture.md, "Build"). Without it (an SDK including the headers)
+// they are instantiated where used, as usual.
+#ifdef MFM_EXTERN_TEMPLATES
+extern template class Locator<float>;
+extern template class Locator<double>;
+#endif
 
 }  // namespace mfm

@@ -318,63 +318,7 @@ class MagMatcher {
   /// sigma [rad] that set the search half-widths (non-finite values give the largest ones).
   /// Returns Ok, ProfileTooShort or InvalidInput.
   MatchStatus prepare(const GridMapView<Scalar>& map, const Point* points, int count, const Mat2& P_xy_m2,
-                      Scalar heading_sigma_rad, const MatchParams<Scalar>& params) {
-    using std::ceil;
-    using std::floor;
-    using std::isfinite;
-    using std::sqrt;
-    map_ = map;
-    params_ = params;
-    k_ = 0;
-    count_ = 0;
-    status_ = MatchStatus::InvalidInput;
-    if (!params.is_valid() || (count > 0 && points == nullptr)) return status_;
-    if (count < params.min_points) return status_ = MatchStatus::ProfileTooShort;
-    const int first = count > PointCapacity ? count - PointCapacity : 0;
-    const int k = count - first;
-    for (int j = 0; j < k; ++j) {
-      const Point& pt = points[first + j];
-      if (!pt.p_xy_m.allFinite() || !pt.C_b_n.allFinite() || !pt.m_b_uT.allFinite()) return status_;
-    }
-    r0_ = points[first].p_xy_m;
-    for (int j = 0; j < k; ++j) {
-      const Point& pt = points[first + j];
-      q_[static_cast<std::size_t>(j)] = pt.p_xy_m - r0_;
-      C_n_b_[static_cast<std::size_t>(j)] = pt.C_b_n.transpose();
-      m_obs_[static_cast<std::size_t>(j)] = pt.m_b_uT;
-    }
-    t_last_s_ = points[count - 1].t_mid_s;
-    k_ = k;
-    n_obs_full_ = differential(params_.differential, m_obs_.data(), k_, obs_full_.data());
-    max_invalid_ = k_ - static_cast<int>(ceil(params_.min_valid_fraction * Scalar(k_) - Scalar(1e-6)));
-    if (max_invalid_ < 0) max_invalid_ = 0;
-    if (max_invalid_ > k_ - match::kMinUsablePoints) max_invalid_ = std::max(0, k_ - match::kMinUsablePoints);
-
-    // Translation half-width from the largest eigenvalue of the position covariance.
-    const Scalar a = P_xy_m2(0, 0), d = P_xy_m2(1, 1), b = Scalar(0.5) * (P_xy_m2(0, 1) + P_xy_m2(1, 0));
-    const Scalar half_diff = Scalar(0.5) * (a - d);
-    const Scalar lambda_max = Scalar(0.5) * (a + d) + sqrt(half_diff * half_diff + b * b);
-    Scalar hw_t = params_.max_halfwidth_m;
-    if (isfinite(lambda_max) && lambda_max >= Scalar(0)) hw_t = params_.k_sigma * sqrt(lambda_max);
-    hw_t = std::min(std::max(hw_t, params_.min_halfwidth_m), params_.max_halfwidth_m);
-    Scalar hw_r = params_.max_rotation_halfwidth_rad;
-    if (isfinite(heading_sigma_rad) && heading_sigma_rad >= Scalar(0)) hw_r = params_.k_sigma * heading_sigma_rad;
-    hw_r = std::min(std::max(hw_r, params_.min_rotation_halfwidth_rad), params_.max_rotation_halfwidth_rad);
-    translation_halfwidth_m_ = hw_t;
-    rotation_halfwidth_rad_ = hw_r;
-    // Steps that fit in the half-width (a ratio within 1e-4 of an integer counts as that integer).
-    const Scalar nt = floor(hw_t / params_.translation_step_m + Scalar(1e-4));
-    const Scalar nr = floor(hw_r / params_.rotation_step_rad + Scalar(1e-4));
-    if (!(nt < Scalar(1 << 14)) || !(nr < Scalar(1 << 14))) return status_;
-    nt_half_ = static_cast<int>(nt);
-    nr_half_ = static_cast<int>(nr);
-    n_t_ = 2 * nt_half_ + 1;
-    n_r_ = 2 * nr_half_ + 1;
-    const std::int64_t total = std::int64_t(n_t_) * n_t_ * n_r_;
-    if (total > kMaxCandidates) return status_;
-    count_ = static_cast<int>(total);
-    return status_ = MatchStatus::Ok;
-  }
+                      Scalar heading_sigma_rad, const MatchParams<Scalar>& params);
 
   /// prepare() from any profile with point_count() and point(i) (oldest first), e.g.
   /// MagProfileBuffer. Copies the newest PointCapacity points at most.
@@ -437,233 +381,28 @@ class MagMatcher {
   }
 
   /// Eq. 26: the n-frame block H_j = dB_n/dxy(r'_j) dr'_j/dxi (3 x 4) of profile point j.
-  MapLookupStatus eq26_block(const XiVec& xi, int j, Mat3Xi* H_j) const {
-    Mat2Xi dr_dxi;
-    const Vec2 r = candidate_position_xy_m(xi, j, &dr_dxi);
-    Vec3 B;
-    Mat32 G;
-    const MapLookupStatus s = map_.lookup(r, &B, &G);
-    if (s == MapLookupStatus::Ok) *H_j = G * dr_dxi;
-    return s;
-  }
+  MapLookupStatus eq26_block(const XiVec& xi, int j, Mat3Xi* H_j) const;
 
   /// Scores candidate `index`: its reference profile (Eqs. 18-21), both profiles differential,
   /// normalised DTW cost. `abandon_above`: early-abandon threshold on the score (+inf: none).
   CandidateScore<Scalar> score_candidate(int index, Workspace& ws,
-                                         Scalar abandon_above = std::numeric_limits<Scalar>::infinity()) const {
-    using std::ceil;
-    CandidateScore<Scalar> out;
-    if (status_ != MatchStatus::Ok || index < 0 || index >= count_) return out;
-    const XiVec xi = candidate_xi(index);  // ds = 0
-    const Mat3 R3 = rotation_about_up<Scalar>(xi[match::kDtheta]);
-    const Mat3 R3t = R3.transpose();
-    const Eigen::Matrix<Scalar, 2, 2> R2 = R3.template topLeftCorner<2, 2>();
-    const Vec2 offset = r0_ + xi.template head<2>();
-    int used = 0, invalid = 0;
-    for (int j = 0; j < k_; ++j) {
-      const std::size_t sj = static_cast<std::size_t>(j);
-      const Vec2 r = R2 * q_[sj] + offset;
-      Vec3 B;
-      if (map_.lookup(r, &B) != MapLookupStatus::Ok) {
-        if (++invalid > max_invalid_) {
-          out.status = CandidateStatus::LeftMap;
-          return out;
-        }
-        continue;
-      }
-      ws.ref_points[static_cast<std::size_t>(used)] = C_n_b_[sj] * (R3t * B);
-      ws.used[static_cast<std::size_t>(used)] = j;
-      ++used;
-    }
-    if (used < match::kMinUsablePoints) {
-      out.status = CandidateStatus::LeftMap;
-      return out;
-    }
-    const Vec3* obs = obs_full_.data();
-    int n_obs = n_obs_full_;
-    if (invalid > 0) {  // the observed sequence of the points on the map only
-      for (int u = 0; u < used; ++u)
-        ws.obs_points[static_cast<std::size_t>(u)] = m_obs_[static_cast<std::size_t>(ws.used[static_cast<std::size_t>(u)])];
-      n_obs = differential(params_.differential, ws.obs_points.data(), used, ws.obs_seq.data());
-      obs = ws.obs_seq.data();
-    }
-    const int n_ref = differential(params_.differential, ws.ref_points.data(), used, ws.ref_seq.data());
-    const int band = static_cast<int>(ceil(params_.dtw_band_fraction * Scalar(n_ref)));
-    const DtwResult<Scalar> d = dtw(obs, n_obs, ws.ref_seq.data(), n_ref, band, ws.dtw, abandon_above);
-    out.status = d.abandoned ? CandidateStatus::Abandoned : CandidateStatus::Scored;
-    out.score = d.cost;
-    return out;
-  }
+                                         Scalar abandon_above = std::numeric_limits<Scalar>::infinity()) const;
 
   /// Scores candidates [begin, end) (clamped to the candidate range) on this thread.
-  MatchSearchResult<Scalar> search(int begin, int end, Workspace& ws) const {
-    MatchSearchResult<Scalar> r;
-    if (status_ != MatchStatus::Ok) return r;
-    begin = std::max(begin, 0);
-    end = std::min(end, count_);
-    for (int i = begin; i < end; ++i) {
-      const Scalar threshold = params_.early_abandon ? r.second_score : std::numeric_limits<Scalar>::infinity();
-      const CandidateScore<Scalar> c = score_candidate(i, ws, threshold);
-      switch (c.status) {
-        case CandidateStatus::Scored:
-          ++r.evaluated;
-          add_scored_candidate(r, i, c.score);
-          break;
-        case CandidateStatus::Abandoned:
-          ++r.evaluated;
-          ++r.abandoned;
-          break;
-        case CandidateStatus::LeftMap:
-          ++r.skipped;
-          break;
-        case CandidateStatus::BadIndex:
-          break;
-      }
-    }
-    return r;
-  }
+  MatchSearchResult<Scalar> search(int begin, int end, Workspace& ws) const;
 
   /// Every candidate on this thread.
   MatchSearchResult<Scalar> search(Workspace& ws) const { return search(0, count_, ws); }
 
   /// Refines the search's best candidate (Gauss-Newton) and computes the fix's noise (Eqs. 23-29).
-  MatchResult<Scalar> finish(const MatchSearchResult<Scalar>& s, Workspace& ws) const {
-    using std::abs;
-    using std::max;
-    using std::sqrt;
-    MatchResult<Scalar> res;
-    res.status = status_;
-    res.candidate_count = count_;
-    res.translation_halfwidth_m = translation_halfwidth_m_;
-    res.rotation_halfwidth_rad = rotation_halfwidth_rad_;
-    res.candidates_evaluated = s.evaluated;
-    res.candidates_skipped = s.skipped;
-    res.candidates_abandoned = s.abandoned;
-    res.best_index = s.best_index;
-    res.best_score = s.best_score;
-    res.second_score = s.second_score;
-    if (status_ != MatchStatus::Ok) return res;
-    if (s.best_index < 0 || s.best_index >= count_) {
-      res.status = MatchStatus::NoValidCandidate;
-      return res;
-    }
-    res.t_last_s = t_last_s_;
-    XiVec xi = candidate_xi(s.best_index);
-    res.xi_grid = xi;
-    res.at_translation_edge = on_translation_edge(s.best_index);
-
-    // Points of the refinement: those whose value and gradient can be looked up at the start.
-    std::array<int, PointCapacity> used_points{};
-    int n_used = 0;
-    for (int j = 0; j < k_; ++j) {
-      Vec3 m;
-      Mat3Xi J;
-      if (reference_field_b(xi, j, &m, &J) == MapLookupStatus::Ok) used_points[static_cast<std::size_t>(n_used++)] = j;
-    }
-
-    Scalar cost = Scalar(0);
-    int n_res = 0;
-    XiMat JtJ;
-    XiVec g;
-    bool have_problem = n_used >= match::kMinUsablePoints &&
-                        gn_evaluate(xi, used_points.data(), n_used, ws, &cost, &JtJ, &g, &n_res);
-    if (have_problem) {
-      res.rms_before_uT = sqrt(cost / Scalar(n_res));
-      for (int it = 0; it < params_.gn_max_iterations; ++it) {
-        XiVec delta = XiVec::Zero();
-        if (params_.refine_scale) {
-          if (!solve_normal_equations<match::kXiDim>(JtJ, g, &delta)) break;
-        } else {
-          Vec3 d3;
-          if (!solve_normal_equations<3>(JtJ.template topLeftCorner<3, 3>(), g.template head<3>(), &d3)) break;
-          delta.template head<3>() = d3;
-        }
-        const XiVec xi_new = xi + delta;
-        if (!(abs(xi_new[match::kDs]) <= params_.max_scale_change)) break;
-        Scalar cost_new = Scalar(0);
-        int n_new = 0;
-        XiMat JtJ_new;
-        XiVec g_new;
-        if (!gn_evaluate(xi_new, used_points.data(), n_used, ws, &cost_new, &JtJ_new, &g_new, &n_new)) break;
-        if (!(cost_new <= cost)) break;
-        xi = xi_new;
-        cost = cost_new;
-        JtJ = JtJ_new;
-        g = g_new;
-        n_res = n_new;
-        ++res.gn_iterations;
-        if (delta.template head<2>().norm() < params_.gn_step_tol_m && abs(delta[match::kDtheta]) < params_.gn_step_tol_rad &&
-            abs(delta[match::kDs]) < params_.gn_step_tol_rad)
-          break;
-      }
-    }
-    res.xi = xi;
-    Mat2Xi A_last;
-    res.p_last_xy_m = candidate_position_xy_m(xi, k_ - 1, &A_last);
-    res.p_first_xy_m = candidate_position_xy_m(xi, 0);
-
-    // Noise (Eqs. 23-26).
-    XiMat HtH = XiMat::Zero();
-    int n_h = 0;
-    for (int u = 0; u < n_used; ++u) {
-      Mat3Xi Hj;
-      if (eq26_block(xi, used_points[static_cast<std::size_t>(u)], &Hj) != MapLookupStatus::Ok) continue;
-      HtH.noalias() += Hj.transpose() * Hj;
-      ++n_h;
-    }
-    res.residual_count = have_problem ? n_res : 0;
-    res.sigma0_raw_uT = have_problem ? sqrt(cost / Scalar(n_res)) : Scalar(0);
-    res.sigma0_uT = max(res.sigma0_raw_uT, params_.sigma0_floor_uT);
-    const Scalar var0 = res.sigma0_uT * res.sigma0_uT;
-    // Eq. 23 on the refined parameters: all four, or [dx, dy, dtheta] with ds known (variance 0).
-    bool observable = false;
-    res.information_eigenvalues.setZero();
-    res.P_xi.setZero();
-    if (params_.refine_scale) {
-      observable = xi_covariance<match::kXiDim>(HtH, n_h > 0 && have_problem, var0, &res.P_xi,
-                                                &res.information_eigenvalues);
-    } else {
-      Mat3 P3;
-      Vec3 l3;
-      observable = xi_covariance<3>(HtH.template topLeftCorner<3, 3>(), n_h > 0 && have_problem, var0, &P3, &l3);
-      res.P_xi.template topLeftCorner<3, 3>() = P3;
-      res.information_eigenvalues.template head<3>() = l3;
-    }
-    const int dim = params_.refine_scale ? match::kXiDim : 3;
-    const Scalar l_min = res.information_eigenvalues[0], l_max = res.information_eigenvalues[dim - 1];
-    res.condition_number = l_min > Scalar(0) ? l_max / l_min : std::numeric_limits<Scalar>::infinity();
-    res.R_xy_m2 = res.P_xi.template topLeftCorner<2, 2>();
-    res.R_last_xy_m2 = A_last * res.P_xi * A_last.transpose();
-    res.R_last_xy_m2 = (Scalar(0.5) * (res.R_last_xy_m2 + res.R_last_xy_m2.transpose())).eval();
-    res.status = observable ? MatchStatus::Ok : MatchStatus::NotObservable;
-    return res;
-  }
+  MatchResult<Scalar> finish(const MatchSearchResult<Scalar>& s, Workspace& ws) const;
 
   /// Eq. 23 for D refined parameters: P = V diag(c) V^T with H^T H = V diag(lambda) V^T (ascending)
   /// and c_i = var0 / lambda_i, or the unobservable variance where lambda_i < min_information.
   /// Returns whether every direction is observable (and `usable`).
   template <int D>
   bool xi_covariance(const Eigen::Matrix<Scalar, D, D>& HtH, bool usable, Scalar var0, Eigen::Matrix<Scalar, D, D>* P,
-                     Eigen::Matrix<Scalar, D, 1>* lambda) const {
-    using MatD = Eigen::Matrix<Scalar, D, D>;
-    lambda->setZero();
-    MatD V = MatD::Identity();
-    bool observable = false;
-    if (usable && HtH.allFinite()) {
-      const Eigen::SelfAdjointEigenSolver<MatD> es(HtH);
-      if (es.info() == Eigen::Success) {
-        *lambda = es.eigenvalues();
-        V = es.eigenvectors();
-        observable = (*lambda)[0] >= params_.min_information;
-      }
-    }
-    const Scalar unobservable = std::max(params_.unobservable_variance, var0 / params_.min_information);
-    Eigen::Matrix<Scalar, D, 1> c;
-    for (int i = 0; i < D; ++i) c[i] = (usable && (*lambda)[i] >= params_.min_information) ? var0 / (*lambda)[i] : unobservable;
-    *P = V * c.asDiagonal() * V.transpose();
-    *P = (Scalar(0.5) * (*P + P->transpose())).eval();
-    return observable;
-  }
+                     Eigen::Matrix<Scalar, D, 1>* lambda) const;
 
   /// search() over every candidate, then finish().
   MatchResult<Scalar> match(Workspace& ws) const {
@@ -680,70 +419,16 @@ class MagMatcher {
   /// JtJ = sum J_j^T J_j and g = sum J_j^T e_j (J_j = d d_ref,j / d xi, e_j the residual), and the
   /// number of residual vectors. Returns false if a point's value or gradient cannot be looked up.
   bool gn_evaluate(const XiVec& xi, const int* points, int n_points, Workspace& ws, Scalar* cost, XiMat* JtJ, XiVec* g,
-                   int* n_residuals) const {
-    const Mat3 R3 = rotation_about_up<Scalar>(xi[match::kDtheta]);
-    const Mat3 dR3t = dR3_dtheta(R3).transpose();
-    for (int u = 0; u < n_points; ++u) {
-      const int j = points[u];
-      const std::size_t su = static_cast<std::size_t>(u);
-      if (reference_field_b(R3, xi, j, &ws.ref_points[su], &ws.ref_jac[su], &dR3t) != MapLookupStatus::Ok) return false;
-      ws.obs_points[su] = m_obs_[static_cast<std::size_t>(j)];
-    }
-    const int n = differential(params_.differential, ws.obs_points.data(), n_points, ws.obs_seq.data());
-    differential(params_.differential, ws.ref_points.data(), n_points, ws.ref_seq.data());
-    differential(params_.differential, ws.ref_jac.data(), n_points, ws.seq_jac.data());
-    Scalar c = Scalar(0);
-    XiMat A = XiMat::Zero();
-    XiVec b = XiVec::Zero();
-    for (int i = 0; i < n; ++i) {
-      const std::size_t si = static_cast<std::size_t>(i);
-      const Vec3 e = ws.obs_seq[si] - ws.ref_seq[si];
-      const Mat3Xi& J = ws.seq_jac[si];
-      c += e.squaredNorm();
-      A.noalias() += J.transpose() * J;
-      b.noalias() += J.transpose() * e;
-    }
-    *cost = c;
-    *JtJ = A;
-    *g = b;
-    *n_residuals = n;
-    return true;
-  }
+                   int* n_residuals) const;
 
   /// Applies a differential mode to in[0..n-1] (Vec3 values or 3 x 4 Jacobians), writing out[];
   /// returns the output length (n - 1 for Successive, else n).
   template <class T>
-  static int differential(MagDifferentialMode mode, const T* in, int n, T* out) {
-    switch (mode) {
-      case MagDifferentialMode::Successive:
-        for (int i = 1; i < n; ++i) out[i - 1] = in[i] - in[i - 1];
-        return n > 0 ? n - 1 : 0;
-      case MagDifferentialMode::MeanRemoved: {
-        T mean = T::Zero();
-        for (int i = 0; i < n; ++i) mean += in[i];
-        if (n > 0) mean /= Scalar(n);
-        for (int i = 0; i < n; ++i) out[i] = in[i] - mean;
-        return n;
-      }
-      case MagDifferentialMode::None:
-        break;
-    }
-    for (int i = 0; i < n; ++i) out[i] = in[i];
-    return n;
-  }
+  static int differential(MagDifferentialMode mode, const T* in, int n, T* out);
 
  private:
   /// (1 + ds) R(dtheta) q + r0 + [dx, dy] and its Jacobian with respect to xi.
-  static Vec2 similarity(const XiVec& xi, const Vec2& q, const Vec2& r0, Mat2Xi* dr_dxi) {
-    const Mat3 R3 = rotation_about_up<Scalar>(xi[match::kDtheta]);
-    const Scalar k = Scalar(1) + xi[match::kDs];
-    if (dr_dxi != nullptr) {
-      dr_dxi->template leftCols<2>().setIdentity();
-      dr_dxi->col(match::kDtheta) = k * (dR2_dtheta(R3) * q);
-      dr_dxi->col(match::kDs) = R3.template topLeftCorner<2, 2>() * q;
-    }
-    return k * (R3.template topLeftCorner<2, 2>() * q) + r0 + xi.template head<2>();
-  }
+  static Vec2 similarity(const XiVec& xi, const Vec2& q, const Vec2& r0, Mat2Xi* dr_dxi);
   /// d R / d dtheta of the 2 x 2 rotation block, from R3 = rotation_about_up(dtheta).
   static Eigen::Matrix<Scalar, 2, 2> dR2_dtheta(const Mat3& R3) {
     const Scalar c = R3(0, 0), s = R3(1, 0);
@@ -758,49 +443,13 @@ class MagMatcher {
   }
 
   MapLookupStatus reference_field_b(const Mat3& R3, const XiVec& xi, int j, Vec3* m_ref_b_uT, Mat3Xi* dm_dxi,
-                                    const Mat3* dR3t_in) const {
-    const std::size_t sj = static_cast<std::size_t>(j);
-    const Vec2& q = q_[sj];
-    const Scalar k = Scalar(1) + xi[match::kDs];
-    const Vec2 Rq = R3.template topLeftCorner<2, 2>() * q;
-    const Vec2 r = k * Rq + r0_ + xi.template head<2>();
-    const Mat3 R3t = R3.transpose();
-    const Mat3& Cnb = C_n_b_[sj];
-    Vec3 B;
-    if (dm_dxi == nullptr) {
-      const MapLookupStatus s = map_.lookup(r, &B);
-      if (s == MapLookupStatus::Ok) *m_ref_b_uT = Cnb * (R3t * B);
-      return s;
-    }
-    Mat32 G;
-    const MapLookupStatus s = map_.lookup(r, &B, &G);
-    if (s != MapLookupStatus::Ok) return s;
-    const Mat3 dR3t = dR3t_in != nullptr ? *dR3t_in : Mat3(dR3_dtheta(R3).transpose());
-    const Vec2 dr_dtheta = k * (dR2_dtheta(R3) * q);  // Eq. 29, third column (scaled)
-    const Mat3 CR = Cnb * R3t;
-    *m_ref_b_uT = CR * B;
-    dm_dxi->template leftCols<2>() = CR * G;
-    dm_dxi->col(match::kDtheta) = Cnb * (dR3t * B) + CR * (G * dr_dtheta);
-    dm_dxi->col(match::kDs) = CR * (G * Rq);
-    return MapLookupStatus::Ok;
-  }
+                                    const Mat3* dR3t_in) const;
 
   /// Gauss-Newton step delta = JtJ^-1 g (D parameters) by eigen-decomposition; false if JtJ is
   /// (numerically) singular or the step is not finite.
   template <int D>
   static bool solve_normal_equations(const Eigen::Matrix<Scalar, D, D>& JtJ, const Eigen::Matrix<Scalar, D, 1>& g,
-                                     Eigen::Matrix<Scalar, D, 1>* delta) {
-    using VecD = Eigen::Matrix<Scalar, D, 1>;
-    if (!JtJ.allFinite() || !g.allFinite()) return false;
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix<Scalar, D, D>> es(JtJ);
-    if (es.info() != Eigen::Success) return false;
-    const VecD lambda = es.eigenvalues();
-    const Scalar tiny = Scalar(1e3) * std::numeric_limits<Scalar>::epsilon() * lambda[D - 1];
-    if (!(lambda[D - 1] > Scalar(0)) || !(lambda[0] > tiny)) return false;
-    const VecD v = es.eigenvectors().transpose() * g;
-    *delta = es.eigenvectors() * v.cwiseQuotient(lambda);
-    return delta->allFinite();
-  }
+                                     Eigen::Matrix<Scalar, D, 1>* delta);
 
   GridMapView<Scalar> map_{};
   MatchParams<Scalar> params_{};
@@ -832,5 +481,417 @@ class MagMatcher {
   int count_ = 0;
   std::array<Point, PointCapacity> staging_{};  ///< copy of a profile for the generic prepare()
 };
+
+// ---------------------------------------------------------------------------------------------
+// MagMatcher's working members, defined out of the class body: not implicitly inline, so that the
+// extern template declarations at the end of this header keep them out of every unit but one
+// (docs/architecture.md, "Build").
+
+template <class Scalar_, int PointCapacity>
+auto MagMatcher<Scalar_, PointCapacity>::prepare(const GridMapView<Scalar>& map, const Point* points, int count,
+                                                 const Mat2& P_xy_m2, Scalar heading_sigma_rad,
+                                                 const MatchParams<Scalar>& params) -> MatchStatus {
+  using std::ceil;
+  using std::floor;
+  using std::isfinite;
+  using std::sqrt;
+  map_ = map;
+  params_ = params;
+  k_ = 0;
+  count_ = 0;
+  status_ = MatchStatus::InvalidInput;
+  if (!params.is_valid() || (count > 0 && points == nullptr)) return status_;
+  if (count < params.min_points) return status_ = MatchStatus::ProfileTooShort;
+  const int first = count > PointCapacity ? count - PointCapacity : 0;
+  const int k = count - first;
+  for (int j = 0; j < k; ++j) {
+    const Point& pt = points[first + j];
+    if (!pt.p_xy_m.allFinite() || !pt.C_b_n.allFinite() || !pt.m_b_uT.allFinite()) return status_;
+  }
+  r0_ = points[first].p_xy_m;
+  for (int j = 0; j < k; ++j) {
+    const Point& pt = points[first + j];
+    q_[static_cast<std::size_t>(j)] = pt.p_xy_m - r0_;
+    C_n_b_[static_cast<std::size_t>(j)] = pt.C_b_n.transpose();
+    m_obs_[static_cast<std::size_t>(j)] = pt.m_b_uT;
+  }
+  t_last_s_ = points[count - 1].t_mid_s;
+  k_ = k;
+  n_obs_full_ = differential(params_.differential, m_obs_.data(), k_, obs_full_.data());
+  max_invalid_ = k_ - static_cast<int>(ceil(params_.min_valid_fraction * Scalar(k_) - Scalar(1e-6)));
+  if (max_invalid_ < 0) max_invalid_ = 0;
+  if (max_invalid_ > k_ - match::kMinUsablePoints) max_invalid_ = std::max(0, k_ - match::kMinUsablePoints);
+
+  // Translation half-width from the largest eigenvalue of the position covariance.
+  const Scalar a = P_xy_m2(0, 0), d = P_xy_m2(1, 1), b = Scalar(0.5) * (P_xy_m2(0, 1) + P_xy_m2(1, 0));
+  const Scalar half_diff = Scalar(0.5) * (a - d);
+  const Scalar lambda_max = Scalar(0.5) * (a + d) + sqrt(half_diff * half_diff + b * b);
+  Scalar hw_t = params_.max_halfwidth_m;
+  if (isfinite(lambda_max) && lambda_max >= Scalar(0)) hw_t = params_.k_sigma * sqrt(lambda_max);
+  hw_t = std::min(std::max(hw_t, params_.min_halfwidth_m), params_.max_halfwidth_m);
+  Scalar hw_r = params_.max_rotation_halfwidth_rad;
+  if (isfinite(heading_sigma_rad) && heading_sigma_rad >= Scalar(0)) hw_r = params_.k_sigma * heading_sigma_rad;
+  hw_r = std::min(std::max(hw_r, params_.min_rotation_halfwidth_rad), params_.max_rotation_halfwidth_rad);
+  translation_halfwidth_m_ = hw_t;
+  rotation_halfwidth_rad_ = hw_r;
+  // Steps that fit in the half-width (a ratio within 1e-4 of an integer counts as that integer).
+  const Scalar nt = floor(hw_t / params_.translation_step_m + Scalar(1e-4));
+  const Scalar nr = floor(hw_r / params_.rotation_step_rad + Scalar(1e-4));
+  if (!(nt < Scalar(1 << 14)) || !(nr < Scalar(1 << 14))) return status_;
+  nt_half_ = static_cast<int>(nt);
+  nr_half_ = static_cast<int>(nr);
+  n_t_ = 2 * nt_half_ + 1;
+  n_r_ = 2 * nr_half_ + 1;
+  const std::int64_t total = std::int64_t(n_t_) * n_t_ * n_r_;
+  if (total > kMaxCandidates) return status_;
+  count_ = static_cast<int>(total);
+  return status_ = MatchStatus::Ok;
+}
+
+template <class Scalar_, int PointCapacity>
+auto MagMatcher<Scalar_, PointCapacity>::eq26_block(const XiVec& xi, int j, Mat3Xi* H_j) const -> MapLookupStatus {
+  Mat2Xi dr_dxi;
+  const Vec2 r = candidate_position_xy_m(xi, j, &dr_dxi);
+  Vec3 B;
+  Mat32 G;
+  const MapLookupStatus s = map_.lookup(r, &B, &G);
+  if (s == MapLookupStatus::Ok) *H_j = G * dr_dxi;
+  return s;
+}
+
+template <class Scalar_, int PointCapacity>
+auto MagMatcher<Scalar_, PointCapacity>::score_candidate(int index, Workspace& ws,
+                                                         Scalar abandon_above) const -> CandidateScore<Scalar> {
+  using std::ceil;
+  CandidateScore<Scalar> out;
+  if (status_ != MatchStatus::Ok || index < 0 || index >= count_) return out;
+  const XiVec xi = candidate_xi(index);  // ds = 0
+  const Mat3 R3 = rotation_about_up<Scalar>(xi[match::kDtheta]);
+  const Mat3 R3t = R3.transpose();
+  const Eigen::Matrix<Scalar, 2, 2> R2 = R3.template topLeftCorner<2, 2>();
+  const Vec2 offset = r0_ + xi.template head<2>();
+  int used = 0, invalid = 0;
+  for (int j = 0; j < k_; ++j) {
+    const std::size_t sj = static_cast<std::size_t>(j);
+    const Vec2 r = R2 * q_[sj] + offset;
+    Vec3 B;
+    if (map_.lookup(r, &B) != MapLookupStatus::Ok) {
+      if (++invalid > max_invalid_) {
+        out.status = CandidateStatus::LeftMap;
+        return out;
+      }
+      continue;
+    }
+    ws.ref_points[static_cast<std::size_t>(used)] = C_n_b_[sj] * (R3t * B);
+    ws.used[static_cast<std::size_t>(used)] = j;
+    ++used;
+  }
+  if (used < match::kMinUsablePoints) {
+    out.status = CandidateStatus::LeftMap;
+    return out;
+  }
+  const Vec3* obs = obs_full_.data();
+  int n_obs = n_obs_full_;
+  if (invalid > 0) {  // the observed sequence of the points on the map only
+    for (int u = 0; u < used; ++u)
+      ws.obs_points[static_cast<std::size_t>(u)] = m_obs_[static_cast<std::size_t>(ws.used[static_cast<std::size_t>(u)])];
+    n_obs = differential(params_.differential, ws.obs_points.data(), used, ws.obs_seq.data());
+    obs = ws.obs_seq.data();
+  }
+  const int n_ref = differential(params_.differential, ws.ref_points.data(), used, ws.ref_seq.data());
+  const int band = static_cast<int>(ceil(params_.dtw_band_fraction * Scalar(n_ref)));
+  const DtwResult<Scalar> d = dtw(obs, n_obs, ws.ref_seq.data(), n_ref, band, ws.dtw, abandon_above);
+  out.status = d.abandoned ? CandidateStatus::Abandoned : CandidateStatus::Scored;
+  out.score = d.cost;
+  return out;
+}
+
+template <class Scalar_, int PointCapacity>
+auto MagMatcher<Scalar_, PointCapacity>::search(int begin, int end, Workspace& ws) const -> MatchSearchResult<Scalar> {
+  MatchSearchResult<Scalar> r;
+  if (status_ != MatchStatus::Ok) return r;
+  begin = std::max(begin, 0);
+  end = std::min(end, count_);
+  for (int i = begin; i < end; ++i) {
+    const Scalar threshold = params_.early_abandon ? r.second_score : std::numeric_limits<Scalar>::infinity();
+    const CandidateScore<Scalar> c = score_candidate(i, ws, threshold);
+    switch (c.status) {
+      case CandidateStatus::Scored:
+        ++r.evaluated;
+        add_scored_candidate(r, i, c.score);
+        break;
+      case CandidateStatus::Abandoned:
+        ++r.evaluated;
+        ++r.abandoned;
+        break;
+      case CandidateStatus::LeftMap:
+        ++r.skipped;
+        break;
+      case CandidateStatus::BadIndex:
+        break;
+    }
+  }
+  return r;
+}
+
+template <class Scalar_, int PointCapacity>
+auto MagMatcher<Scalar_, PointCapacity>::finish(const MatchSearchResult<Scalar>& s,
+                                                Workspace& ws) const -> MatchResult<Scalar> {
+  using std::abs;
+  using std::max;
+  using std::sqrt;
+  MatchResult<Scalar> res;
+  res.status = status_;
+  res.candidate_count = count_;
+  res.translation_halfwidth_m = translation_halfwidth_m_;
+  res.rotation_halfwidth_rad = rotation_halfwidth_rad_;
+  res.candidates_evaluated = s.evaluated;
+  res.candidates_skipped = s.skipped;
+  res.candidates_abandoned = s.abandoned;
+  res.best_index = s.best_index;
+  res.best_score = s.best_score;
+  res.second_score = s.second_score;
+  if (status_ != MatchStatus::Ok) return res;
+  if (s.best_index < 0 || s.best_index >= count_) {
+    res.status = MatchStatus::NoValidCandidate;
+    return res;
+  }
+  res.t_last_s = t_last_s_;
+  XiVec xi = candidate_xi(s.best_index);
+  res.xi_grid = xi;
+  res.at_translation_edge = on_translation_edge(s.best_index);
+
+  // Points of the refinement: those whose value and gradient can be looked up at the start.
+  std::array<int, PointCapacity> used_points{};
+  int n_used = 0;
+  for (int j = 0; j < k_; ++j) {
+    Vec3 m;
+    Mat3Xi J;
+    if (reference_field_b(xi, j, &m, &J) == MapLookupStatus::Ok) used_points[static_cast<std::size_t>(n_used++)] = j;
+  }
+
+  Scalar cost = Scalar(0);
+  int n_res = 0;
+  XiMat JtJ;
+  XiVec g;
+  bool have_problem = n_used >= match::kMinUsablePoints &&
+                      gn_evaluate(xi, used_points.data(), n_used, ws, &cost, &JtJ, &g, &n_res);
+  if (have_problem) {
+    res.rms_before_uT = sqrt(cost / Scalar(n_res));
+    for (int it = 0; it < params_.gn_max_iterations; ++it) {
+      XiVec delta = XiVec::Zero();
+      if (params_.refine_scale) {
+        if (!solve_normal_equations<match::kXiDim>(JtJ, g, &delta)) break;
+      } else {
+        Vec3 d3;
+        if (!solve_normal_equations<3>(JtJ.template topLeftCorner<3, 3>(), g.template head<3>(), &d3)) break;
+        delta.template head<3>() = d3;
+      }
+      const XiVec xi_new = xi + delta;
+      if (!(abs(xi_new[match::kDs]) <= params_.max_scale_change)) break;
+      Scalar cost_new = Scalar(0);
+      int n_new = 0;
+      XiMat JtJ_new;
+      XiVec g_new;
+      if (!gn_evaluate(xi_new, used_points.data(), n_used, ws, &cost_new, &JtJ_new, &g_new, &n_new)) break;
+      if (!(cost_new <= cost)) break;
+      xi = xi_new;
+      cost = cost_new;
+      JtJ = JtJ_new;
+      g = g_new;
+      n_res = n_new;
+      ++res.gn_iterations;
+      if (delta.template head<2>().norm() < params_.gn_step_tol_m && abs(delta[match::kDtheta]) < params_.gn_step_tol_rad &&
+          abs(delta[match::kDs]) < params_.gn_step_tol_rad)
+        break;
+    }
+  }
+  res.xi = xi;
+  Mat2Xi A_last;
+  res.p_last_xy_m = candidate_position_xy_m(xi, k_ - 1, &A_last);
+  res.p_first_xy_m = candidate_position_xy_m(xi, 0);
+
+  // Noise (Eqs. 23-26).
+  XiMat HtH = XiMat::Zero();
+  int n_h = 0;
+  for (int u = 0; u < n_used; ++u) {
+    Mat3Xi Hj;
+    if (eq26_block(xi, used_points[static_cast<std::size_t>(u)], &Hj) != MapLookupStatus::Ok) continue;
+    HtH.noalias() += Hj.transpose() * Hj;
+    ++n_h;
+  }
+  res.residual_count = have_problem ? n_res : 0;
+  res.sigma0_raw_uT = have_problem ? sqrt(cost / Scalar(n_res)) : Scalar(0);
+  res.sigma0_uT = max(res.sigma0_raw_uT, params_.sigma0_floor_uT);
+  const Scalar var0 = res.sigma0_uT * res.sigma0_uT;
+  // Eq. 23 on the refined parameters: all four, or [dx, dy, dtheta] with ds known (variance 0).
+  bool observable = false;
+  res.information_eigenvalues.setZero();
+  res.P_xi.setZero();
+  if (params_.refine_scale) {
+    observable = xi_covariance<match::kXiDim>(HtH, n_h > 0 && have_problem, var0, &res.P_xi,
+                                              &res.information_eigenvalues);
+  } else {
+    Mat3 P3;
+    Vec3 l3;
+    observable = xi_covariance<3>(HtH.template topLeftCorner<3, 3>(), n_h > 0 && have_problem, var0, &P3, &l3);
+    res.P_xi.template topLeftCorner<3, 3>() = P3;
+    res.information_eigenvalues.template head<3>() = l3;
+  }
+  const int dim = params_.refine_scale ? match::kXiDim : 3;
+  const Scalar l_min = res.information_eigenvalues[0], l_max = res.information_eigenvalues[dim - 1];
+  res.condition_number = l_min > Scalar(0) ? l_max / l_min : std::numeric_limits<Scalar>::infinity();
+  res.R_xy_m2 = res.P_xi.template topLeftCorner<2, 2>();
+  res.R_last_xy_m2 = A_last * res.P_xi * A_last.transpose();
+  res.R_last_xy_m2 = (Scalar(0.5) * (res.R_last_xy_m2 + res.R_last_xy_m2.transpose())).eval();
+  res.status = observable ? MatchStatus::Ok : MatchStatus::NotObservable;
+  return res;
+}
+
+template <class Scalar_, int PointCapacity>
+template <int D>
+bool MagMatcher<Scalar_, PointCapacity>::xi_covariance(const Eigen::Matrix<Scalar, D, D>& HtH, bool usable, Scalar var0,
+                                                       Eigen::Matrix<Scalar, D, D>* P,
+                                                       Eigen::Matrix<Scalar, D, 1>* lambda) const {
+  using MatD = Eigen::Matrix<Scalar, D, D>;
+  lambda->setZero();
+  MatD V = MatD::Identity();
+  bool observable = false;
+  if (usable && HtH.allFinite()) {
+    const Eigen::SelfAdjointEigenSolver<MatD> es(HtH);
+    if (es.info() == Eigen::Success) {
+      *lambda = es.eigenvalues();
+      V = es.eigenvectors();
+      observable = (*lambda)[0] >= params_.min_information;
+    }
+  }
+  const Scalar unobservable = std::max(params_.unobservable_variance, var0 / params_.min_information);
+  Eigen::Matrix<Scalar, D, 1> c;
+  for (int i = 0; i < D; ++i) c[i] = (usable && (*lambda)[i] >= params_.min_information) ? var0 / (*lambda)[i] : unobservable;
+  *P = V * c.asDiagonal() * V.transpose();
+  *P = (Scalar(0.5) * (*P + P->transpose())).eval();
+  return observable;
+}
+
+template <class Scalar_, int PointCapacity>
+bool MagMatcher<Scalar_, PointCapacity>::gn_evaluate(const XiVec& xi, const int* points, int n_points, Workspace& ws,
+                                                     Scalar* cost, XiMat* JtJ, XiVec* g, int* n_residuals) const {
+  const Mat3 R3 = rotation_about_up<Scalar>(xi[match::kDtheta]);
+  const Mat3 dR3t = dR3_dtheta(R3).transpose();
+  for (int u = 0; u < n_points; ++u) {
+    const int j = points[u];
+    const std::size_t su = static_cast<std::size_t>(u);
+    if (reference_field_b(R3, xi, j, &ws.ref_points[su], &ws.ref_jac[su], &dR3t) != MapLookupStatus::Ok) return false;
+    ws.obs_points[su] = m_obs_[static_cast<std::size_t>(j)];
+  }
+  const int n = differential(params_.differential, ws.obs_points.data(), n_points, ws.obs_seq.data());
+  differential(params_.differential, ws.ref_points.data(), n_points, ws.ref_seq.data());
+  differential(params_.differential, ws.ref_jac.data(), n_points, ws.seq_jac.data());
+  Scalar c = Scalar(0);
+  XiMat A = XiMat::Zero();
+  XiVec b = XiVec::Zero();
+  for (int i = 0; i < n; ++i) {
+    const std::size_t si = static_cast<std::size_t>(i);
+    const Vec3 e = ws.obs_seq[si] - ws.ref_seq[si];
+    const Mat3Xi& J = ws.seq_jac[si];
+    c += e.squaredNorm();
+    A.noalias() += J.transpose() * J;
+    b.noalias() += J.transpose() * e;
+  }
+  *cost = c;
+  *JtJ = A;
+  *g = b;
+  *n_residuals = n;
+  return true;
+}
+
+template <class Scalar_, int PointCapacity>
+template <class T>
+int MagMatcher<Scalar_, PointCapacity>::differential(MagDifferentialMode mode, const T* in, int n, T* out) {
+  switch (mode) {
+    case MagDifferentialMode::Successive:
+      for (int i = 1; i < n; ++i) out[i - 1] = in[i] - in[i - 1];
+      return n > 0 ? n - 1 : 0;
+    case MagDifferentialMode::MeanRemoved: {
+      T mean = T::Zero();
+      for (int i = 0; i < n; ++i) mean += in[i];
+      if (n > 0) mean /= Scalar(n);
+      for (int i = 0; i < n; ++i) out[i] = in[i] - mean;
+      return n;
+    }
+    case MagDifferentialMode::None:
+      break;
+  }
+  for (int i = 0; i < n; ++i) out[i] = in[i];
+  return n;
+}
+
+template <class Scalar_, int PointCapacity>
+auto MagMatcher<Scalar_, PointCapacity>::similarity(const XiVec& xi, const Vec2& q, const Vec2& r0,
+                                                    Mat2Xi* dr_dxi) -> Vec2 {
+  const Mat3 R3 = rotation_about_up<Scalar>(xi[match::kDtheta]);
+  const Scalar k = Scalar(1) + xi[match::kDs];
+  if (dr_dxi != nullptr) {
+    dr_dxi->template leftCols<2>().setIdentity();
+    dr_dxi->col(match::kDtheta) = k * (dR2_dtheta(R3) * q);
+    dr_dxi->col(match::kDs) = R3.template topLeftCorner<2, 2>() * q;
+  }
+  return k * (R3.template topLeftCorner<2, 2>() * q) + r0 + xi.template head<2>();
+}
+
+template <class Scalar_, int PointCapacity>
+auto MagMatcher<Scalar_, PointCapacity>::reference_field_b(const Mat3& R3, const XiVec& xi, int j, Vec3* m_ref_b_uT,
+                                                           Mat3Xi* dm_dxi,
+                                                           const Mat3* dR3t_in) const -> MapLookupStatus {
+  const std::size_t sj = static_cast<std::size_t>(j);
+  const Vec2& q = q_[sj];
+  const Scalar k = Scalar(1) + xi[match::kDs];
+  const Vec2 Rq = R3.template topLeftCorner<2, 2>() * q;
+  const Vec2 r = k * Rq + r0_ + xi.template head<2>();
+  const Mat3 R3t = R3.transpose();
+  const Mat3& Cnb = C_n_b_[sj];
+  Vec3 B;
+  if (dm_dxi == nullptr) {
+    const MapLookupStatus s = map_.lookup(r, &B);
+    if (s == MapLookupStatus::Ok) *m_ref_b_uT = Cnb * (R3t * B);
+    return s;
+  }
+  Mat32 G;
+  const MapLookupStatus s = map_.lookup(r, &B, &G);
+  if (s != MapLookupStatus::Ok) return s;
+  const Mat3 dR3t = dR3t_in != nullptr ? *dR3t_in : Mat3(dR3_dtheta(R3).transpose());
+  const Vec2 dr_dtheta = k * (dR2_dtheta(R3) * q);  // Eq. 29, third column (scaled)
+  const Mat3 CR = Cnb * R3t;
+  *m_ref_b_uT = CR * B;
+  dm_dxi->template leftCols<2>() = CR * G;
+  dm_dxi->col(match::kDtheta) = Cnb * (dR3t * B) + CR * (G * dr_dtheta);
+  dm_dxi->col(match::kDs) = CR * (G * Rq);
+  return MapLookupStatus::Ok;
+}
+
+template <class Scalar_, int PointCapacity>
+template <int D>
+bool MagMatcher<Scalar_, PointCapacity>::solve_normal_equations(
+    const Eigen::Matrix<Scalar, D, D>& JtJ, const Eigen::Matrix<Scalar, D, 1>& g, Eigen::Matrix<Scalar, D, 1>* delta) {
+  using VecD = Eigen::Matrix<Scalar, D, 1>;
+  if (!JtJ.allFinite() || !g.allFinite()) return false;
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<Scalar, D, D>> es(JtJ);
+  if (es.info() != Eigen::Success) return false;
+  const VecD lambda = es.eigenvalues();
+  const Scalar tiny = Scalar(1e3) * std::numeric_limits<Scalar>::epsilon() * lambda[D - 1];
+  if (!(lambda[D - 1] > Scalar(0)) || !(lambda[0] > tiny)) return false;
+  const VecD v = es.eigenvectors().transpose() * g;
+  *delta = es.eigenvectors() * v.cwiseQuotient(lambda);
+  return delta->allFinite();
+}
+
+// With MFM_EXTERN_TEMPLATES defined (this project's own build), the float and double instances
+// are compiled once, in the units of src/instances/ and tests/core/instances_*.cpp, and not in every
+// unit that uses them (docs/architecture.md, "Build"). Without it (an SDK including the headers)
+// they are instantiated where used, as usual.
+#ifdef MFM_EXTERN_TEMPLATES
+extern template class MagMatcher<float>;
+extern template class MagMatcher<double>;
+#endif
 
 }  // namespace mfm

@@ -222,19 +222,7 @@ class Pdr {
   /// nis_gate > 0 rejects a fix inconsistent with the prediction (chi-square, 2 dof: 13.82 at
   /// 99.9 %). Before alignment nothing is done (InvalidInput).
   EskfUpdateResult<Scalar> apply_position_fix(const Vec2<Scalar>& r_xy_m, const Eigen::Matrix<Scalar, 2, 2>& R_xy_m2,
-                                              Scalar nis_gate = Scalar(0)) {
-    EskfUpdateResult<Scalar> r;
-    if (!aligned_) return r;
-    EskfObservation<Scalar, 2> obs;
-    if ((r.status = position_observation(f_.nominal, r_xy_m, R_xy_m2, &obs)) != EskfStatus::Ok) return r;
-    const Correction c = begin_correction();
-    r = eskf_update(f_, obs, nis_gate);
-    if (r.status == EskfStatus::Ok) {
-      eskf_inject(f_);
-      end_correction(c);
-    }
-    return r;
-  }
+                                              Scalar nis_gate = Scalar(0));
 
   /// A pose fix from the matching: position r_xy [m] and device heading psi [rad] with their joint
   /// 3 x 3 covariance R_pose (eskf.hpp pose_observation()), in one full update. nis_gate > 0 gates
@@ -246,147 +234,20 @@ class Pdr {
   /// (InvalidInput).
   EskfUpdateResult<Scalar> apply_pose_fix(const Vec2<Scalar>& r_xy_m, Scalar psi_rad, const Mat3<Scalar>& R_pose,
                                           Scalar nis_gate = Scalar(0), Scalar pose_nis_gate = Scalar(0),
-                                          Scalar* pose_nis = nullptr) {
-    EskfUpdateResult<Scalar> r;
-    if (!aligned_) return r;
-    EskfObservation<Scalar, 3> obs;
-    if ((r.status = pose_observation(f_.nominal, r_xy_m, psi_rad, R_pose, &obs)) != EskfStatus::Ok) return r;
-    EskfObservation<Scalar, 2> pos;
-    pos.dz = obs.dz.template head<2>();
-    pos.H = obs.H.template topRows<2>();
-    pos.R = R_pose.template topLeftCorner<2, 2>();
-    Scalar nis_position = Scalar(0), nis_pose = Scalar(0);
-    if ((r.status = eskf_nis(f_, pos, &nis_position)) != EskfStatus::Ok) return r;
-    if ((r.status = eskf_nis(f_, obs, &nis_pose)) != EskfStatus::Ok) return r;
-    r.nis = nis_position;
-    if (pose_nis) *pose_nis = nis_pose;
-    if ((nis_gate > Scalar(0) && !(nis_position <= nis_gate)) || (pose_nis_gate > Scalar(0) && !(nis_pose <= pose_nis_gate))) {
-      ++f_.updates_rejected;
-      r.status = EskfStatus::Rejected;
-      return r;
-    }
-    const Correction c = begin_correction();
-    r.status = eskf_update(f_, obs).status;
-    if (r.status == EskfStatus::Ok) {
-      eskf_inject(f_);
-      end_correction(c);
-    }
-    return r;
-  }
+                                          Scalar* pose_nis = nullptr);
 
   /// Turns the state about the vertical so that the device heading becomes `heading_rad`, with
   /// standard deviation sigma_rad about the vertical (uncorrelated with the rest). Velocity and
   /// attitude (and their covariance) turn with it; position stays. Returns false if the current
   /// heading is undefined (nothing changed). Before alignment it sets the start heading.
-  bool set_heading(Scalar heading_rad, Scalar sigma_rad) {
-    using namespace eskf;
-    if (!aligned_) {
-      start_heading_ = heading_rad;
-      start_heading_sigma_ = sigma_rad;
-      return true;
-    }
-    Scalar psi0 = Scalar(0);
-    if (!device_heading<Scalar>(f_.nominal.ins.C_b_n, &psi0)) return false;
-    const Mat3<Scalar> R = rotation_about_up(wrap_pi(heading_rad - psi0));
-    f_.nominal.ins.C_b_n = (R * f_.nominal.ins.C_b_n).eval();
-    f_.nominal.ins.v_n_mps = (R * f_.nominal.ins.v_n_mps).eval();
-    ErrorMat<Scalar> T = ErrorMat<Scalar>::Identity();
-    T.template block<3, 3>(kVel, kVel) = R;
-    T.template block<3, 3>(kAtt, kAtt) = R;
-    f_.P = (T * f_.P * T.transpose()).eval();
-    reset_states(kAtt + 2, 1, sigma_rad);
-    C_n_odo_ = (C_n_odo_ * rotation_about_up(-wrap_pi(heading_rad - psi0))).eval();
-    return true;
-  }
+  bool set_heading(Scalar heading_rad, Scalar sigma_rad);
 
   /// One magnetometer sample (body frame, any unit; a constant bias is harmless while the phone
   /// barely turns), in time order with the IMU epochs: used only for the gyro bias at rest.
   void push_magnetometer(double t_s, const Vec3<Scalar>& m_b) { rest_bias_.push_magnetometer(t_s, m_b); }
 
   /// One IMU epoch (raw samples, body frame), in time order.
-  PdrEpochResult<Scalar> push(const ImuEpoch<Scalar>& e) {
-    using std::isfinite;
-    PdrEpochResult<Scalar> r;
-    if (!isfinite(e.t_s) || !e.w_b_radps.allFinite() || !e.f_b_mps2.allFinite() ||
-        (have_prev_ && !(e.t_s > prev_.t_s))) {
-      ++counters_.invalid;
-      return r;  // InvalidInput
-    }
-    if (have_prev_ && e.t_s - prev_.t_s > double(p_.max_gap_s)) {
-      handle_gap(e.t_s - prev_.t_s);
-      prev_ = e;
-      r.status = PdrStatus::Gap;
-      r.motion = aligned_ ? PdrMotion::Moving : PdrMotion::Aligning;
-      return r;
-    }
-    const bool still = still_.push(e.t_s, e.f_b_mps2, e.w_b_radps);
-    const StepEvent<Scalar> step = steps_.push(e.t_s, e.f_b_mps2);
-    if (!aligned_) {
-      r.status = PdrStatus::Aligning;
-      align_step(e, still);
-      prev_ = e;
-      have_prev_ = true;
-      return r;
-    }
-    const Scalar dt = Scalar(e.t_s - prev_.t_s);
-    eskf_predict(f_, prev_.w_b_radps, prev_.f_b_mps2, e.w_b_radps, e.f_b_mps2, dt, p_.noise);
-    const Vec3<Scalar> w_mean_b = Scalar(0.5) * (prev_.w_b_radps + e.w_b_radps);
-    prev_ = e;
-    ++counters_.epochs;
-    r.status = PdrStatus::Ok;
-
-    if (step.step && still_.gyro_rms_radps() > p_.walking_gyro_rms_max_radps) {
-      ++counters_.handled_steps;  // the phone is being handled, not carried by a walker
-    } else if (step.step) {
-      ++counters_.steps;
-      r.step = true;
-      last_step_t_ = step.t_s;
-      have_step_ = true;
-      have_speed_ = p_.step_length.is_walking_interval(step.interval_s);
-      if (have_speed_) {
-        step_T_ = step.interval_s;
-        step_L_ = p_.step_length.length_m(step.interval_s);
-      }
-    }
-    if (p_.rest_gyro_bias) {
-      RestGyroBiasObservation<Scalar> rb;
-      // The hand need only be quiet (the specific force steady), not still by the gyro too: a
-      // gyro with a large bias reads above the still detector's rate bound however still it is.
-      const bool quiet = still_.acc_sd_mps2() < p_.still.acc_sd_max_mps2;
-      if (rest_bias_.push(e.t_s, dt, w_mean_b, e.f_b_mps2, quiet, &rb)) rest_bias_update(rb);
-    }
-    if (provisional_alignment_) {
-      using std::exp;
-      if (!still) still_f_mean_ = e.f_b_mps2;  // the mean of the current still period only
-      else still_f_mean_ += (Scalar(1) - exp(-dt / p_.align_still_s)) * (e.f_b_mps2 - still_f_mean_);
-      if (still && e.t_s - still_.still_since_s() >= double(p_.align_still_s)) realign();
-    }
-    if (still) {
-      r.motion = PdrMotion::Still;
-      if (e.t_s - last_still_update_t_ >= double(p_.still_update_interval_s)) {
-        still_updates(e);
-        last_still_update_t_ = e.t_s;
-      }
-    } else if (have_step_ && e.t_s - last_step_t_ <= double(p_.walking_timeout_s)) {
-      r.motion = PdrMotion::Walking;
-      if (r.step) pseudo_velocity_update(&r);  // at the steps only, as the paper's step-rate PDR
-    } else {
-      r.motion = PdrMotion::Moving;
-      if (e.t_s - last_moving_update_t_ >= double(p_.moving_update_interval_s)) {
-        EskfObservation<Scalar, 3> obs;
-        if (zero_velocity_observation(f_.nominal, p_.moving_velocity_sigma_mps, &obs) == EskfStatus::Ok &&
-            eskf_update(f_, obs, Scalar(0), walking_consider()).status == EskfStatus::Ok) {
-          eskf_inject(f_);
-          ++counters_.moving_updates;
-        }
-        last_moving_update_t_ = e.t_s;
-      }
-    }
-    const Vec2<Scalar> p_xy = f_.nominal.ins.p_n_m.template head<2>();
-    odo_xy_m_ += C_n_odo_.template topLeftCorner<2, 2>() * (p_xy - odo_last_xy_m_);
-    odo_last_xy_m_ = p_xy;
-    return r;
-  }
+  PdrEpochResult<Scalar> push(const ImuEpoch<Scalar>& e);
 
  private:
   /// The heading before an external correction (end_correction() removes what it turned).
@@ -434,48 +295,7 @@ class Pdr {
     return m;
   }
 
-  void align_step(const ImuEpoch<Scalar>& e, bool still) {
-    using std::exp;
-    if (!have_align_) {
-      align_t0_ = e.t_s;
-      f_mean_ = e.f_b_mps2;
-      w_mean_ = e.w_b_radps;
-      have_align_ = true;
-    } else {
-      const Scalar k = Scalar(1) - exp(-Scalar(e.t_s - prev_.t_s) / p_.align_still_s);
-      f_mean_ += k * (e.f_b_mps2 - f_mean_);
-      w_mean_ += k * (e.w_b_radps - w_mean_);
-    }
-    const bool settled = still && e.t_s - still_.still_since_s() >= double(p_.align_still_s);
-    if (!settled && e.t_s - align_t0_ < double(p_.align_timeout_s)) return;
-    Mat3<Scalar> C;
-    if (!align_at_rest<Scalar>(f_mean_, start_heading_, &C)) {
-      align_t0_ = e.t_s;  // e.g. screen facing down: align on a later sample
-      return;
-    }
-    using namespace eskf;
-    f_.nominal = EskfNominal<Scalar>();
-    f_.nominal.ins.p_n_m = start_p_;
-    f_.nominal.ins.C_b_n = C;
-    // At rest (not merely in a still hand) the mean rate is the gyro bias; otherwise start from 0.
-    if (settled && still_.gyro_rms_radps() <= p_.zero_rate_gyro_rms_max_radps) f_.nominal.b_g = w_mean_;
-    f_.dx.setZero();
-    f_.P.setZero();
-    const auto set_block = [this](int off, int n, Scalar sigma) {
-      for (int i = off; i < off + n; ++i) f_.P(i, i) = sigma * sigma;
-    };
-    set_block(kPos, 3, p_.init_position_sigma_m);
-    set_block(kVel, 3, p_.init_velocity_sigma_mps);
-    set_block(kAtt, 2, settled ? p_.init_tilt_sigma_rad : p_.init_tilt_sigma_moving_rad);
-    set_block(kAtt + 2, 1, start_heading_sigma_);
-    set_block(kBg, 3, p_.init_gyro_bias_sigma_radps);
-    set_block(kBa, 3, p_.init_accel_bias_sigma_mps2);
-    set_block(kScale, 1, p_.init_scale_sigma);
-    aligned_ = true;
-    provisional_alignment_ = !settled;
-    still_f_mean_ = f_mean_;
-    last_still_update_t_ = last_moving_update_t_ = e.t_s;
-  }
+  void align_step(const ImuEpoch<Scalar>& e, bool still);
 
   /// The gyro bias seen at rest (rest_gyro_bias.hpp): w_meas = b_g + noise, as the zero-rate update.
   void rest_bias_update(const RestGyroBiasObservation<Scalar>& o) {
@@ -486,95 +306,21 @@ class Pdr {
 
   /// The gyro measures its bias, b_meas = b_g + noise of covariance R: h(x) = b_g,
   /// dz = b_g_est - b_meas, H = d(b_g_est)/d(dbg) = +I (dx = estimate - truth). Ungated.
-  bool gyro_bias_update(const Vec3<Scalar>& b_meas_radps, const Mat3<Scalar>& R_radps2) {
-    using namespace eskf;
-    EskfObservation<Scalar, 3> zr;
-    zr.dz = f_.nominal.b_g - b_meas_radps;
-    zr.H.setZero();
-    zr.H.template block<3, 3>(0, kBg).setIdentity();
-    zr.R = R_radps2;
-    if (eskf_update(f_, zr, Scalar(0), self_consider()).status != EskfStatus::Ok) return false;
-    eskf_inject(f_);
-    return true;
-  }
+  bool gyro_bias_update(const Vec3<Scalar>& b_meas_radps, const Mat3<Scalar>& R_radps2);
 
   /// Redoes an alignment made on the timeout once the phone has been still for align_still_s:
   /// roll and pitch from the mean specific force of the still period, the heading kept, the tilt
   /// uncertainty that of an alignment at rest (the timeout's tilt may be off by tens of degrees,
   /// far outside what the levelling update's linearisation can mend).
-  void realign() {
-    using namespace eskf;
-    provisional_alignment_ = false;
-    Scalar psi = Scalar(0);
-    Mat3<Scalar> C;
-    if (!device_heading<Scalar>(f_.nominal.ins.C_b_n, &psi) || !align_at_rest<Scalar>(still_f_mean_, psi, &C)) return;
-    f_.nominal.ins.C_b_n = C;
-    f_.nominal.ins.v_n_mps.setZero();
-    reset_states(kAtt, 2, p_.init_tilt_sigma_rad);
-    reset_states(kVel, 3, p_.zero_velocity_sigma_mps);
-    ++counters_.realignments;
-  }
+  void realign();
 
-  void still_updates(const ImuEpoch<Scalar>& e) {
-    using namespace eskf;
-    EskfObservation<Scalar, 3> zv;
-    if (zero_velocity_observation(f_.nominal, p_.zero_velocity_sigma_mps, &zv) == EskfStatus::Ok &&
-        eskf_update(f_, zv, Scalar(0), self_consider()).status == EskfStatus::Ok) {
-      eskf_inject(f_);
-      ++counters_.still_updates;
-    }
-    // Levelling: the accelerometer of a still phone reads the reaction to gravity.
-    EskfObservation<Scalar, 3> lev;
-    if (gravity_observation(f_.nominal, e.f_b_mps2, p_.gravity_sigma_mps2, &lev) == EskfStatus::Ok &&
-        eskf_update(f_, lev, Scalar(0), self_consider()).status == EskfStatus::Ok)
-      eskf_inject(f_);
-    if (still_.gyro_rms_radps() > p_.zero_rate_gyro_rms_max_radps) return;
-    // Zero angular rate: the true rate is 0, so the gyro reads its bias.
-    gyro_bias_update(e.w_b_radps, Mat3<Scalar>::Identity() * (p_.zero_rate_sigma_radps * p_.zero_rate_sigma_radps));
-  }
+  void still_updates(const ImuEpoch<Scalar>& e);
 
   /// Pseudo-velocity (Eqs. 15-16) with the speed of the latest walking step, or only its lateral
   /// and vertical rows when no step interval of this walk has been one of continuous walking yet.
-  void pseudo_velocity_update(PdrEpochResult<Scalar>* r) {
-    EskfObservation<Scalar, 3> obs;
-    const Scalar L = have_speed_ ? step_L_ : Scalar(0);
-    const Scalar T = have_speed_ ? step_T_ : Scalar(1);
-    if (pseudo_velocity_observation(f_.nominal, L, T, p_.pseudo_velocity_sigma_mps, &obs) != EskfStatus::Ok) return;
-    const unsigned consider = walking_consider();
-    if (have_speed_) {
-      if (eskf_update(f_, obs, Scalar(0), consider).status != EskfStatus::Ok) return;
-      if (r->step) {
-        r->forward_update = true;
-        r->step_length_m = L;
-        ++counters_.forward_updates;
-      }
-    } else {
-      EskfObservation<Scalar, 2> lv;
-      lv.dz = obs.dz.template tail<2>();
-      lv.H = obs.H.template bottomRows<2>();
-      lv.R = obs.R.template bottomRightCorner<2, 2>();
-      if (eskf_update(f_, lv, Scalar(0), consider).status != EskfStatus::Ok) return;
-    }
-    eskf_inject(f_);
-  }
+  void pseudo_velocity_update(PdrEpochResult<Scalar>* r);
 
-  void handle_gap(double dt_s) {
-    using namespace eskf;
-    ++counters_.gaps;
-    counters_.gap_time_s += dt_s;
-    const Scalar dt = Scalar(dt_s);
-    steps_.reset();
-    still_.reset();
-    rest_bias_.reset();
-    have_step_ = have_speed_ = false;
-    if (!aligned_) return;
-    const Scalar dv = p_.gap_velocity_sigma_mps, dp = dt * p_.gap_velocity_sigma_mps, da = dt * p_.gap_rate_sigma_radps;
-    for (int i = 0; i < 3; ++i) {
-      f_.P(kPos + i, kPos + i) += dp * dp;
-      f_.P(kVel + i, kVel + i) += dv * dv;
-      f_.P(kAtt + i, kAtt + i) += da * da;
-    }
-  }
+  void handle_gap(double dt_s);
 
   PdrParams<Scalar> p_;
   StillDetector<Scalar> still_;
@@ -603,7 +349,307 @@ class Pdr {
   Vec2<Scalar> odo_last_xy_m_ = Vec2<Scalar>::Zero();  ///< filter position after the last epoch or correction
   Mat3<Scalar> C_n_odo_ = Mat3<Scalar>::Identity();   ///< filter frame to odometry frame
 };
+
+// ---------------------------------------------------------------------------------------------
+// Pdr's working members, defined out of the class body: not implicitly inline, so that the
+// extern template declarations at the end of this header keep them out of every unit but one
+// (docs/architecture.md, "Build").
+
+template <class Scalar_>
+auto Pdr<Scalar_>::apply_position_fix(const Vec2<Scalar>& r_xy_m, const Eigen::Matrix<Scalar, 2, 2>& R_xy_m2,
+                                      Scalar nis_gate) -> EskfUpdateResult<Scalar> {
+  EskfUpdateResult<Scalar> r;
+  if (!aligned_) return r;
+  EskfObservation<Scalar, 2> obs;
+  if ((r.status = position_observation(f_.nominal, r_xy_m, R_xy_m2, &obs)) != EskfStatus::Ok) return r;
+  const Correction c = begin_correction();
+  r = eskf_update(f_, obs, nis_gate);
+  if (r.status == EskfStatus::Ok) {
+    eskf_inject(f_);
+    end_correction(c);
+  }
+  return r;
+}
+
+template <class Scalar_>
+auto Pdr<Scalar_>::apply_pose_fix(const Vec2<Scalar>& r_xy_m, Scalar psi_rad, const Mat3<Scalar>& R_pose,
+                                  Scalar nis_gate, Scalar pose_nis_gate, Scalar* pose_nis) -> EskfUpdateResult<Scalar> {
+  EskfUpdateResult<Scalar> r;
+  if (!aligned_) return r;
+  EskfObservation<Scalar, 3> obs;
+  if ((r.status = pose_observation(f_.nominal, r_xy_m, psi_rad, R_pose, &obs)) != EskfStatus::Ok) return r;
+  EskfObservation<Scalar, 2> pos;
+  pos.dz = obs.dz.template head<2>();
+  pos.H = obs.H.template topRows<2>();
+  pos.R = R_pose.template topLeftCorner<2, 2>();
+  Scalar nis_position = Scalar(0), nis_pose = Scalar(0);
+  if ((r.status = eskf_nis(f_, pos, &nis_position)) != EskfStatus::Ok) return r;
+  if ((r.status = eskf_nis(f_, obs, &nis_pose)) != EskfStatus::Ok) return r;
+  r.nis = nis_position;
+  if (pose_nis) *pose_nis = nis_pose;
+  if ((nis_gate > Scalar(0) && !(nis_position <= nis_gate)) || (pose_nis_gate > Scalar(0) && !(nis_pose <= pose_nis_gate))) {
+    ++f_.updates_rejected;
+    r.status = EskfStatus::Rejected;
+    return r;
+  }
+  const Correction c = begin_correction();
+  r.status = eskf_update(f_, obs).status;
+  if (r.status == EskfStatus::Ok) {
+    eskf_inject(f_);
+    end_correction(c);
+  }
+  return r;
+}
+
+template <class Scalar_>
+bool Pdr<Scalar_>::set_heading(Scalar heading_rad, Scalar sigma_rad) {
+  using namespace eskf;
+  if (!aligned_) {
+    start_heading_ = heading_rad;
+    start_heading_sigma_ = sigma_rad;
+    return true;
+  }
+  Scalar psi0 = Scalar(0);
+  if (!device_heading<Scalar>(f_.nominal.ins.C_b_n, &psi0)) return false;
+  const Mat3<Scalar> R = rotation_about_up(wrap_pi(heading_rad - psi0));
+  f_.nominal.ins.C_b_n = (R * f_.nominal.ins.C_b_n).eval();
+  f_.nominal.ins.v_n_mps = (R * f_.nominal.ins.v_n_mps).eval();
+  ErrorMat<Scalar> T = ErrorMat<Scalar>::Identity();
+  T.template block<3, 3>(kVel, kVel) = R;
+  T.template block<3, 3>(kAtt, kAtt) = R;
+  f_.P = mul(mul(T, f_.P), T.transpose());
+  reset_states(kAtt + 2, 1, sigma_rad);
+  C_n_odo_ = (C_n_odo_ * rotation_about_up(-wrap_pi(heading_rad - psi0))).eval();
+  return true;
+}
+
+template <class Scalar_>
+auto Pdr<Scalar_>::push(const ImuEpoch<Scalar>& e) -> PdrEpochResult<Scalar> {
+  using std::isfinite;
+  PdrEpochResult<Scalar> r;
+  if (!isfinite(e.t_s) || !e.w_b_radps.allFinite() || !e.f_b_mps2.allFinite() ||
+      (have_prev_ && !(e.t_s > prev_.t_s))) {
+    ++counters_.invalid;
+    return r;  // InvalidInput
+  }
+  if (have_prev_ && e.t_s - prev_.t_s > double(p_.max_gap_s)) {
+    handle_gap(e.t_s - prev_.t_s);
+    prev_ = e;
+    r.status = PdrStatus::Gap;
+    r.motion = aligned_ ? PdrMotion::Moving : PdrMotion::Aligning;
+    return r;
+  }
+  const bool still = still_.push(e.t_s, e.f_b_mps2, e.w_b_radps);
+  const StepEvent<Scalar> step = steps_.push(e.t_s, e.f_b_mps2);
+  if (!aligned_) {
+    r.status = PdrStatus::Aligning;
+    align_step(e, still);
+    prev_ = e;
+    have_prev_ = true;
+    return r;
+  }
+  const Scalar dt = Scalar(e.t_s - prev_.t_s);
+  eskf_predict(f_, prev_.w_b_radps, prev_.f_b_mps2, e.w_b_radps, e.f_b_mps2, dt, p_.noise);
+  const Vec3<Scalar> w_mean_b = Scalar(0.5) * (prev_.w_b_radps + e.w_b_radps);
+  prev_ = e;
+  ++counters_.epochs;
+  r.status = PdrStatus::Ok;
+
+  if (step.step && still_.gyro_rms_radps() > p_.walking_gyro_rms_max_radps) {
+    ++counters_.handled_steps;  // the phone is being handled, not carried by a walker
+  } else if (step.step) {
+    ++counters_.steps;
+    r.step = true;
+    last_step_t_ = step.t_s;
+    have_step_ = true;
+    have_speed_ = p_.step_length.is_walking_interval(step.interval_s);
+    if (have_speed_) {
+      step_T_ = step.interval_s;
+      step_L_ = p_.step_length.length_m(step.interval_s);
+    }
+  }
+  if (p_.rest_gyro_bias) {
+    RestGyroBiasObservation<Scalar> rb;
+    // The hand need only be quiet (the specific force steady), not still by the gyro too: a
+    // gyro with a large bias reads above the still detector's rate bound however still it is.
+    const bool quiet = still_.acc_sd_mps2() < p_.still.acc_sd_max_mps2;
+    if (rest_bias_.push(e.t_s, dt, w_mean_b, e.f_b_mps2, quiet, &rb)) rest_bias_update(rb);
+  }
+  if (provisional_alignment_) {
+    using std::exp;
+    if (!still) still_f_mean_ = e.f_b_mps2;  // the mean of the current still period only
+    else still_f_mean_ += (Scalar(1) - exp(-dt / p_.align_still_s)) * (e.f_b_mps2 - still_f_mean_);
+    if (still && e.t_s - still_.still_since_s() >= double(p_.align_still_s)) realign();
+  }
+  if (still) {
+    r.motion = PdrMotion::Still;
+    if (e.t_s - last_still_update_t_ >= double(p_.still_update_interval_s)) {
+      still_updates(e);
+      last_still_update_t_ = e.t_s;
+    }
+  } else if (have_step_ && e.t_s - last_step_t_ <= double(p_.walking_timeout_s)) {
+    r.motion = PdrMotion::Walking;
+    if (r.step) pseudo_velocity_update(&r);  // at the steps only, as the paper's step-rate PDR
+  } else {
+    r.motion = PdrMotion::Moving;
+    if (e.t_s - last_moving_update_t_ >= double(p_.moving_update_interval_s)) {
+      EskfObservation<Scalar, 3> obs;
+      if (zero_velocity_observation(f_.nominal, p_.moving_velocity_sigma_mps, &obs) == EskfStatus::Ok &&
+          eskf_update(f_, obs, Scalar(0), walking_consider()).status == EskfStatus::Ok) {
+        eskf_inject(f_);
+        ++counters_.moving_updates;
+      }
+      last_moving_update_t_ = e.t_s;
+    }
+  }
+  const Vec2<Scalar> p_xy = f_.nominal.ins.p_n_m.template head<2>();
+  odo_xy_m_ += C_n_odo_.template topLeftCorner<2, 2>() * (p_xy - odo_last_xy_m_);
+  odo_last_xy_m_ = p_xy;
+  return r;
+}
+
+template <class Scalar_>
+void Pdr<Scalar_>::align_step(const ImuEpoch<Scalar>& e, bool still) {
+  using std::exp;
+  if (!have_align_) {
+    align_t0_ = e.t_s;
+    f_mean_ = e.f_b_mps2;
+    w_mean_ = e.w_b_radps;
+    have_align_ = true;
+  } else {
+    const Scalar k = Scalar(1) - exp(-Scalar(e.t_s - prev_.t_s) / p_.align_still_s);
+    f_mean_ += k * (e.f_b_mps2 - f_mean_);
+    w_mean_ += k * (e.w_b_radps - w_mean_);
+  }
+  const bool settled = still && e.t_s - still_.still_since_s() >= double(p_.align_still_s);
+  if (!settled && e.t_s - align_t0_ < double(p_.align_timeout_s)) return;
+  Mat3<Scalar> C;
+  if (!align_at_rest<Scalar>(f_mean_, start_heading_, &C)) {
+    align_t0_ = e.t_s;  // e.g. screen facing down: align on a later sample
+    return;
+  }
+  using namespace eskf;
+  f_.nominal = EskfNominal<Scalar>();
+  f_.nominal.ins.p_n_m = start_p_;
+  f_.nominal.ins.C_b_n = C;
+  // At rest (not merely in a still hand) the mean rate is the gyro bias; otherwise start from 0.
+  if (settled && still_.gyro_rms_radps() <= p_.zero_rate_gyro_rms_max_radps) f_.nominal.b_g = w_mean_;
+  f_.dx.setZero();
+  f_.P.setZero();
+  const auto set_block = [this](int off, int n, Scalar sigma) {
+    for (int i = off; i < off + n; ++i) f_.P(i, i) = sigma * sigma;
+  };
+  set_block(kPos, 3, p_.init_position_sigma_m);
+  set_block(kVel, 3, p_.init_velocity_sigma_mps);
+  set_block(kAtt, 2, settled ? p_.init_tilt_sigma_rad : p_.init_tilt_sigma_moving_rad);
+  set_block(kAtt + 2, 1, start_heading_sigma_);
+  set_block(kBg, 3, p_.init_gyro_bias_sigma_radps);
+  set_block(kBa, 3, p_.init_accel_bias_sigma_mps2);
+  set_block(kScale, 1, p_.init_scale_sigma);
+  aligned_ = true;
+  provisional_alignment_ = !settled;
+  still_f_mean_ = f_mean_;
+  last_still_update_t_ = last_moving_update_t_ = e.t_s;
+}
+
+template <class Scalar_>
+bool Pdr<Scalar_>::gyro_bias_update(const Vec3<Scalar>& b_meas_radps, const Mat3<Scalar>& R_radps2) {
+  using namespace eskf;
+  EskfObservation<Scalar, 3> zr;
+  zr.dz = f_.nominal.b_g - b_meas_radps;
+  zr.H.setZero();
+  zr.H.template block<3, 3>(0, kBg).setIdentity();
+  zr.R = R_radps2;
+  if (eskf_update(f_, zr, Scalar(0), self_consider()).status != EskfStatus::Ok) return false;
+  eskf_inject(f_);
+  return true;
+}
+
+template <class Scalar_>
+void Pdr<Scalar_>::realign() {
+  using namespace eskf;
+  provisional_alignment_ = false;
+  Scalar psi = Scalar(0);
+  Mat3<Scalar> C;
+  if (!device_heading<Scalar>(f_.nominal.ins.C_b_n, &psi) || !align_at_rest<Scalar>(still_f_mean_, psi, &C)) return;
+  f_.nominal.ins.C_b_n = C;
+  f_.nominal.ins.v_n_mps.setZero();
+  reset_states(kAtt, 2, p_.init_tilt_sigma_rad);
+  reset_states(kVel, 3, p_.zero_velocity_sigma_mps);
+  ++counters_.realignments;
+}
+
+template <class Scalar_>
+void Pdr<Scalar_>::still_updates(const ImuEpoch<Scalar>& e) {
+  using namespace eskf;
+  EskfObservation<Scalar, 3> zv;
+  if (zero_velocity_observation(f_.nominal, p_.zero_velocity_sigma_mps, &zv) == EskfStatus::Ok &&
+      eskf_update(f_, zv, Scalar(0), self_consider()).status == EskfStatus::Ok) {
+    eskf_inject(f_);
+    ++counters_.still_updates;
+  }
+  // Levelling: the accelerometer of a still phone reads the reaction to gravity.
+  EskfObservation<Scalar, 3> lev;
+  if (gravity_observation(f_.nominal, e.f_b_mps2, p_.gravity_sigma_mps2, &lev) == EskfStatus::Ok &&
+      eskf_update(f_, lev, Scalar(0), self_consider()).status == EskfStatus::Ok)
+    eskf_inject(f_);
+  if (still_.gyro_rms_radps() > p_.zero_rate_gyro_rms_max_radps) return;
+  // Zero angular rate: the true rate is 0, so the gyro reads its bias.
+  gyro_bias_update(e.w_b_radps, Mat3<Scalar>::Identity() * (p_.zero_rate_sigma_radps * p_.zero_rate_sigma_radps));
+}
+
+template <class Scalar_>
+void Pdr<Scalar_>::pseudo_velocity_update(PdrEpochResult<Scalar>* r) {
+  EskfObservation<Scalar, 3> obs;
+  const Scalar L = have_speed_ ? step_L_ : Scalar(0);
+  const Scalar T = have_speed_ ? step_T_ : Scalar(1);
+  if (pseudo_velocity_observation(f_.nominal, L, T, p_.pseudo_velocity_sigma_mps, &obs) != EskfStatus::Ok) return;
+  const unsigned consider = walking_consider();
+  if (have_speed_) {
+    if (eskf_update(f_, obs, Scalar(0), consider).status != EskfStatus::Ok) return;
+    if (r->step) {
+      r->forward_update = true;
+      r->step_length_m = L;
+      ++counters_.forward_updates;
+    }
+  } else {
+    EskfObservation<Scalar, 2> lv;
+    lv.dz = obs.dz.template tail<2>();
+    lv.H = obs.H.template bottomRows<2>();
+    lv.R = obs.R.template bottomRightCorner<2, 2>();
+    if (eskf_update(f_, lv, Scalar(0), consider).status != EskfStatus::Ok) return;
+  }
+  eskf_inject(f_);
+}
+
+template <class Scalar_>
+void Pdr<Scalar_>::handle_gap(double dt_s) {
+  using namespace eskf;
+  ++counters_.gaps;
+  counters_.gap_time_s += dt_s;
+  const Scalar dt = Scalar(dt_s);
+  steps_.reset();
+  still_.reset();
+  rest_bias_.reset();
+  have_step_ = have_speed_ = false;
+  if (!aligned_) return;
+  const Scalar dv = p_.gap_velocity_sigma_mps, dp = dt * p_.gap_velocity_sigma_mps, da = dt * p_.gap_rate_sigma_radps;
+  for (int i = 0; i < 3; ++i) {
+    f_.P(kPos + i, kPos + i) += dp * dp;
+    f_.P(kVel + i, kVel + i) += dv * dv;
+    f_.P(kAtt + i, kAtt + i) += da * da;
+  }
+}
 using Pdrd = Pdr<double>;
 using Pdrf = Pdr<float>;
+
+// With MFM_EXTERN_TEMPLATES defined (this project's own build), the float and double instances
+// are compiled once, in the units of src/instances/ and tests/core/instances_*.cpp, and not in every
+// unit that uses them (docs/architecture.md, "Build"). Without it (an SDK including the headers)
+// they are instantiated where used, as usual.
+#ifdef MFM_EXTERN_TEMPLATES
+extern template class Pdr<float>;
+extern template class Pdr<double>;
+#endif
 
 }  // namespace mfm

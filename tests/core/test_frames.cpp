@@ -1,6 +1,9 @@
 // Frame conventions with worked geometric examples, for float and double.
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <type_traits>
+
 #include "core/scalars.hpp"
 
 #include "mfm/frames.hpp"
@@ -35,6 +38,46 @@ TYPED_TEST(Frames, So3ExpMatchesAngleAxisAtRandomNearIdentityAndIdentity) {
     EXPECT_LT((R.transpose() * R - mfm::Mat3<T>::Identity()).norm(), 10 * this->tol());
     EXPECT_NEAR(R.determinant(), T(1), 10 * this->tol());
   }
+}
+
+// mfm::mul (types.hpp), the core's product for dimensions >= 8, is the matrix product (against a
+// plain triple loop, not Eigen's `*`, which would pull in the kernels mul avoids) and may write
+// onto one of its operands.
+TYPED_TEST(Frames, MulIsTheMatrixProductAndSafeInPlace) {
+  using T = TypeParam;
+  using M16 = Eigen::Matrix<T, 16, 16>;
+  using M3x16 = Eigen::Matrix<T, 3, 16>;
+  M16 A, B;
+  M3x16 H;
+  for (int i = 0; i < 16; ++i)
+    for (int j = 0; j < 16; ++j) {
+      A(i, j) = T(std::sin(0.37 * i + 1.3 * j));
+      B(i, j) = T(std::cos(0.91 * i - 0.23 * j));
+      if (i < 3) H(i, j) = T(0.1 * (i + 1) * (j - 7));
+    }
+  auto reference = [](const auto& a, const auto& b) {
+    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic> c(a.rows(), b.cols());
+    for (int i = 0; i < a.rows(); ++i)
+      for (int j = 0; j < b.cols(); ++j) {
+        double s = 0;
+        for (int k = 0; k < a.cols(); ++k) s += double(a(i, k)) * double(b(k, j));
+        c(i, j) = s;
+      }
+    return c;
+  };
+  const double tol = std::is_same<T, float>::value ? 1e-5 : 1e-13;
+  const M16 AB = mfm::mul(A, B);
+  EXPECT_LT((AB.template cast<double>() - reference(A, B)).cwiseAbs().maxCoeff(), tol);
+  const M3x16 HA = mfm::mul(H, A);
+  EXPECT_LT((HA.template cast<double>() - reference(H, A)).cwiseAbs().maxCoeff(), tol);
+  const Eigen::Matrix<T, 3, 3> HAHt = mfm::mul(HA, H.transpose());
+  EXPECT_LT((HAHt.template cast<double>() - reference(HA, H.transpose())).cwiseAbs().maxCoeff(), 100 * tol);
+  M16 P = A;
+  P = mfm::mul(P, B);  // in place: the same bits as into a new matrix
+  EXPECT_EQ(P, AB);
+  P = A;
+  P = mfm::mul(B, P);
+  EXPECT_EQ(P, mfm::mul(B, A));
 }
 
 TYPED_TEST(Frames, WrapPi) {

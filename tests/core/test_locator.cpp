@@ -47,7 +47,7 @@ using Scalars = mfm_test::Scalars;
 TYPED_TEST_SUITE(Locator, Scalars);
 
 template <class T>
-using Loc = mfm::Locator<T, 64, 4>;
+using Loc = mfm::Locator<T>;
 
 template <class T>
 mfm::LocatorParams<T> params(mfm::LocateMode mode) {
