@@ -95,7 +95,7 @@ int main(int argc, char** argv) {
       std::printf("%-34s %8s %8s %8s %8s %8s\n", "trajectory", "points", "RMS_m", "68%_m", "95%_m", "max_m");
       for (std::size_t i = 0; i < recs.size(); ++i) {
         const auto rec = mfm::io::read_recording(recs[i]);
-        const auto est = mfm::eval::read_trajectory(trajs[i]);
+        const auto est = mfm::io::read_track_csv(trajs[i]);
         std::string ref = reference;
         if (ref == "auto") ref = rec.truth.empty() ? "landmarks" : "truth";
         if (ref == "truth" && rec.truth.empty()) throw std::runtime_error(recs[i] + ": no truth.csv (use --reference landmarks)");

@@ -2,26 +2,9 @@
 
 #include <algorithm>
 
-#include "mfm/io/csv.hpp"
 #include "mfm/io/time_series.hpp"
 
 namespace mfm::eval {
-
-Trajectory read_trajectory(const std::filesystem::path& csv) {
-  using Q = io::Quantity;
-  const std::vector<io::ColumnSpec> schema{{"t", Q::Time}, {"x", Q::Length}, {"y", Q::Length}};
-  io::CsvOptions opt;
-  opt.ignore_unknown_columns = true;
-  const io::Table t = io::read_csv(csv, schema, opt);
-  Trajectory out;
-  out.t_s.resize(t.rows());
-  out.p_n_m.resize(t.rows());
-  for (std::size_t r = 0; r < t.rows(); ++r) {
-    out.t_s[r] = t.at(r, 0);
-    out.p_n_m[r] = {t.at(r, 1), t.at(r, 2)};
-  }
-  return out;
-}
 
 bool position_at(const Trajectory& traj, double t, Eigen::Vector2d* p) {
   if (traj.t_s.empty() || t < traj.t_s.front() || t > traj.t_s.back()) return false;

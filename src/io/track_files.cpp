@@ -9,6 +9,7 @@
 #include <stdexcept>
 
 #include "mfm/frames.hpp"
+#include "mfm/io/csv.hpp"
 #include "mfm/io/text_file.hpp"
 
 namespace mfm::io {
@@ -59,6 +60,22 @@ const char* match_status_name(MatchStatus s) {
     case MatchStatus::InvalidInput: return "invalid";
   }
   return "unknown";
+}
+
+Trajectory read_track_csv(const std::filesystem::path& csv) {
+  using Q = Quantity;
+  const std::vector<ColumnSpec> schema{{"t", Q::Time}, {"x", Q::Length}, {"y", Q::Length}};
+  CsvOptions opt;
+  opt.ignore_unknown_columns = true;
+  const Table t = read_csv(csv, schema, opt);
+  Trajectory out;
+  out.t_s.resize(t.rows());
+  out.p_n_m.resize(t.rows());
+  for (std::size_t r = 0; r < t.rows(); ++r) {
+    out.t_s[r] = t.at(r, 0);
+    out.p_n_m[r] = {t.at(r, 1), t.at(r, 2)};
+  }
+  return out;
 }
 
 void write_track_csv(const std::vector<LocatorEpoch<double>>& epochs, const std::filesystem::path& path,

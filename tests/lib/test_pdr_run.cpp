@@ -110,7 +110,7 @@ TEST(PdrRun, RealWalkDistancesBetweenLandmarksMatch) {
   o.start_xy_m = rec.landmarks.front().p_n_m;
   const pdr::PdrTrack track = pdr::run_pdr(rec, o);
   EXPECT_EQ(track.heading_source, "orientation");
-  eval::Trajectory traj;
+  io::Trajectory traj;
   for (const auto& e : track.epochs) {
     traj.t_s.push_back(e.t_s);
     traj.p_n_m.push_back(e.p_n_m.head<2>());
@@ -137,7 +137,7 @@ TEST(PdrRun, TrajectoryFileReadsBack) {
   const auto dir = test::scratch_dir("pdr_run_csv");
   const auto path = dir / "traj.csv";
   io::write_track_csv(r.track.epochs, path, "pdr", r.rec.meta.origin, true);
-  const eval::Trajectory t = eval::read_trajectory(path);
+  const io::Trajectory t = io::read_track_csv(path);
   ASSERT_EQ(t.t_s.size(), r.track.epochs.size());
   EXPECT_NEAR((t.p_n_m.back() - r.track.epochs.back().p_n_m.head<2>()).norm(), 0.0, 1e-6);
   const std::string text = io::read_text_file(path);
@@ -242,7 +242,7 @@ TEST(PdrRun, DISABLED_IpinFigures) {
     o.start_time_s = rec.landmarks.front().t_s;
     o.start_xy_m = rec.landmarks.front().p_n_m;
     const pdr::PdrTrack tr = pdr::run_pdr(rec, o);
-    eval::Trajectory traj;
+    io::Trajectory traj;
     for (const auto& e : tr.epochs) {
       traj.t_s.push_back(e.t_s);
       traj.p_n_m.push_back(e.p_n_m.head<2>());

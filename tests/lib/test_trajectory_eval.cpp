@@ -10,7 +10,7 @@
 
 namespace {
 
-using mfm::eval::Trajectory;
+using mfm::io::Trajectory;
 
 Trajectory line() {  // walks east at 1 m/s from (0, 0), t = 0..10 s, sampled at 1 Hz
   Trajectory t;
@@ -55,11 +55,11 @@ TEST(TrajectoryEval, ErrorsAtLandmarks) {
 TEST(TrajectoryEval, ReadsLocateOutputWithExtraColumns) {
   const auto dir = mfm::test::scratch_dir("traj_read");
   std::ofstream(dir / "t.csv") << "t_s,x_m,y_m,heading_deg,sigma_m,mode\n0,1,2,90,0.5,pdr\n1,2,2,90,0.6,matched\n";
-  const auto t = mfm::eval::read_trajectory(dir / "t.csv");
+  const auto t = mfm::io::read_track_csv(dir / "t.csv");
   ASSERT_EQ(t.t_s.size(), 2u);
   EXPECT_EQ(t.p_n_m[1], Eigen::Vector2d(2, 2));
   std::ofstream(dir / "bad.csv") << "t_s,x_m\n0,1\n";
-  EXPECT_THROW(mfm::eval::read_trajectory(dir / "bad.csv"), mfm::io::InputError);
+  EXPECT_THROW(mfm::io::read_track_csv(dir / "bad.csv"), mfm::io::InputError);
 }
 
 }  // namespace

@@ -9,18 +9,11 @@
 #include <vector>
 
 #include "mfm/io/recording.hpp"
+#include "mfm/io/track_files.hpp"
 
 namespace mfm::eval {
 
-/// A horizontal trajectory: times [s] and positions in n (x east, y north) [m].
-struct Trajectory {
-  std::vector<double> t_s;
-  std::vector<Eigen::Vector2d> p_n_m;
-};
-
-/// Reads a trajectory CSV (e.g. written by mfm_locate): columns t_s, x_m, y_m are required, other
-/// columns (heading, sigma, mode, ...) are ignored. Time must increase strictly. Throws InputError.
-Trajectory read_trajectory(const std::filesystem::path& csv);
+using io::Trajectory;  // io/track_files.hpp: the trajectory file's type, its reader and writer
 
 /// Position at time t by linear interpolation; false outside [t_first, t_last].
 bool position_at(const Trajectory& traj, double t_s, Eigen::Vector2d* p_n_m);

@@ -1,9 +1,11 @@
 #pragma once
 /// @file io/track_files.hpp
 /// The files of a positioning run: the trajectory CSV and the match log CSV (docs/formats.md,
-/// "Trajectory file" and "Match log"), one writer each, and the names their columns use for the
+/// "Trajectory file" and "Match log"): the trajectory's writer and reader, the match log's writer,
+/// and the names their columns use for the
 /// core's enums.
 
+#include <Eigen/Core>
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -22,6 +24,17 @@ const char* match_state_name(MatchState s);
 const char* match_decision_name(MatchDecision d);
 /// "ok", "profile-too-short", "off-map", "flat", "invalid".
 const char* match_status_name(MatchStatus s);
+
+/// A horizontal trajectory: times [s] and positions in n (x east, y north) [m].
+struct Trajectory {
+  std::vector<double> t_s;
+  std::vector<Eigen::Vector2d> p_n_m;
+};
+
+/// Reads a trajectory CSV (the file write_track_csv writes, or any with them): columns t_s, x_m,
+/// y_m are required, the others (heading, sigma, mode, ...) are ignored. Time must increase
+/// strictly. Throws InputError naming the file, line and column.
+Trajectory read_track_csv(const std::filesystem::path& csv);
 
 /// Writes the trajectory CSV: t_s, x_m, y_m, then lat_deg, lon_deg if `origin` is given,
 /// heading_deg (compass, clockwise from north), heading_sigma_deg, sigma_m, step_scale, mode
