@@ -163,32 +163,29 @@ enum class MatchDecision : std::uint8_t {
   Edge       ///< refused: the best candidate lay on the window's border
 };
 
-/// One matching attempt.
+/// One matching attempt: the matcher's answer and what the Locator did with it.
 template <class Scalar_>
 struct LocatorEvent {
   using Scalar = Scalar_;
   using Vec2 = mfm::Vec2<Scalar>;
   using Mat2 = Eigen::Matrix<Scalar, 2, 2>;
   double t_s = 0;
-  MatchStatus status = MatchStatus::InvalidInput;
+  /// The matcher's answer as it gave it (status, scores, xi, covariance, candidates, window);
+  /// status ProfileTooShort / NoValidCandidate / ... when the attempt stopped before a match.
+  MatchResult<Scalar> match;
   MatchDecision decision = MatchDecision::None;
   bool accepted = false;  ///< the fix was used (Fix or Reseat)
   int chain = 0;          ///< length of the consistent chain it ends (1: alone)
   bool at_edge = false;   ///< the best candidate lay on the translation window's border (Ok only)
-  Scalar window_m = Scalar(0);  ///< translation half-width of the search window [m] (0: not prepared)
-  bool widened = false;         ///< the window was widened after misses
+  bool widened = false;   ///< the window was widened after misses
   Vec2 fix_xy_m = Vec2::Zero();    ///< the matched current position (Ok only)
   Vec2 prior_xy_m = Vec2::Zero();  ///< the output position before the fix
   Mat2 R_xy_m2 = Mat2::Zero();       ///< the noise given to the fix
   Mat2 P_prior_xy_m2 = Mat2::Zero(); ///< the prior's covariance (search window)
   Scalar nis = Scalar(0);       ///< normalised innovation squared (position)
   Scalar nis_pose = Scalar(0);  ///< ... of the pose (heading feedback only)
-  Scalar best_score = Scalar(0), second_score = Scalar(0);  ///< DTW costs [uT^2]
-  Scalar sigma0_uT = Scalar(0);
-  Eigen::Matrix<Scalar, match::kXiDim, 1> xi = Eigen::Matrix<Scalar, match::kXiDim, 1>::Zero();  ///< dx, dy [m], dtheta [rad], ds
   Scalar heading_sigma_rad = Scalar(0);   ///< sigma of the heading fix (heading feedback only) [rad]
   Scalar heading_change_rad = Scalar(0);  ///< heading the accepted fix turned in the filter [rad]
-  int candidates = 0;
   double search_s = 0;  ///< wall time of the search and refinement (0 without a clock) [s]
 };
 
@@ -645,16 +642,10 @@ void Locator<Scalar_, ProfileCapacity, MaxWorkers>::attempt(double t, const Vec2
     counters_.search_s += ev.search_s;
   }
   note_.match_score = r.best_score;
-  ev.status = r.status;
+  ev.match = r;
   ev.prior_xy_m = p_out;
   ev.P_prior_xy_m2 = P_out;
-  ev.best_score = r.best_score;
-  ev.second_score = r.second_score;
-  ev.sigma0_uT = r.sigma0_uT;
-  ev.xi = r.xi;
-  ev.candidates = r.candidate_count;
   ev.at_edge = r.status == MatchStatus::Ok && r.at_translation_edge;
-  ev.window_m = r.translation_halfwidth_m;  // 0 when prepare() failed
   ev.widened = widen;
   if (widen) ++counters_.widened;
   decide(ev, r, widen, p_now, p_out, P_out);

@@ -116,14 +116,17 @@ void write_match_log_csv(const std::vector<LocatorEvent<double>>& events, const 
   out << "t_s,status,accepted,fix_x_m,fix_y_m,prior_x_m,prior_y_m,fix_sigma_m,prior_sigma_m,nis,best_score,"
          "second_score,sigma0_uT,dx_m,dy_m,dtheta_deg,ds,candidates,heading_sigma_deg,heading_change_deg,decision,chain,"
          "nis_pose,at_edge,window_m,widened\n";
-  for (const auto& e : events)
-    out << e.t_s << ',' << match_status_name(e.status) << ',' << (e.accepted ? 1 : 0) << ',' << e.fix_xy_m.x() << ','
+  for (const auto& e : events) {
+    const auto& m = e.match;
+    out << e.t_s << ',' << match_status_name(m.status) << ',' << (e.accepted ? 1 : 0) << ',' << e.fix_xy_m.x() << ','
         << e.fix_xy_m.y() << ',' << e.prior_xy_m.x() << ',' << e.prior_xy_m.y() << ',' << sigma(e.R_xy_m2) << ','
-        << sigma(e.P_prior_xy_m2) << ',' << e.nis << ',' << e.best_score << ',' << e.second_score << ',' << e.sigma0_uT
-        << ',' << e.xi[match::kDx] << ',' << e.xi[match::kDy] << ',' << e.xi[match::kDtheta] * kRadToDeg<double> << ','
-        << e.xi[match::kDs] << ',' << e.candidates << ',' << e.heading_sigma_rad * kRadToDeg<double> << ','
+        << sigma(e.P_prior_xy_m2) << ',' << e.nis << ',' << m.best_score << ',' << m.second_score << ',' << m.sigma0_uT
+        << ',' << m.xi[match::kDx] << ',' << m.xi[match::kDy] << ',' << m.xi[match::kDtheta] * kRadToDeg<double> << ','
+        << m.xi[match::kDs] << ',' << m.candidate_count << ',' << e.heading_sigma_rad * kRadToDeg<double> << ','
         << e.heading_change_rad * kRadToDeg<double> << ',' << match_decision_name(e.decision) << ',' << e.chain << ','
-        << e.nis_pose << ',' << (e.at_edge ? 1 : 0) << ',' << e.window_m << ',' << (e.widened ? 1 : 0) << '\n';
+        << e.nis_pose << ',' << (e.at_edge ? 1 : 0) << ',' << m.translation_halfwidth_m << ',' << (e.widened ? 1 : 0)
+        << '\n';
+  }
   write_file_atomic(path, out.str());
 }
 

@@ -76,20 +76,25 @@ struct RunOutput {
   mfm::LocatorCounters counters;
 };
 
+/// Pushes one sample into `loc`, as its stream's push.
+template <class L>
+void push(L& loc, const Sample& s) {
+  const mfm::Vec3<typename L::Scalar> v = s.v.cast<typename L::Scalar>();
+  switch (s.kind) {
+    case Sample::kAcc: loc.push_acc(s.t_s, v); break;
+    case Sample::kGyro: loc.push_gyro(s.t_s, v); break;
+    case Sample::kMag: loc.push_mag(s.t_s, v); break;
+  }
+}
+
 /// Pushes every sample into `loc`, draining epochs and events after each push.
 template <class L>
 RunOutput run(L& loc, const SimWalk& w, const std::vector<Sample>& samples) {
-  using T = typename L::Scalar;
   RunOutput o;
   typename L::Epoch e;
   typename L::Event ev;
   for (const Sample& s : samples) {
-    const mfm::Vec3<T> v = s.v.cast<T>();
-    switch (s.kind) {
-      case Sample::kAcc: loc.push_acc(s.t_s, v); break;
-      case Sample::kGyro: loc.push_gyro(s.t_s, v); break;
-      case Sample::kMag: loc.push_mag(s.t_s, v); break;
-    }
+    push(loc, s);
     while (loc.pop_epoch(&e)) {
       Eigen::Vector2d truth;
       double yaw = 0;
@@ -175,20 +180,17 @@ TYPED_TEST(Locator, PerSamplePathAllocatesNothing) {
   typename Loc<T>::Epoch e;
   typename Loc<T>::Event ev;
   std::size_t i = 0;
-  auto push = [&](const Sample& s) {
-    const mfm::Vec3<T> v = s.v.cast<T>();
-    if (s.kind == Sample::kAcc) loc->push_acc(s.t_s, v);
-    else if (s.kind == Sample::kGyro) loc->push_gyro(s.t_s, v);
-    else loc->push_mag(s.t_s, v);
+  auto push_and_drain = [&](const Sample& s) {
+    push(*loc, s);
     while (loc->pop_epoch(&e)) {}
     while (loc->pop_event(&ev)) {}
   };
-  for (; i < samples.size() && loc->counters().attempts < 3; ++i) push(samples[i]);
+  for (; i < samples.size() && loc->counters().attempts < 3; ++i) push_and_drain(samples[i]);
   ASSERT_EQ(loc->counters().attempts, 3);
   const long attempts_before = loc->counters().attempts;
   g_allocations = 0;
   g_count_allocations = true;
-  for (; i < samples.size(); ++i) push(samples[i]);
+  for (; i < samples.size(); ++i) push_and_drain(samples[i]);
   g_count_allocations = false;
   EXPECT_EQ(g_allocations.load(), 0);
   EXPECT_GT(loc->counters().attempts - attempts_before, 20);  // the matching did run meanwhile

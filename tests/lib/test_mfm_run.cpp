@@ -94,16 +94,13 @@ TEST(MfmRun, MatchingOnTheTrueFieldBeatsThePdr) {
   // The output says per epoch what the matching did; a fix reaches the 10 Hz output.
   long matched = 0, coasting = 0;
   for (const auto& e : amfm.track.epochs) {
-    matched += std::string(io::match_state_name(e.match)) == "matched";
-    coasting += std::string(io::match_state_name(e.match)) == "coasting";
-    EXPECT_TRUE(std::string(io::match_state_name(e.match)) == "matched" || std::string(io::match_state_name(e.match)) == "coasting" || std::string(io::match_state_name(e.match)) == "waiting" ||
-                std::string(io::match_state_name(e.match)) == "rejected" || std::string(io::match_state_name(e.match)) == "off-map" || std::string(io::match_state_name(e.match)) == "flat" ||
-                std::string(io::match_state_name(e.match)) == "failed" || std::string(io::match_state_name(e.match)) == "pending")
-        << std::string(io::match_state_name(e.match));
+    matched += e.match == MatchState::Matched;
+    coasting += e.match == MatchState::Coasting;
+    EXPECT_NE(e.match, MatchState::None);  // a matching mode says what the matching did at every epoch
   }
   EXPECT_EQ(matched, amfm.counters.fixes);
   EXPECT_GT(coasting, matched);
-  for (const auto& e : pdr.track.epochs) EXPECT_EQ(std::string(io::match_state_name(e.match)), "none");
+  for (const auto& e : pdr.track.epochs) EXPECT_EQ(e.match, MatchState::None);
 
   // The other two modes run and match too; mfm has no feedback: the PDR inside is untouched, so
   // the output differs from the PDR's by the offset only.
@@ -134,7 +131,7 @@ TEST(MfmRun, ResultDoesNotDependOnTheThreadCount) {
   ASSERT_EQ(a.events.size(), b.events.size());
   for (std::size_t i = 0; i < a.events.size(); ++i) {
     EXPECT_EQ(a.events[i].fix_xy_m, b.events[i].fix_xy_m);
-    EXPECT_EQ(a.events[i].best_score, b.events[i].best_score);
+    EXPECT_EQ(a.events[i].match.best_score, b.events[i].match.best_score);
   }
   ASSERT_EQ(a.track.epochs.size(), b.track.epochs.size());
   for (std::size_t i = 0; i < a.track.epochs.size(); ++i) ASSERT_EQ(a.track.epochs[i].p_n_m, b.track.epochs[i].p_n_m);
@@ -162,7 +159,7 @@ TEST(MfmRun, ConsistentRefusedMatchesReseatTheFilter) {
   // A reseat ends a chain of at least reseat_after matches, each refused one before it in that chain.
   int run = 0;
   for (const auto& e : reseated.events) {
-    if (e.status != MatchStatus::Ok) continue;
+    if (e.match.status != MatchStatus::Ok) continue;
     const std::string d = io::match_decision_name(e.decision);
     EXPECT_TRUE(d == "fix" || d == "reseat" || d == "rejected" || d == "edge") << d;
     if (d == "reseat") {
@@ -211,13 +208,13 @@ TEST(MfmRun, MatchesOnTheWindowsBorderAreRefusedAndWidenTheWindow) {
   for (const auto& e : refused.events) {
     EXPECT_EQ(e.widened, misses >= o.locator.widen_after) << e.t_s;
     widened += e.widened;
-    if (e.widened && e.status == MatchStatus::Ok) {
+    if (e.widened && e.match.status == MatchStatus::Ok) {
       EXPECT_EQ(e.chain, 0) << e.t_s;
       EXPECT_STRNE(io::match_decision_name(e.decision), "reseat") << e.t_s;
     }
-    if (std::string(io::match_decision_name(e.decision)) == "edge" || e.status == MatchStatus::NoValidCandidate)
+    if (e.decision == MatchDecision::Edge || e.match.status == MatchStatus::NoValidCandidate)
       ++misses;
-    else if (e.status == MatchStatus::Ok)
+    else if (e.match.status == MatchStatus::Ok)
       misses = 0;
   }
   EXPECT_GT(widened, 0);
@@ -243,17 +240,17 @@ TEST(MfmRun, FirstFixWaitsForAConsistentChain) {
   long pending = 0;
   bool first = true;
   for (const auto& e : r.events) {
-    if (e.status != MatchStatus::Ok) continue;
+    if (e.match.status != MatchStatus::Ok) continue;
     if (first && e.accepted) {
       EXPECT_GE(e.chain, 3);
       first = false;
     }
-    EXPECT_EQ(std::string(io::match_decision_name(e.decision)) == "pending", first);
-    pending += std::string(io::match_decision_name(e.decision)) == "pending";
+    EXPECT_EQ(e.decision == MatchDecision::Pending, first);
+    pending += e.decision == MatchDecision::Pending;
   }
   EXPECT_EQ(pending, r.counters.pending);
   long epochs_pending = 0;
-  for (const auto& e : r.track.epochs) epochs_pending += std::string(io::match_state_name(e.match)) == "pending";
+  for (const auto& e : r.track.epochs) epochs_pending += e.match == MatchState::Pending;
   EXPECT_GT(epochs_pending, 0);
   // Bad values are refused.
   o.locator.confirm_matches = 0;
