@@ -469,10 +469,9 @@ bool heading_sigma(const Eskf<Scalar>& f, Scalar* sigma_rad) {
   EXTERN template EskfUpdateResult<S> eskf_update<S, 2>(Eskf<S>&, const EskfObservation<S, 2>&, S, unsigned); \
   EXTERN template EskfUpdateResult<S> eskf_update<S, 3>(Eskf<S>&, const EskfObservation<S, 3>&, S, unsigned);
 
-// With MFM_EXTERN_TEMPLATES defined (this project's own build), the float and double instances
-// are compiled once, in the units of src/instances/ and tests/core/instances_*.cpp, and not in every
-// unit that uses them (docs/architecture.md, "Build"). Without it (an SDK including the headers)
-// they are instantiated where used, as usual.
+// Compiled once in this project's own build, where MFM_EXTERN_TEMPLATES is defined; without it
+// (an SDK including the headers) they are instantiated where used, as usual (docs/architecture.md,
+// "Build").
 #ifdef MFM_EXTERN_TEMPLATES
 MFM_ESKF_INSTANCES(extern, float)
 MFM_ESKF_INSTANCES(extern, double)

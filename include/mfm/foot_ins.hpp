@@ -459,13 +459,11 @@ bool FootIns<Scalar_>::stance_update(const Vec3<Scalar>& w_meas) {
   eskf_inject(f_);
   return true;
 }
+
 using FootInsd = FootIns<double>;
 using FootInsf = FootIns<float>;
 
-// With MFM_EXTERN_TEMPLATES defined (this project's own build), the float and double instances
-// are compiled once, in the units of src/instances/ and tests/core/instances_*.cpp, and not in every
-// unit that uses them (docs/architecture.md, "Build"). Without it (an SDK including the headers)
-// they are instantiated where used, as usual.
+// Compiled once in this project's own build (docs/architecture.md, "Build").
 #ifdef MFM_EXTERN_TEMPLATES
 extern template class FootIns<float>;
 extern template class FootIns<double>;

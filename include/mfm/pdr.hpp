@@ -640,13 +640,11 @@ void Pdr<Scalar_>::handle_gap(double dt_s) {
     f_.P(kAtt + i, kAtt + i) += da * da;
   }
 }
+
 using Pdrd = Pdr<double>;
 using Pdrf = Pdr<float>;
 
-// With MFM_EXTERN_TEMPLATES defined (this project's own build), the float and double instances
-// are compiled once, in the units of src/instances/ and tests/core/instances_*.cpp, and not in every
-// unit that uses them (docs/architecture.md, "Build"). Without it (an SDK including the headers)
-// they are instantiated where used, as usual.
+// Compiled once in this project's own build (docs/architecture.md, "Build").
 #ifdef MFM_EXTERN_TEMPLATES
 extern template class Pdr<float>;
 extern template class Pdr<double>;
