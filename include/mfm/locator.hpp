@@ -393,9 +393,9 @@ class Locator {
 
   void attempt(double t, const Vec2& p_now, const Vec2& p_odo);
 
-  /// What becomes of a match: the gate, the chain, the window edge, the reseat, the fix.
-  void decide(Event& ev, const MatchResult<Scalar>& r, bool widen, const Vec2& p_now, const Vec2& p_out,
-              const Mat2& P_out);
+  /// What becomes of the match in `ev` (its result, prior and window as attempt() filled them in):
+  /// the gate, the chain, the window edge, the reseat, the fix.
+  void decide(Event& ev, const Vec2& p_now);
 
   void reject(Event& ev, bool at_edge) {
     ++(at_edge ? counters_.rejected_edge : counters_.rejected_gate);
@@ -648,13 +648,16 @@ void Locator<Scalar_, ProfileCapacity, MaxWorkers>::attempt(double t, const Vec2
   ev.at_edge = r.status == MatchStatus::Ok && r.at_translation_edge;
   ev.widened = widen;
   if (widen) ++counters_.widened;
-  decide(ev, r, widen, p_now, p_out, P_out);
+  decide(ev, p_now);
   if (!events_.push_back(ev)) ++counters_.events_dropped;
 }
 
 template <class Scalar_, int ProfileCapacity, std::size_t MaxWorkers>
-void Locator<Scalar_, ProfileCapacity, MaxWorkers>::decide(Event& ev, const MatchResult<Scalar>& r, bool widen,
-                                                           const Vec2& p_now, const Vec2& p_out, const Mat2& P_out) {
+void Locator<Scalar_, ProfileCapacity, MaxWorkers>::decide(Event& ev, const Vec2& p_now) {
+  const MatchResult<Scalar>& r = ev.match;
+  const bool widen = ev.widened;
+  const Vec2& p_out = ev.prior_xy_m;
+  const Mat2& P_out = ev.P_prior_xy_m2;
   switch (r.status) {
     case MatchStatus::Ok: break;
     case MatchStatus::ProfileTooShort: ++counters_.profile_too_short; note_.match = MatchState::Failed; return;
