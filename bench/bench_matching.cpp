@@ -127,12 +127,14 @@ Vec3d synthetic_field(double x, double y) {
 }
 
 /// A 151 x 151 map of 0.3 m cells, (0, 0) to (45, 45) m: room for the wide window (+-10 m,
-/// +-21 deg) around the walk below, so no candidate leaves the map.
+/// +-21 deg) around the walk below, so no candidate leaves the map. With `corridors`, only two
+/// 3 m wide corridors along the walk hold values (the coverage of a survey: most candidates of a
+/// wide window leave it, as on the real floors).
 struct SyntheticMap {
   mfm::GridGeometry<double> g;
   std::vector<double> field;
   std::vector<std::uint8_t> valid;
-  SyntheticMap() {
+  explicit SyntheticMap(bool corridors = false) {
     g.x0_m = 0;
     g.y0_m = 0;
     g.cell_m = 0.3;
@@ -142,8 +144,12 @@ struct SyntheticMap {
     valid.assign(static_cast<std::size_t>(g.cell_count()), 1);
     for (int iy = 0; iy < g.ny; ++iy)
       for (int ix = 0; ix < g.nx; ++ix) {
-        const Vec3d B = synthetic_field(0.3 * ix, 0.3 * iy);
+        const double x = 0.3 * ix, y = 0.3 * iy;
+        const Vec3d B = synthetic_field(x, y);
         for (int c = 0; c < 3; ++c) field[static_cast<std::size_t>(3 * g.linear_index(ix, iy) + c)] = B[c];
+        const bool east = y >= 14.5 && y <= 17.5 && x >= 8 && x <= 26.5;  // along y = 16
+        const bool north = x >= 23.5 && x <= 26.5 && y >= 14.5 && y <= 34;  // along x = 25
+        if (corridors && !east && !north) valid[static_cast<std::size_t>(g.linear_index(ix, iy))] = 0;
       }
   }
   mfm::GridMapView<double> view() const { return mfm::GridMapView<double>(g, field.data(), valid.data()); }
@@ -192,8 +198,9 @@ std::unique_ptr<Profile> synthetic_profile() {
 /// One complete matching update as run_mfm makes it: prepare (profile copy, candidate grid),
 /// the candidate search on a pool of `threads` threads (workspaces kept across updates, as run_mfm does), finish
 /// (Gauss-Newton, noise).
-void match_update(benchmark::State& state, double sigma_xy_m, double heading_sigma_rad, int threads) {
-  const SyntheticMap map;
+void match_update(benchmark::State& state, double sigma_xy_m, double heading_sigma_rad, int threads,
+                  bool corridors = false, bool prefilter = true) {
+  const SyntheticMap map(corridors);
   const auto profile = synthetic_profile();
   if (!profile->full() || profile->point_count() != 44)
     return state.SkipWithError("the synthetic profile does not hold 44 points");
@@ -201,7 +208,9 @@ void match_update(benchmark::State& state, double sigma_xy_m, double heading_sig
   auto ws = std::make_unique<std::array<Matcher::Workspace, 8>>();
   mfm::match::ThreadPool pool(threads);  // made once, as run_mfm makes it
   const Eigen::Matrix2d P = Eigen::Matrix2d::Identity() * (sigma_xy_m * sigma_xy_m);
-  const mfm::MatchParams<double> params;
+  mfm::MatchParams<double> params;
+  params.prefilter = prefilter;
+  if (corridors) params.min_valid_fraction = 0.5;  // mfm_locate --min-valid 0.5, as on the real floors
   mfm::MatchResult<double> r;
   for (auto _ : state) {
     if (matcher->prepare(map.view(), *profile, P, heading_sigma_rad, params) != mfm::MatchStatus::Ok)
@@ -225,8 +234,16 @@ BENCHMARK(BM_MatchUpdate)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Un
 
 /// Wide window: sigma 3.3 m, heading sigma 7 deg: +-9.9 m (the 10 m clamp), +-21 deg, 67 x 67 x 43
 /// candidates (the rotation clamp, 40 deg, would double them; the map below has room for +-21 deg).
-void BM_MatchUpdateWide(benchmark::State& state) { match_update(state, 3.3, 7 * kDeg, 1); }
-BENCHMARK(BM_MatchUpdateWide)->UseRealTime()->MinTime(2.0)->Unit(benchmark::kMillisecond);
+/// With and without the prefilter: here nothing leaves the map, so this is its overhead.
+void BM_MatchUpdateWide(benchmark::State& state) { match_update(state, 3.3, 7 * kDeg, 1, false, state.range(0) != 0); }
+BENCHMARK(BM_MatchUpdateWide)->ArgName("prefilter")->Arg(0)->Arg(1)->UseRealTime()->MinTime(2.0)->Unit(benchmark::kMillisecond);
+
+/// The wide window on the corridor map, where most candidates leave the valid cells: the
+/// search with the prefilter (matcher.hpp) against without it, in one run (same result).
+void BM_MatchUpdateCorridors(benchmark::State& state) {
+  match_update(state, 3.3, 7 * kDeg, 1, true, state.range(0) != 0);
+}
+BENCHMARK(BM_MatchUpdateCorridors)->ArgName("prefilter")->Arg(0)->Arg(1)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 // ---------------------------------------------------------------------------------------------
 // A whole simulated walk

@@ -160,6 +160,8 @@ class GridMapView {
   bool cell_valid(int ix, int iy) const {
     return valid_ != nullptr && geometry_.contains_cell(ix, iy) && valid_[geometry_.linear_index(ix, iy)] != 0;
   }
+  /// The validity bytes (nx * ny, row-major, nonzero where a cell holds a value), or nullptr.
+  const std::uint8_t* valid_data() const { return valid_; }
   /// Stored field of cell (ix, iy) (east, north, up) [uT]. Precondition: cell_valid(ix, iy).
   Vec3 cell_field_n_uT(int ix, int iy) const {
     return Eigen::Map<const Vec3>(field_n_uT_ + kFieldComponents * geometry_.linear_index(ix, iy));

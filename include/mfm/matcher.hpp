@@ -41,6 +41,18 @@
 /// flagged (MatchResult::at_translation_edge): the cost may fall further outside the window, so
 /// the best is a bound of the window, not a located minimum. What to do with it is the caller's.
 ///
+/// Prefilter. Most candidates of a wide window leave the map. When the translation step is a whole
+/// number m of map cells, the candidates of one rotation differ by whole cells: a profile point's
+/// interpolation square moves by (m ix, m iy) cells and its bilinear fractions stay. search()
+/// finds each point's square once per rotation and, once per row of translations, counts for
+/// every candidate of the row the points that certainly fall off the map or on a square with an
+/// invalid corner (byte compares, no lookups); a candidate with more invalid points than allowed
+/// is skipped unscored. "Certainly": a point whose fraction along an axis is within a rounding
+/// bound of a cell-centre line (where lookup() snaps, and where the Scalar arithmetic of
+/// score_candidate() could pick the neighbouring interval) is not counted. So the count never
+/// exceeds what score_candidate() finds, and the search's result, its evaluated and skipped
+/// counts included, is exactly that without the prefilter (MatchParams::prefilter).
+///
 /// Scale. The refinement may fit a fourth parameter ds (MatchParams::refine_scale), a scale of the
 /// profile about its first point: r'_j = (1 + ds) R(dtheta) q_j + r_0 + [dx, dy], with
 /// dr'_j/dds = R q_j (the Eq. 29 rotation column gains the factor 1 + ds). It absorbs the PDR's
@@ -126,6 +138,9 @@ struct MatchParams {
   Scalar min_valid_fraction = Scalar(1);
   int min_points = 10;        ///< fewer profile points: ProfileTooShort
   bool early_abandon = true;  ///< abandon hopeless candidates in search() (never changes the result)
+  /// Skip candidates that provably leave the map by a cell-aligned count before scoring them
+  /// (search(), see the file comment; never changes the result).
+  bool prefilter = true;
 
   int gn_max_iterations = 5;                         ///< Gauss-Newton iterations at most (0: no refinement)
   /// The refinement also fits ds, a scale of the profile about its first point (r'_j = (1 + ds)
@@ -277,9 +292,14 @@ struct MatchResult {
   Mat2 R_last_xy_m2 = Mat2::Zero();
 };
 
+/// Widest translation row (2 nt + 1 candidates) the prefilter handles; wider windows are scored
+/// without it.
+inline constexpr int kPrefilterRowCapacity = 512;
+
 /// Scratch storage of one scoring thread.
 template <class Scalar, int PointCapacity>
 struct MatchWorkspace {
+  static_assert(PointCapacity < 65536, "the prefilter counts points in 16 bits");
   DtwWorkspace<Scalar, PointCapacity> dtw;
   std::array<Vec3<Scalar>, PointCapacity> obs_points{};  ///< observed body fields of the used points
   std::array<Vec3<Scalar>, PointCapacity> ref_points{};  ///< reference body fields of the used points
@@ -288,6 +308,14 @@ struct MatchWorkspace {
   std::array<Eigen::Matrix<Scalar, 3, match::kXiDim>, PointCapacity> ref_jac{};  ///< d ref_points / d xi
   std::array<Eigen::Matrix<Scalar, 3, match::kXiDim>, PointCapacity> seq_jac{};  ///< d ref_seq / d xi
   std::array<int, PointCapacity> used{};                 ///< profile indices of the used points
+  /// Prefilter (MagMatcher::search): per profile point of the current rotation, the map cell of
+  /// the lower-left interpolation corner at the first translation (ix = iy = 0), for the points
+  /// whose interpolation cell is certain; and per translation of the current row, the number of
+  /// those points that certainly fall on an invalid cell or off the map.
+  std::array<std::int32_t, PointCapacity> pf_cell_x{};
+  std::array<std::int32_t, PointCapacity> pf_cell_y{};
+  int pf_points = 0;
+  std::array<std::uint16_t, kPrefilterRowCapacity> pf_invalid{};
 };
 
 /// The matcher of one profile against one map. prepare() copies the profile and sets up the
@@ -341,6 +369,9 @@ class MagMatcher {
   /// Candidates per translation axis (2 nt + 1) and rotations (2 nr + 1).
   int translation_steps() const { return n_t_; }
   int rotation_steps() const { return n_r_; }
+  /// Whether search() uses the prefilter for this match (MatchParams::prefilter, a translation
+  /// step of whole map cells, a window row within kPrefilterRowCapacity).
+  bool prefilter_active() const { return pf_on_; }
 
   /// Whether candidate `index` lies on the border of the translation window (false for a window
   /// of one translation, nt = 0, and for an index out of range).
@@ -445,6 +476,12 @@ class MagMatcher {
   MapLookupStatus reference_field_b(const Mat3& R3, const XiVec& xi, int j, Vec3* m_ref_b_uT, Mat3Xi* dm_dxi,
                                     const Mat3* dR3t_in) const;
 
+  /// Prefilter (file comment): each point's interpolation square at the first translation of
+  /// rotation `it` into ws (the points whose square is certain), then the count of certainly
+  /// invalid points of every candidate of translation row `iy` of that rotation.
+  void prefilter_rotation(int it, Workspace& ws) const;
+  void prefilter_row(int iy, Workspace& ws) const;
+
   /// Gauss-Newton step delta = JtJ^-1 g (D parameters) by eigen-decomposition; false if JtJ is
   /// (numerically) singular or the step is not finite.
   template <int D>
@@ -479,6 +516,9 @@ class MagMatcher {
 
   int nt_half_ = 0, nr_half_ = 0, n_t_ = 1, n_r_ = 1;
   int count_ = 0;
+  bool pf_on_ = false;       ///< the prefilter applies to this search
+  int pf_step_cells_ = 1;    ///< translation step in whole map cells
+  double pf_margin_ = 0.0;   ///< rounding bound [cells] within which a point's square is uncertain
   std::array<Point, PointCapacity> staging_{};  ///< copy of a profile for the generic prepare()
 };
 
@@ -545,7 +585,101 @@ auto MagMatcher<Scalar_, PointCapacity>::prepare(const GridMapView<Scalar>& map,
   const std::int64_t total = std::int64_t(n_t_) * n_t_ * n_r_;
   if (total > kMaxCandidates) return status_;
   count_ = static_cast<int>(total);
+
+  // Prefilter (file comment): usable when the step is a whole number of cells, the row fits the
+  // workspace and the rounding bound is small. The bound covers the Scalar rounding of
+  // score_candidate()'s position and grid coordinate (a few ulps of the largest magnitude in
+  // cells), lookup()'s snapping tolerance, and a step that is a whole number of cells only to
+  // within rounding; it is taken 64 ulps wide.
+  pf_on_ = false;
+  const GridGeometry<Scalar>& g = map_.geometry();
+  if (params_.prefilter && map_.valid_data() != nullptr && g.is_well_formed() && n_t_ <= kPrefilterRowCapacity) {
+    const double cell = static_cast<double>(g.cell_m);
+    const double ratio = static_cast<double>(params_.translation_step_m) / cell;
+    const double m = std::round(ratio);
+    double q_max = 0.0;
+    for (int j = 0; j < k_; ++j) q_max = std::max(q_max, static_cast<double>(q_[static_cast<std::size_t>(j)].cwiseAbs().maxCoeff()));
+    const double span = (2.0 * q_max + 2.0 * static_cast<double>(r0_.cwiseAbs().maxCoeff()) +
+                         2.0 * (nt_half_ + 1) * static_cast<double>(params_.translation_step_m) +
+                         std::abs(static_cast<double>(g.x0_m)) + std::abs(static_cast<double>(g.y0_m)) +
+                         std::max(g.nx, g.ny) * cell) / cell;
+    const double margin = 64.0 * static_cast<double>(std::numeric_limits<Scalar>::epsilon()) * (1.0 + span) +
+                          std::abs(ratio - m) * (nt_half_ + 1);
+    if (m >= 1.0 && m <= 64.0 && margin < 0.05) {
+      pf_on_ = true;
+      pf_step_cells_ = static_cast<int>(m);
+      pf_margin_ = margin;
+    }
+  }
   return status_ = MatchStatus::Ok;
+}
+
+template <class Scalar_, int PointCapacity>
+void MagMatcher<Scalar_, PointCapacity>::prefilter_rotation(int it, Workspace& ws) const {
+  using std::floor;
+  // The rotation exactly as score_candidate() computes it (candidate_xi's dtheta).
+  const Mat3 R3 = rotation_about_up<Scalar>(Scalar(it - nr_half_) * params_.rotation_step_rad);
+  const GridGeometry<Scalar>& g = map_.geometry();
+  const double cell = static_cast<double>(g.cell_m);
+  const double first = static_cast<double>(nt_half_) * pf_step_cells_;  // ix = 0 is -nt steps
+  const double c00 = R3(0, 0), c01 = R3(0, 1), c10 = R3(1, 0), c11 = R3(1, 1);
+  const double ox = static_cast<double>(r0_.x()) - static_cast<double>(g.x0_m);
+  const double oy = static_cast<double>(r0_.y()) - static_cast<double>(g.y0_m);
+  // Far-off cells clamped to a value still off any grid (nx, ny < 2^30 when ny, nx >= 2).
+  constexpr double kFar = double(1 << 30);
+  int n = 0;
+  for (int j = 0; j < k_; ++j) {
+    const Vec2& q = q_[static_cast<std::size_t>(j)];
+    const double qx = static_cast<double>(q.x()), qy = static_cast<double>(q.y());
+    const double u = (c00 * qx + c01 * qy + ox) / cell - first;
+    const double v = (c10 * qx + c11 * qy + oy) / cell - first;
+    const double cu = floor(u), cv = floor(v);
+    const double fu = u - cu, fv = v - cv;
+    if (!(fu > pf_margin_ && fu < 1.0 - pf_margin_ && fv > pf_margin_ && fv < 1.0 - pf_margin_)) continue;
+    ws.pf_cell_x[static_cast<std::size_t>(n)] = static_cast<std::int32_t>(std::min(std::max(cu, -kFar), kFar));
+    ws.pf_cell_y[static_cast<std::size_t>(n)] = static_cast<std::int32_t>(std::min(std::max(cv, -kFar), kFar));
+    ++n;
+  }
+  ws.pf_points = n;
+}
+
+template <class Scalar_, int PointCapacity>
+void MagMatcher<Scalar_, PointCapacity>::prefilter_row(int iy, Workspace& ws) const {
+  const GridGeometry<Scalar>& g = map_.geometry();
+  const std::uint8_t* valid = map_.valid_data();
+  const int n = n_t_, m = pf_step_cells_;
+  std::uint16_t* count = ws.pf_invalid.data();
+  std::fill(count, count + n, std::uint16_t(0));
+  for (int p = 0; p < ws.pf_points; ++p) {
+    // A certain point's square: cells (cx, cy) .. (cx + 1, cy + 1) with cx = c0 + m ix. It is
+    // off the map unless 0 <= cx <= nx - 2 (and the same in y), else invalid unless all four are.
+    const std::int64_t cy = std::int64_t(ws.pf_cell_y[static_cast<std::size_t>(p)]) + std::int64_t(iy) * m;
+    const std::int64_t c0 = ws.pf_cell_x[static_cast<std::size_t>(p)];
+    std::int64_t lo = c0 >= 0 ? 0 : (-c0 + m - 1) / m;             // first ix with cx >= 0
+    std::int64_t hi = c0 <= g.nx - 2 ? (g.nx - 2 - c0) / m : -1;    // last ix with cx <= nx - 2
+    if (cy < 0 || cy > g.ny - 2) hi = -1;
+    lo = std::min<std::int64_t>(lo, n);
+    hi = std::min<std::int64_t>(hi, n - 1);
+    if (hi < lo) {
+      for (int ix = 0; ix < n; ++ix) ++count[ix];
+      continue;
+    }
+    for (int ix = 0; ix < lo; ++ix) ++count[ix];
+    for (int ix = static_cast<int>(hi) + 1; ix < n; ++ix) ++count[ix];
+    const std::uint8_t* row0 = valid + cy * g.nx + c0;
+    const std::uint8_t* row1 = row0 + g.nx;
+    if (m == 1) {
+      for (int ix = static_cast<int>(lo); ix <= static_cast<int>(hi); ++ix)
+        count[ix] = static_cast<std::uint16_t>(count[ix] + ((row0[ix] == 0) | (row0[ix + 1] == 0) |
+                                                            (row1[ix] == 0) | (row1[ix + 1] == 0)));
+    } else {
+      for (int ix = static_cast<int>(lo); ix <= static_cast<int>(hi); ++ix) {
+        const std::int64_t c = std::int64_t(ix) * m;
+        count[ix] = static_cast<std::uint16_t>(count[ix] + ((row0[c] == 0) | (row0[c + 1] == 0) |
+                                                            (row1[c] == 0) | (row1[c + 1] == 0)));
+      }
+    }
+  }
 }
 
 template <class Scalar_, int PointCapacity>
@@ -612,7 +746,22 @@ auto MagMatcher<Scalar_, PointCapacity>::search(int begin, int end, Workspace& w
   if (status_ != MatchStatus::Ok) return r;
   begin = std::max(begin, 0);
   end = std::min(end, count_);
+  int pf_row = -1, pf_theta = -1;  // the rotation and row whose counts ws holds
   for (int i = begin; i < end; ++i) {
+    if (pf_on_) {
+      const int row = i / n_t_;  // it * n_t + iy
+      if (row != pf_row) {
+        const int it = row / n_t_;
+        if (it != pf_theta) prefilter_rotation(it, ws);
+        prefilter_row(row - it * n_t_, ws);
+        pf_theta = it;
+        pf_row = row;
+      }
+      if (static_cast<int>(ws.pf_invalid[static_cast<std::size_t>(i - row * n_t_)]) > max_invalid_) {
+        ++r.skipped;
+        continue;
+      }
+    }
     const Scalar threshold = params_.early_abandon ? r.second_score : std::numeric_limits<Scalar>::infinity();
     const CandidateScore<Scalar> c = score_candidate(i, ws, threshold);
     switch (c.status) {

@@ -205,6 +205,75 @@ TYPED_TEST(MatchingSearch, ResultIsIdenticalForAnySplitOfTheCandidateRange) {
   EXPECT_EQ(mfm::merge_search_results(a, b).second_score, T(2));
 }
 
+// The prefilter (matcher.hpp) only skips what score_candidate() would skip: with it and without
+// it the search gives the same best and second-best candidate and scores, bit for bit, and the
+// same evaluated and skipped counts. On a map with scattered invalid cells and a hole, a wide
+// window (+-6 m) that runs off the map, steps of one and two cells (and a step that is not a whole number
+// of cells, where it stays off), min_valid_fraction 1 and 0.5, and a profile whose points lie
+// exactly on cell-centre lines (the uncertain case).
+TYPED_TEST(MatchingSearch, PrefilterNeverChangesTheSearch) {
+  using T = TypeParam;
+  TestMap<T> map;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u01(0, 1);
+  for (int iy = 0; iy < map.g.ny; ++iy)
+    for (int ix = 0; ix < map.g.nx; ++ix) {
+      const bool hole = ix >= 40 && ix < 55 && iy >= 25 && iy < 35;
+      if (hole || u01(rng) < 0.04) map.valid[static_cast<std::size_t>(map.g.linear_index(ix, iy))] = 0;
+    }
+  Walk w;
+  w.start = Vec2d(3.0, 4.0);  // near the south-west corner: a 10 m window leaves the map
+  Buffer<T> buf;
+  w.feed(buf);
+  std::vector<mfm::MagProfilePoint<T>> on_lines;
+  for (int j = 0; j < buf.point_count(); ++j) {
+    mfm::MagProfilePoint<T> p = buf.point(j);
+    p.p_xy_m = (p.p_xy_m / T(0.3)).array().round().matrix() * T(0.3);  // onto the cell centres
+    on_lines.push_back(p);
+  }
+  const auto same = [](const mfm::MatchSearchResult<T>& a, const mfm::MatchSearchResult<T>& b) {
+    return a.best_index == b.best_index && a.best_score == b.best_score && a.second_score == b.second_score &&
+           a.evaluated == b.evaluated && a.skipped == b.skipped;
+  };
+  auto ws = std::make_unique<Workspace<T>>();
+  int active = 0;
+  for (const double step : {0.3, 0.6, 0.45}) {
+    for (const double min_valid : {1.0, 0.5}) {
+      for (const bool lines : {false, true}) {
+        mfm::MatchParams<T> p;
+        p.translation_step_m = T(step);
+        p.min_valid_fraction = T(min_valid);
+        p.rotation_step_rad = T(3 * kDeg);
+        auto with = std::make_unique<Matcher<T>>(), without = std::make_unique<Matcher<T>>();
+        const auto prep = [&](Matcher<T>& m, bool prefilter) {
+          p.prefilter = prefilter;
+          return lines ? m.prepare(map.view(), on_lines.data(), static_cast<int>(on_lines.size()), pdr_cov<T>(2),
+                                   T(3 * kDeg), p)
+                       : m.prepare(map.view(), buf, pdr_cov<T>(2), T(3 * kDeg), p);
+        };
+        ASSERT_EQ(prep(*with, true), MatchStatus::Ok);
+        ASSERT_EQ(prep(*without, false), MatchStatus::Ok);
+        const std::string what = "step " + std::to_string(step) + " min_valid " + std::to_string(min_valid) +
+                                 (lines ? " on the centre lines" : "");
+        EXPECT_EQ(with->prefilter_active(), step != 0.45) << what;
+        EXPECT_FALSE(without->prefilter_active());
+        const auto a = with->search(*ws), b = without->search(*ws);
+        EXPECT_TRUE(same(a, b)) << what << ": best " << a.best_index << " / " << b.best_index << ", skipped "
+                                << a.skipped << " / " << b.skipped;
+        EXPECT_GT(b.skipped, with->candidate_count() / 10) << what;  // the window leaves the map
+        EXPECT_GT(b.evaluated, 0) << what;
+        active += with->prefilter_active();
+        // Any split of the range (a piece may start inside a row) gives the same again.
+        const int n = with->candidate_count();
+        auto left = with->search(0, n / 3 + 7, *ws);
+        left = mfm::merge_search_results(left, with->search(n / 3 + 7, n, *ws));
+        EXPECT_TRUE(same(left, b)) << what << " (split)";
+      }
+    }
+  }
+  EXPECT_EQ(active, 8);
+}
+
 TYPED_TEST(MatchingSearch, SearchScoreAndFinishDoNotAllocate) {
   using T = TypeParam;
   Prepared<T> s;
