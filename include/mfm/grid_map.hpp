@@ -162,6 +162,8 @@ class GridMapView {
   }
   /// The validity bytes (nx * ny, row-major, nonzero where a cell holds a value), or nullptr.
   const std::uint8_t* valid_data() const { return valid_; }
+  /// The cell fields (nx * ny * 3, row-major, east north up) [uT], or nullptr.
+  const Scalar* field_data() const { return field_n_uT_; }
   /// Stored field of cell (ix, iy) (east, north, up) [uT]. Precondition: cell_valid(ix, iy).
   Vec3 cell_field_n_uT(int ix, int iy) const {
     return Eigen::Map<const Vec3>(field_n_uT_ + kFieldComponents * geometry_.linear_index(ix, iy));

@@ -41,17 +41,20 @@
 /// flagged (MatchResult::at_translation_edge): the cost may fall further outside the window, so
 /// the best is a bound of the window, not a located minimum. What to do with it is the caller's.
 ///
-/// Prefilter. Most candidates of a wide window leave the map. When the translation step is a whole
-/// number m of map cells, the candidates of one rotation differ by whole cells: a profile point's
-/// interpolation square moves by (m ix, m iy) cells and its bilinear fractions stay. search()
-/// finds each point's square once per rotation and, once per row of translations, counts for
-/// every candidate of the row the points that certainly fall off the map or on a square with an
-/// invalid corner (byte compares, no lookups); a candidate with more invalid points than allowed
-/// is skipped unscored. "Certainly": a point whose fraction along an axis is within a rounding
-/// bound of a cell-centre line (where lookup() snaps, and where the Scalar arithmetic of
-/// score_candidate() could pick the neighbouring interval) is not counted. So the count never
-/// exceeds what score_candidate() finds, and the search's result, its evaluated and skipped
-/// counts included, is exactly that without the prefilter (MatchParams::prefilter).
+/// Cell-aligned scoring. When the translation step is a whole number m of map cells (the default:
+/// one cell), the candidates of one rotation differ by whole cells: a profile point's
+/// interpolation cell moves by (m ix, m iy) and its bilinear weights stay. search() then computes
+/// per rotation, once, each point's cell, weights and body-frame rotation C_n_b,j R3^T, and per
+/// candidate only indexes the four corners (Eqs. 20-21 without a division). A point's position
+/// in cells is u = (R q_j + r_0 - o) / cell + m (ix - nt), split once into its cell and fraction
+/// (snapped to a centre line within rounding, as lookup() does); the result is Eq. 20 at that u,
+/// which differs from lookup() at the candidate's position r'_j only by rounding.
+/// MatchParams::cell_aligned = false scores every candidate by lookup() instead (the reference).
+/// Prefilter. Most candidates of a wide window leave the map. With the cell-aligned data, search()
+/// counts per row of translations, for every candidate of the row, the points that fall off the
+/// map or on an invalid corner (byte compares over the row), and skips the candidates with more
+/// than allowed unscored: the same test the scoring makes, so the result, its evaluated and
+/// skipped counts included, is the same with and without it (MatchParams::prefilter).
 ///
 /// Scale. The refinement may fit a fourth parameter ds (MatchParams::refine_scale), a scale of the
 /// profile about its first point: r'_j = (1 + ds) R(dtheta) q_j + r_0 + [dx, dy], with
@@ -138,8 +141,11 @@ struct MatchParams {
   Scalar min_valid_fraction = Scalar(1);
   int min_points = 10;        ///< fewer profile points: ProfileTooShort
   bool early_abandon = true;  ///< abandon hopeless candidates in search() (never changes the result)
-  /// Skip candidates that provably leave the map by a cell-aligned count before scoring them
-  /// (search(), see the file comment; never changes the result).
+  /// Score candidates by whole-cell shifts when the translation step is a whole number of map
+  /// cells (the file comment; false: a map lookup per point and candidate, the reference).
+  bool cell_aligned = true;
+  /// With cell_aligned: count the off-map points of a row of candidates at once and skip those
+  /// that leave the map before scoring them (never changes the result).
   bool prefilter = true;
 
   int gn_max_iterations = 5;                         ///< Gauss-Newton iterations at most (0: no refinement)
@@ -308,13 +314,16 @@ struct MatchWorkspace {
   std::array<Eigen::Matrix<Scalar, 3, match::kXiDim>, PointCapacity> ref_jac{};  ///< d ref_points / d xi
   std::array<Eigen::Matrix<Scalar, 3, match::kXiDim>, PointCapacity> seq_jac{};  ///< d ref_seq / d xi
   std::array<int, PointCapacity> used{};                 ///< profile indices of the used points
-  /// Prefilter (MagMatcher::search): per profile point of the current rotation, the map cell of
-  /// the lower-left interpolation corner at the first translation (ix = iy = 0), for the points
-  /// whose interpolation cell is certain; and per translation of the current row, the number of
-  /// those points that certainly fall on an invalid cell or off the map.
-  std::array<std::int32_t, PointCapacity> pf_cell_x{};
-  std::array<std::int32_t, PointCapacity> pf_cell_y{};
-  int pf_points = 0;
+  /// Cell-aligned scoring (MagMatcher, file comment), per profile point of one rotation: the cell
+  /// of the lower-left interpolation corner at the first translation (ix = iy = 0), which of the
+  /// upper corners have weight (bit 0: x + 1, bit 1: y + 1), the four corner weights in lookup()'s
+  /// order (x lo y lo, x lo y hi, x hi y lo, x hi y hi), and C_n_b,j R3^T.
+  std::array<std::int32_t, PointCapacity> al_cell_x{};
+  std::array<std::int32_t, PointCapacity> al_cell_y{};
+  std::array<std::uint8_t, PointCapacity> al_corners{};
+  std::array<Eigen::Matrix<Scalar, 4, 1>, PointCapacity> al_weights{};
+  std::array<Mat3<Scalar>, PointCapacity> al_C_n_b_R3t{};
+  /// Prefilter: per translation of the current row, the points off the map or on an invalid corner.
   std::array<std::uint16_t, kPrefilterRowCapacity> pf_invalid{};
 };
 
@@ -369,9 +378,11 @@ class MagMatcher {
   /// Candidates per translation axis (2 nt + 1) and rotations (2 nr + 1).
   int translation_steps() const { return n_t_; }
   int rotation_steps() const { return n_r_; }
-  /// Whether search() uses the prefilter for this match (MatchParams::prefilter, a translation
-  /// step of whole map cells, a window row within kPrefilterRowCapacity).
-  bool prefilter_active() const { return pf_on_; }
+  /// Whether the candidates are scored cell-aligned (MatchParams::cell_aligned and a translation
+  /// step of whole map cells), and whether search() prefilters them (MatchParams::prefilter, and
+  /// a window row within kPrefilterRowCapacity).
+  bool cell_aligned() const { return aligned_; }
+  bool prefilter_active() const { return aligned_ && params_.prefilter && n_t_ <= kPrefilterRowCapacity; }
 
   /// Whether candidate `index` lies on the border of the translation window (false for a window
   /// of one translation, nt = 0, and for an index out of range).
@@ -476,11 +487,13 @@ class MagMatcher {
   MapLookupStatus reference_field_b(const Mat3& R3, const XiVec& xi, int j, Vec3* m_ref_b_uT, Mat3Xi* dm_dxi,
                                     const Mat3* dR3t_in) const;
 
-  /// Prefilter (file comment): each point's interpolation square at the first translation of
-  /// rotation `it` into ws (the points whose square is certain), then the count of certainly
-  /// invalid points of every candidate of translation row `iy` of that rotation.
-  void prefilter_rotation(int it, Workspace& ws) const;
+  /// Cell-aligned scoring (file comment): the per-point data of rotation `it` into ws; the score
+  /// of translation (ix, iy) from it; the prefilter's count for every candidate of row iy.
+  void align_rotation(int it, Workspace& ws) const;
+  CandidateScore<Scalar> score_aligned(int ix, int iy, Workspace& ws, Scalar abandon_above) const;
   void prefilter_row(int iy, Workspace& ws) const;
+  /// The differential profiles of the `used` points whose reference fields are in ws, then DTW.
+  CandidateScore<Scalar> score_used(int used, int invalid, Workspace& ws, Scalar abandon_above) const;
 
   /// Gauss-Newton step delta = JtJ^-1 g (D parameters) by eigen-decomposition; false if JtJ is
   /// (numerically) singular or the step is not finite.
@@ -516,9 +529,8 @@ class MagMatcher {
 
   int nt_half_ = 0, nr_half_ = 0, n_t_ = 1, n_r_ = 1;
   int count_ = 0;
-  bool pf_on_ = false;       ///< the prefilter applies to this search
-  int pf_step_cells_ = 1;    ///< translation step in whole map cells
-  double pf_margin_ = 0.0;   ///< rounding bound [cells] within which a point's square is uncertain
+  bool aligned_ = false;    ///< cell-aligned scoring (file comment)
+  int step_cells_ = 1;      ///< with it: the translation step in whole map cells
   std::array<Point, PointCapacity> staging_{};  ///< copy of a profile for the generic prepare()
 };
 
@@ -586,78 +598,120 @@ auto MagMatcher<Scalar_, PointCapacity>::prepare(const GridMapView<Scalar>& map,
   if (total > kMaxCandidates) return status_;
   count_ = static_cast<int>(total);
 
-  // Prefilter (file comment): usable when the step is a whole number of cells, the row fits the
-  // workspace and the rounding bound is small. The bound covers the Scalar rounding of
-  // score_candidate()'s position and grid coordinate (a few ulps of the largest magnitude in
-  // cells), lookup()'s snapping tolerance, and a step that is a whole number of cells only to
-  // within rounding; it is taken 64 ulps wide.
-  pf_on_ = false;
+  // Cell-aligned scoring (file comment): a step within 1e-3 cells of a whole number of cells over
+  // the half-window, on a map whose lookups can succeed (2 x 2 cells at least).
+  aligned_ = false;
   const GridGeometry<Scalar>& g = map_.geometry();
-  if (params_.prefilter && map_.valid_data() != nullptr && g.is_well_formed() && n_t_ <= kPrefilterRowCapacity) {
-    const double cell = static_cast<double>(g.cell_m);
-    const double ratio = static_cast<double>(params_.translation_step_m) / cell;
+  if (params_.cell_aligned && map_.valid_data() != nullptr && map_.field_data() != nullptr && g.is_well_formed() &&
+      g.nx >= 2 && g.ny >= 2) {
+    const double ratio = static_cast<double>(params_.translation_step_m) / static_cast<double>(g.cell_m);
     const double m = std::round(ratio);
-    double q_max = 0.0;
-    for (int j = 0; j < k_; ++j) q_max = std::max(q_max, static_cast<double>(q_[static_cast<std::size_t>(j)].cwiseAbs().maxCoeff()));
-    const double span = (2.0 * q_max + 2.0 * static_cast<double>(r0_.cwiseAbs().maxCoeff()) +
-                         2.0 * (nt_half_ + 1) * static_cast<double>(params_.translation_step_m) +
-                         std::abs(static_cast<double>(g.x0_m)) + std::abs(static_cast<double>(g.y0_m)) +
-                         std::max(g.nx, g.ny) * cell) / cell;
-    const double margin = 64.0 * static_cast<double>(std::numeric_limits<Scalar>::epsilon()) * (1.0 + span) +
-                          std::abs(ratio - m) * (nt_half_ + 1);
-    if (m >= 1.0 && m <= 64.0 && margin < 0.05) {
-      pf_on_ = true;
-      pf_step_cells_ = static_cast<int>(m);
-      pf_margin_ = margin;
+    if (m >= 1.0 && m <= 64.0 && std::abs(ratio - m) * (nt_half_ + 1) < 1e-3) {
+      aligned_ = true;
+      step_cells_ = static_cast<int>(m);
     }
   }
   return status_ = MatchStatus::Ok;
 }
 
 template <class Scalar_, int PointCapacity>
-void MagMatcher<Scalar_, PointCapacity>::prefilter_rotation(int it, Workspace& ws) const {
+void MagMatcher<Scalar_, PointCapacity>::align_rotation(int it, Workspace& ws) const {
+  using std::abs;
   using std::floor;
-  // The rotation exactly as score_candidate() computes it (candidate_xi's dtheta).
+  using std::isfinite;
+  // The rotation as candidate_xi() gives it; the first translation is -nt steps.
   const Mat3 R3 = rotation_about_up<Scalar>(Scalar(it - nr_half_) * params_.rotation_step_rad);
+  const Mat3 R3t = R3.transpose();
+  const Mat2 R2 = R3.template topLeftCorner<2, 2>();
   const GridGeometry<Scalar>& g = map_.geometry();
-  const double cell = static_cast<double>(g.cell_m);
-  const double first = static_cast<double>(nt_half_) * pf_step_cells_;  // ix = 0 is -nt steps
-  const double c00 = R3(0, 0), c01 = R3(0, 1), c10 = R3(1, 0), c11 = R3(1, 1);
-  const double ox = static_cast<double>(r0_.x()) - static_cast<double>(g.x0_m);
-  const double oy = static_cast<double>(r0_.y()) - static_cast<double>(g.y0_m);
-  // Far-off cells clamped to a value still off any grid (nx, ny < 2^30 when ny, nx >= 2).
-  constexpr double kFar = double(1 << 30);
-  int n = 0;
+  const Scalar first = Scalar(nt_half_ * step_cells_);
+  const Scalar origin[2] = {g.x0_m, g.y0_m};
+  // Cells far off the map are clamped to a value still off it (nx, ny < 2^30 when both are >= 2).
+  constexpr Scalar kFar = Scalar(1 << 30);
+  constexpr Scalar kTolUlps = Scalar(detail::kGridCoordinateToleranceUlps);
   for (int j = 0; j < k_; ++j) {
-    const Vec2& q = q_[static_cast<std::size_t>(j)];
-    const double qx = static_cast<double>(q.x()), qy = static_cast<double>(q.y());
-    const double u = (c00 * qx + c01 * qy + ox) / cell - first;
-    const double v = (c10 * qx + c11 * qy + oy) / cell - first;
-    const double cu = floor(u), cv = floor(v);
-    const double fu = u - cu, fv = v - cv;
-    if (!(fu > pf_margin_ && fu < 1.0 - pf_margin_ && fv > pf_margin_ && fv < 1.0 - pf_margin_)) continue;
-    ws.pf_cell_x[static_cast<std::size_t>(n)] = static_cast<std::int32_t>(std::min(std::max(cu, -kFar), kFar));
-    ws.pf_cell_y[static_cast<std::size_t>(n)] = static_cast<std::int32_t>(std::min(std::max(cv, -kFar), kFar));
-    ++n;
+    const std::size_t sj = static_cast<std::size_t>(j);
+    const Vec2 p = R2 * q_[sj] + r0_;
+    std::int32_t cell[2];
+    Scalar f[2];
+    for (int a = 0; a < 2; ++a) {
+      const Scalar u = (p[a] - origin[a]) / g.cell_m - first;
+      Scalar c = floor(u), fr = u - c;
+      // Within rounding of a centre line: on it (lookup()'s snapping, grid_coordinate()).
+      const Scalar tol = kTolUlps * std::numeric_limits<Scalar>::epsilon() * (Scalar(1) + (abs(p[a]) + abs(origin[a])) / g.cell_m);
+      if (fr <= tol) {
+        fr = Scalar(0);
+      } else if (fr >= Scalar(1) - tol) {
+        c += Scalar(1);
+        fr = Scalar(0);
+      }
+      if (!isfinite(u)) {
+        c = -kFar;
+        fr = Scalar(0);
+      }
+      cell[a] = static_cast<std::int32_t>(std::min(std::max(c, -kFar), kFar));
+      f[a] = fr;
+    }
+    ws.al_cell_x[sj] = cell[0];
+    ws.al_cell_y[sj] = cell[1];
+    ws.al_corners[sj] = static_cast<std::uint8_t>((f[0] != Scalar(0) ? 1 : 0) | (f[1] != Scalar(0) ? 2 : 0));
+    const Scalar wx0 = Scalar(1) - f[0], wx1 = f[0], wy0 = Scalar(1) - f[1], wy1 = f[1];
+    ws.al_weights[sj] << wx0 * wy0, wx0 * wy1, wx1 * wy0, wx1 * wy1;
+    ws.al_C_n_b_R3t[sj] = C_n_b_[sj] * R3t;
   }
-  ws.pf_points = n;
+}
+
+template <class Scalar_, int PointCapacity>
+auto MagMatcher<Scalar_, PointCapacity>::score_aligned(int ix, int iy, Workspace& ws,
+                                                       Scalar abandon_above) const -> CandidateScore<Scalar> {
+  const GridGeometry<Scalar>& g = map_.geometry();
+  const std::uint8_t* valid = map_.valid_data();
+  const Scalar* field = map_.field_data();
+  const std::int32_t sx = ix * step_cells_, sy = iy * step_cells_;
+  const std::ptrdiff_t nx = g.nx;
+  int used = 0, invalid = 0;
+  for (int j = 0; j < k_; ++j) {
+    const std::size_t sj = static_cast<std::size_t>(j);
+    const std::int32_t cx = ws.al_cell_x[sj] + sx, cy = ws.al_cell_y[sj] + sy;
+    const int hx = ws.al_corners[sj] & 1, hy = ws.al_corners[sj] >> 1;
+    const std::ptrdiff_t b = static_cast<std::ptrdiff_t>(cy) * nx + cx;
+    const bool ok = cx >= 0 && cx + hx < g.nx && cy >= 0 && cy + hy < g.ny && valid[b] != 0 &&
+                    (!hx || valid[b + 1] != 0) && (!hy || valid[b + nx] != 0) && (!(hx & hy) || valid[b + nx + 1] != 0);
+    if (!ok) {
+      if (++invalid > max_invalid_) return {CandidateStatus::LeftMap, std::numeric_limits<Scalar>::infinity()};
+      continue;
+    }
+    // Eq. 20 in lookup()'s order, corners of zero weight skipped (they may be NaN); Eq. 21.
+    constexpr int kC = GridMapView<Scalar>::kFieldComponents;
+    const Eigen::Matrix<Scalar, 4, 1>& w = ws.al_weights[sj];
+    Vec3 B = w[0] * Eigen::Map<const Vec3>(field + kC * b);
+    if (hy) B += w[1] * Eigen::Map<const Vec3>(field + kC * (b + nx));
+    if (hx) B += w[2] * Eigen::Map<const Vec3>(field + kC * (b + 1));
+    if (hx & hy) B += w[3] * Eigen::Map<const Vec3>(field + kC * (b + nx + 1));
+    ws.ref_points[static_cast<std::size_t>(used)] = ws.al_C_n_b_R3t[sj] * B;
+    ws.used[static_cast<std::size_t>(used)] = j;
+    ++used;
+  }
+  return score_used(used, invalid, ws, abandon_above);
 }
 
 template <class Scalar_, int PointCapacity>
 void MagMatcher<Scalar_, PointCapacity>::prefilter_row(int iy, Workspace& ws) const {
   const GridGeometry<Scalar>& g = map_.geometry();
   const std::uint8_t* valid = map_.valid_data();
-  const int n = n_t_, m = pf_step_cells_;
+  const int n = n_t_, m = step_cells_;
   std::uint16_t* count = ws.pf_invalid.data();
   std::fill(count, count + n, std::uint16_t(0));
-  for (int p = 0; p < ws.pf_points; ++p) {
-    // A certain point's square: cells (cx, cy) .. (cx + 1, cy + 1) with cx = c0 + m ix. It is
-    // off the map unless 0 <= cx <= nx - 2 (and the same in y), else invalid unless all four are.
-    const std::int64_t cy = std::int64_t(ws.pf_cell_y[static_cast<std::size_t>(p)]) + std::int64_t(iy) * m;
-    const std::int64_t c0 = ws.pf_cell_x[static_cast<std::size_t>(p)];
-    std::int64_t lo = c0 >= 0 ? 0 : (-c0 + m - 1) / m;             // first ix with cx >= 0
-    std::int64_t hi = c0 <= g.nx - 2 ? (g.nx - 2 - c0) / m : -1;    // last ix with cx <= nx - 2
-    if (cy < 0 || cy > g.ny - 2) hi = -1;
+  for (int j = 0; j < k_; ++j) {
+    const std::size_t sj = static_cast<std::size_t>(j);
+    // score_aligned()'s test for every ix of the row: the corner cells cx = c0 + m ix (and
+    // cx + 1 if it has weight) within the map, and valid.
+    const int hx = ws.al_corners[sj] & 1, hy = ws.al_corners[sj] >> 1;
+    const std::int64_t cy = std::int64_t(ws.al_cell_y[sj]) + std::int64_t(iy) * m;
+    const std::int64_t c0 = ws.al_cell_x[sj];
+    std::int64_t lo = c0 >= 0 ? 0 : (-c0 + m - 1) / m;                     // first ix with cx >= 0
+    std::int64_t hi = c0 <= g.nx - 1 - hx ? (g.nx - 1 - hx - c0) / m : -1;  // last ix with cx + hx <= nx - 1
+    if (cy < 0 || cy + hy > g.ny - 1) hi = -1;
     lo = std::min<std::int64_t>(lo, n);
     hi = std::min<std::int64_t>(hi, n - 1);
     if (hi < lo) {
@@ -666,19 +720,20 @@ void MagMatcher<Scalar_, PointCapacity>::prefilter_row(int iy, Workspace& ws) co
     }
     for (int ix = 0; ix < lo; ++ix) ++count[ix];
     for (int ix = static_cast<int>(hi) + 1; ix < n; ++ix) ++count[ix];
-    const std::uint8_t* row0 = valid + cy * g.nx + c0;
-    const std::uint8_t* row1 = row0 + g.nx;
-    if (m == 1) {
-      for (int ix = static_cast<int>(lo); ix <= static_cast<int>(hi); ++ix)
-        count[ix] = static_cast<std::uint16_t>(count[ix] + ((row0[ix] == 0) | (row0[ix + 1] == 0) |
-                                                            (row1[ix] == 0) | (row1[ix + 1] == 0)));
-    } else {
-      for (int ix = static_cast<int>(lo); ix <= static_cast<int>(hi); ++ix) {
-        const std::int64_t c = std::int64_t(ix) * m;
-        count[ix] = static_cast<std::uint16_t>(count[ix] + ((row0[c] == 0) | (row0[c + 1] == 0) |
-                                                            (row1[c] == 0) | (row1[c + 1] == 0)));
-      }
-    }
+    const std::uint8_t* r0 = valid + cy * g.nx + c0;
+    const std::uint8_t* r1 = r0 + g.nx;  // read only with hy (then row cy + 1 exists)
+    const int l = static_cast<int>(lo), h = static_cast<int>(hi);
+    const auto add = [&](auto invalid_at) {
+      for (int ix = l; ix <= h; ++ix) count[ix] = static_cast<std::uint16_t>(count[ix] + invalid_at(std::int64_t(ix) * m));
+    };
+    if (hx && hy)
+      add([&](std::int64_t c) { return (r0[c] == 0) | (r0[c + 1] == 0) | (r1[c] == 0) | (r1[c + 1] == 0); });
+    else if (hx)
+      add([&](std::int64_t c) { return (r0[c] == 0) | (r0[c + 1] == 0); });
+    else if (hy)
+      add([&](std::int64_t c) { return (r0[c] == 0) | (r1[c] == 0); });
+    else
+      add([&](std::int64_t c) { return int(r0[c] == 0); });
   }
 }
 
@@ -696,9 +751,14 @@ auto MagMatcher<Scalar_, PointCapacity>::eq26_block(const XiVec& xi, int j, Mat3
 template <class Scalar_, int PointCapacity>
 auto MagMatcher<Scalar_, PointCapacity>::score_candidate(int index, Workspace& ws,
                                                          Scalar abandon_above) const -> CandidateScore<Scalar> {
-  using std::ceil;
   CandidateScore<Scalar> out;
   if (status_ != MatchStatus::Ok || index < 0 || index >= count_) return out;
+  if (aligned_) {
+    const GridIndex gi = grid_index(index);
+    align_rotation(gi.it, ws);
+    return score_aligned(gi.ix, gi.iy, ws, abandon_above);
+  }
+  // The reference: a map lookup at every point's candidate position (Eqs. 18-21).
   const XiVec xi = candidate_xi(index);  // ds = 0
   const Mat3 R3 = rotation_about_up<Scalar>(xi[match::kDtheta]);
   const Mat3 R3t = R3.transpose();
@@ -720,6 +780,14 @@ auto MagMatcher<Scalar_, PointCapacity>::score_candidate(int index, Workspace& w
     ws.used[static_cast<std::size_t>(used)] = j;
     ++used;
   }
+  return score_used(used, invalid, ws, abandon_above);
+}
+
+template <class Scalar_, int PointCapacity>
+auto MagMatcher<Scalar_, PointCapacity>::score_used(int used, int invalid, Workspace& ws,
+                                                    Scalar abandon_above) const -> CandidateScore<Scalar> {
+  using std::ceil;
+  CandidateScore<Scalar> out;
   if (used < match::kMinUsablePoints) {
     out.status = CandidateStatus::LeftMap;
     return out;
@@ -746,24 +814,29 @@ auto MagMatcher<Scalar_, PointCapacity>::search(int begin, int end, Workspace& w
   if (status_ != MatchStatus::Ok) return r;
   begin = std::max(begin, 0);
   end = std::min(end, count_);
-  int pf_row = -1, pf_theta = -1;  // the rotation and row whose counts ws holds
+  const bool prefilter = prefilter_active();
+  int row = -1, theta = -1;  // the translation row (it * n_t + iy) and rotation whose data ws holds
   for (int i = begin; i < end; ++i) {
-    if (pf_on_) {
-      const int row = i / n_t_;  // it * n_t + iy
-      if (row != pf_row) {
-        const int it = row / n_t_;
-        if (it != pf_theta) prefilter_rotation(it, ws);
-        prefilter_row(row - it * n_t_, ws);
-        pf_theta = it;
-        pf_row = row;
+    const Scalar threshold = params_.early_abandon ? r.second_score : std::numeric_limits<Scalar>::infinity();
+    CandidateScore<Scalar> c;
+    if (aligned_) {
+      const int row_i = i / n_t_, it = row_i / n_t_, iy = row_i - it * n_t_, ix = i - row_i * n_t_;
+      if (it != theta) {
+        align_rotation(it, ws);
+        theta = it;
       }
-      if (static_cast<int>(ws.pf_invalid[static_cast<std::size_t>(i - row * n_t_)]) > max_invalid_) {
+      if (prefilter && row_i != row) {
+        prefilter_row(iy, ws);
+        row = row_i;
+      }
+      if (prefilter && static_cast<int>(ws.pf_invalid[static_cast<std::size_t>(ix)]) > max_invalid_) {
         ++r.skipped;
         continue;
       }
+      c = score_aligned(ix, iy, ws, threshold);
+    } else {
+      c = score_candidate(i, ws, threshold);
     }
-    const Scalar threshold = params_.early_abandon ? r.second_score : std::numeric_limits<Scalar>::infinity();
-    const CandidateScore<Scalar> c = score_candidate(i, ws, threshold);
     switch (c.status) {
       case CandidateStatus::Scored:
         ++r.evaluated;

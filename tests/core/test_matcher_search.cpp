@@ -207,11 +207,12 @@ TYPED_TEST(MatchingSearch, ResultIsIdenticalForAnySplitOfTheCandidateRange) {
 
 // The prefilter (matcher.hpp) only skips what score_candidate() would skip: with it and without
 // it the search gives the same best and second-best candidate and scores, bit for bit, and the
-// same evaluated and skipped counts. On a map with scattered invalid cells and a hole, a wide
+// same evaluated and skipped counts; and the cell-aligned scores are those of a lookup per point
+// to rounding. On a map with scattered invalid cells and a hole, a wide
 // window (+-6 m) that runs off the map, steps of one and two cells (and a step that is not a whole number
 // of cells, where it stays off), min_valid_fraction 1 and 0.5, and a profile whose points lie
 // exactly on cell-centre lines (the uncertain case).
-TYPED_TEST(MatchingSearch, PrefilterNeverChangesTheSearch) {
+TYPED_TEST(MatchingSearch, CellAlignedScoringAndPrefilterGiveTheLookupsResult) {
   using T = TypeParam;
   TestMap<T> map;
   std::mt19937 rng(5);
@@ -263,6 +264,21 @@ TYPED_TEST(MatchingSearch, PrefilterNeverChangesTheSearch) {
         EXPECT_GT(b.skipped, with->candidate_count() / 10) << what;  // the window leaves the map
         EXPECT_GT(b.evaluated, 0) << what;
         active += with->prefilter_active();
+        // Cell-aligned scoring is Eq. 20 at the same positions up to rounding: against a lookup per
+        // point (cell_aligned off), the same best candidate and counts, scores equal to rounding.
+        p.cell_aligned = false;
+        auto reference = std::make_unique<Matcher<T>>();
+        ASSERT_EQ(prep(*reference, true), MatchStatus::Ok);
+        EXPECT_FALSE(reference->cell_aligned());
+        EXPECT_EQ(with->cell_aligned(), step != 0.45) << what;
+        const auto c = reference->search(*ws);
+        const double tol = std::is_same<T, float>::value ? 1e-3 : 1e-9;
+        EXPECT_EQ(c.best_index, b.best_index) << what;
+        EXPECT_NEAR(double(c.best_score), double(b.best_score), tol * double(b.best_score)) << what;
+        EXPECT_NEAR(double(c.second_score), double(b.second_score), tol * double(b.second_score)) << what;
+        EXPECT_EQ(c.evaluated, b.evaluated) << what;
+        EXPECT_EQ(c.skipped, b.skipped) << what;
+        p.cell_aligned = true;
         // Any split of the range (a piece may start inside a row) gives the same again.
         const int n = with->candidate_count();
         auto left = with->search(0, n / 3 + 7, *ws);
