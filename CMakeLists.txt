@@ -20,8 +20,11 @@ option(MFM_TEST_ONE_SCALAR "Typed core tests on double only (every core test, ha
 set(MFM_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH
     "Folder holding the real data sets (ipin2023_track3/, aalto_magnetic/); tests may use it")
 
+# Release by default: what an SDK ships and what the figures are measured with. Debug info is
+# most of the compile time of the template-heavy units (an instance unit: 77 s and 62 MB at
+# -O2 -g, 58 s and 0.2 MB at -O3); configure RelWithDebInfo or Debug to debug.
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
-  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 
 list(APPEND CMAKE_MODULE_PATH "${PROJECT_SOURCE_DIR}/cmake")

@@ -1,8 +1,8 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-# The test programs carry no debug info in the optimised builds (it is a large part of their
-# compile time; the library and the tools keep the build type's). The sanitizer build keeps the
+# The test programs carry no debug info in the optimised builds, RelWithDebInfo included (it is a
+# large part of their compile time; the library and the tools keep the build type's). The sanitizer build keeps the
 # line tables its reports need (build.sh sanitize: -g1). Configure a Debug build to debug a test.
 set(MFM_TEST_DEBUG_INFO)
 if(NOT MFM_SANITIZE AND NOT CMAKE_BUILD_TYPE STREQUAL "Debug")

@@ -3,7 +3,7 @@
 file(REMOVE_RECURSE ${WORK})
 set(prefix ${WORK}/prefix)
 if(NOT CONFIG)
-  set(CONFIG RelWithDebInfo)
+  set(CONFIG Release)
 endif()
 function(step)
   execute_process(COMMAND ${ARGN} RESULT_VARIABLE code OUTPUT_VARIABLE out ERROR_VARIABLE err)
