@@ -16,6 +16,7 @@ option(MFM_BUILD_BENCH   "Build the Google Benchmark programs in bench/" ${MFM_T
 option(MFM_INSTALL       "Generate install rules" ${MFM_TOP_LEVEL})
 option(MFM_SANITIZE      "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(MFM_EXTERN_TEMPLATES "Compile the heavy core templates (filter, PDR, foot INS, matcher, Locator) once per scalar, in src/instances/ and tests/core/instances_*.cpp, not in every unit using them" ON)
+option(MFM_PRECOMPILED_HEADERS "Precompile the Eigen, standard library and GoogleTest headers once per library and test target (build time only)" ${MFM_TOP_LEVEL})
 option(MFM_TEST_ONE_SCALAR "Typed core tests on double only (every core test, half the compiling; CI's sanitizer stage)" OFF)
 set(MFM_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH
     "Folder holding the real data sets (ipin2023_track3/, aalto_magnetic/); tests may use it")
@@ -78,6 +79,10 @@ if(MFM_BUILD_LIBRARY)
                         VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
   target_compile_options(mfm_mfm PRIVATE ${MFM_WARNINGS})
   target_compile_definitions(mfm_mfm PRIVATE ${MFM_BUILD_DEFINITIONS})
+  if(MFM_PRECOMPILED_HEADERS)  # about 2.5 s of parsing per unit otherwise
+    target_precompile_headers(mfm_mfm PRIVATE <algorithm> <cmath> <cstdint> <memory> <string> <vector>
+                              <Eigen/Core> <Eigen/Geometry>)
+  endif()
   target_link_libraries(mfm_mfm
     PUBLIC mfm::core
     PRIVATE ZLIB::ZLIB GeographicLib::GeographicLib Threads::Threads Ceres::ceres

@@ -9,6 +9,9 @@
 //                                               cost of a wide window (10 m clamp, +-21 deg,
 //                                               ~193k candidates) against the default one; compare
 //                                               with the ratio of their `candidates` counters
+//   BM_MatchUpdateCorridors kernel:0 / kernel:2 the search with a lookup per point (as it was)
+//                                               against cell-aligned scoring with the prefilter, on
+//                                               a map of two corridors (most candidates off it)
 //   BM_LocateWalk mode:amfm-pdr / mode:pdr      whole-walk cost of matching on top of the PDR
 //                                               (the difference is about attempts x one update)
 //   realtime_factor (BM_LocateWalk)             simulated walk seconds processed per wall second
@@ -198,8 +201,10 @@ std::unique_ptr<Profile> synthetic_profile() {
 /// One complete matching update as run_mfm makes it: prepare (profile copy, candidate grid),
 /// the candidate search on a pool of `threads` threads (workspaces kept across updates, as run_mfm does), finish
 /// (Gauss-Newton, noise).
+/// `kernel`: 0 a map lookup per point and candidate (MatchParams::cell_aligned off: the search as it
+/// was), 1 cell-aligned scoring, 2 cell-aligned with the prefilter (the default).
 void match_update(benchmark::State& state, double sigma_xy_m, double heading_sigma_rad, int threads,
-                  bool corridors = false, bool prefilter = true) {
+                  bool corridors = false, int kernel = 2) {
   const SyntheticMap map(corridors);
   const auto profile = synthetic_profile();
   if (!profile->full() || profile->point_count() != 44)
@@ -209,7 +214,8 @@ void match_update(benchmark::State& state, double sigma_xy_m, double heading_sig
   mfm::match::ThreadPool pool(threads);  // made once, as run_mfm makes it
   const Eigen::Matrix2d P = Eigen::Matrix2d::Identity() * (sigma_xy_m * sigma_xy_m);
   mfm::MatchParams<double> params;
-  params.prefilter = prefilter;
+  params.cell_aligned = kernel >= 1;
+  params.prefilter = kernel >= 2;
   if (corridors) params.min_valid_fraction = 0.5;  // mfm_locate --min-valid 0.5, as on the real floors
   mfm::MatchResult<double> r;
   for (auto _ : state) {
@@ -234,16 +240,18 @@ BENCHMARK(BM_MatchUpdate)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Un
 
 /// Wide window: sigma 3.3 m, heading sigma 7 deg: +-9.9 m (the 10 m clamp), +-21 deg, 67 x 67 x 43
 /// candidates (the rotation clamp, 40 deg, would double them; the map below has room for +-21 deg).
-/// With and without the prefilter: here nothing leaves the map, so this is its overhead.
-void BM_MatchUpdateWide(benchmark::State& state) { match_update(state, 3.3, 7 * kDeg, 1, false, state.range(0) != 0); }
-BENCHMARK(BM_MatchUpdateWide)->ArgName("prefilter")->Arg(0)->Arg(1)->UseRealTime()->MinTime(2.0)->Unit(benchmark::kMillisecond);
-
-/// The wide window on the corridor map, where most candidates leave the valid cells: the
-/// search with the prefilter (matcher.hpp) against without it, in one run (same result).
-void BM_MatchUpdateCorridors(benchmark::State& state) {
-  match_update(state, 3.3, 7 * kDeg, 1, true, state.range(0) != 0);
+/// kernel as in match_update(): here nothing leaves the map, so 2 against 1 is the prefilter's overhead.
+void BM_MatchUpdateWide(benchmark::State& state) {
+  match_update(state, 3.3, 7 * kDeg, 1, false, static_cast<int>(state.range(0)));
 }
-BENCHMARK(BM_MatchUpdateCorridors)->ArgName("prefilter")->Arg(0)->Arg(1)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_MatchUpdateWide)->ArgName("kernel")->Arg(0)->Arg(1)->Arg(2)->UseRealTime()->MinTime(2.0)->Unit(benchmark::kMillisecond);
+
+/// The wide window on the corridor map, where most candidates leave the valid cells (as on the
+/// real floors): the three kernels of match_update() in one run (the same best candidate).
+void BM_MatchUpdateCorridors(benchmark::State& state) {
+  match_update(state, 3.3, 7 * kDeg, 1, true, static_cast<int>(state.range(0)));
+}
+BENCHMARK(BM_MatchUpdateCorridors)->ArgName("kernel")->Arg(0)->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 // ---------------------------------------------------------------------------------------------
 // A whole simulated walk

@@ -20,8 +20,15 @@ endif()
 add_executable(mfm_core_tests ${MFM_CORE_INSTANCE_SOURCES} ${MFM_CORE_TEST_SOURCES})
 target_compile_definitions(mfm_core_tests PRIVATE ${MFM_BUILD_DEFINITIONS})
 target_include_directories(mfm_core_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-# Every translation unit sees the same allocation guard before Eigen (see the header).
-target_compile_options(mfm_core_tests PRIVATE -include ${CMAKE_CURRENT_SOURCE_DIR}/core/eigen_malloc_guard.hpp)
+# Every translation unit sees the same allocation guard before Eigen (see the header): first in
+# the precompiled header, or force-included.
+if(MFM_PRECOMPILED_HEADERS)
+  target_precompile_headers(mfm_core_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/core/eigen_malloc_guard.hpp
+                            <gtest/gtest.h> <Eigen/Core> <Eigen/Geometry> <Eigen/Eigenvalues> <Eigen/Cholesky>
+                            <cmath> <random> <vector>)
+else()
+  target_compile_options(mfm_core_tests PRIVATE -include ${CMAKE_CURRENT_SOURCE_DIR}/core/eigen_malloc_guard.hpp)
+endif()
 target_link_libraries(mfm_core_tests PRIVATE mfm::core GTest::gtest_main)
 target_compile_options(mfm_core_tests PRIVATE ${MFM_WARNINGS} ${MFM_TEST_DEBUG_INFO})
 if(MFM_TEST_ONE_SCALAR)
@@ -54,6 +61,9 @@ if(MFM_BUILD_LIBRARY)
   target_link_libraries(mfm_tests PRIVATE mfm::mfm GTest::gtest_main ZLIB::ZLIB nlohmann_json::nlohmann_json)
   target_compile_options(mfm_tests PRIVATE ${MFM_WARNINGS} ${MFM_TEST_DEBUG_INFO})
   target_compile_definitions(mfm_tests PRIVATE MFM_TEST_DATA_DIR="${MFM_DATA_DIR}" ${MFM_BUILD_DEFINITIONS})
+  if(MFM_PRECOMPILED_HEADERS)
+    target_precompile_headers(mfm_tests PRIVATE <gtest/gtest.h> <Eigen/Core> <Eigen/Geometry> <cmath> <string> <vector>)
+  endif()
   gtest_discover_tests(mfm_tests DISCOVERY_TIMEOUT 60
                        PROPERTIES ENVIRONMENT "MFM_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp")
 endif()

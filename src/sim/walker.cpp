@@ -56,21 +56,19 @@ void bspline(const std::vector<Eigen::Vector2d>& P, double u, Eigen::Vector2d* c
   const double pw[6] = {1, x, x * x, x * x * x, x * x * x * x, x * x * x * x * x};
   const double dpw[6] = {0, 1, 2 * x, 3 * x * x, 4 * x * x * x, 5 * x * x * x * x};
   const double ddpw[6] = {0, 0, 2, 6 * x, 12 * x * x, 20 * x * x * x};
-  Eigen::Vector2d v0 = Eigen::Vector2d::Zero(), v1 = v0, v2 = v0;
-  for (int j = 0; j < 6; ++j) {
-    double b = 0, db = 0, ddb = 0;
-    for (int k = 0; k < 6; ++k) {
-      b += pw[k] * M[k][j];
-      db += dpw[k] * M[k][j];
-      ddb += ddpw[k] * M[k][j];
+  // Only what is asked for (most calls want the first derivative alone, for the arc length).
+  const auto blend = [&](const double* powers) {
+    Eigen::Vector2d v = Eigen::Vector2d::Zero();
+    for (int j = 0; j < 6; ++j) {
+      double b = 0;
+      for (int k = 0; k < 6; ++k) b += powers[k] * M[k][j];
+      v += b * P[i + j];
     }
-    v0 += b * P[i + j];
-    v1 += db * P[i + j];
-    v2 += ddb * P[i + j];
-  }
-  if (c) *c = v0 / 120.0;
-  if (d1) *d1 = v1 / 120.0;
-  if (d2) *d2 = v2 / 120.0;
+    return Eigen::Vector2d(v / 120.0);
+  };
+  if (c) *c = blend(pw);
+  if (d1) *d1 = blend(dpw);
+  if (d2) *d2 = blend(ddpw);
 }
 
 // Control polygon from waypoints: points close before and after each corner so that the curve

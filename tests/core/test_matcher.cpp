@@ -197,7 +197,7 @@ TYPED_TEST(Matching, Eq18RotatesCounterClockwiseAboutTheFirstPoint) {
   EXPECT_NEAR(double(r0.x()), 10.5, 1e-5);
   EXPECT_NEAR(double(r0.y()), 9.75, 1e-5);
   // Eq. 19/21: the reference is the map field seen from the rotated body frame.
-  mfm::Vec3<T> m_ref, B;
+  mfm::Vec3<T> m_ref = mfm::Vec3<T>::Zero(), B = mfm::Vec3<T>::Zero();  // GCC 12 -O3: -Wmaybe-uninitialized
   ASSERT_EQ(m->reference_field_b(xi, 10, &m_ref), mfm::MapLookupStatus::Ok);
   ASSERT_EQ(map.view().lookup(r, &B), mfm::MapLookupStatus::Ok);
   EXPECT_LT((m_ref - mfm::rotation_about_up<T>(xi[2]).transpose() * B).norm(), T(1e-4));
