@@ -12,6 +12,8 @@
 //   BM_MatchUpdateCorridors kernel:0 / kernel:2 the search with a lookup per point (as it was)
 //                                               against cell-aligned scoring with the prefilter, on
 //                                               a map of two corridors (most candidates off it)
+//   BM_Dtw kernel:0 / kernel:1 (threshold:1)    DTW with path lengths in one pass against the
+//                                               costs alone first, on pairs 95 % of which are abandoned
 //   BM_LocateWalk mode:amfm-pdr / mode:pdr      whole-walk cost of matching on top of the PDR
 //                                               (the difference is about attempts x one update)
 //   realtime_factor (BM_LocateWalk)             simulated walk seconds processed per wall second
@@ -22,10 +24,12 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <random>
 #include <vector>
 
+#include "mfm/dtw.hpp"
 #include "mfm/frames.hpp"
 #include "mfm/grid_map.hpp"
 #include "mfm/mag_profile.hpp"
@@ -252,6 +256,82 @@ void BM_MatchUpdateCorridors(benchmark::State& state) {
   match_update(state, 3.3, 7 * kDeg, 1, true, static_cast<int>(state.range(0)));
 }
 BENCHMARK(BM_MatchUpdateCorridors)->ArgName("kernel")->Arg(0)->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMillisecond);
+
+// ---------------------------------------------------------------------------------------------
+// The DTW kernel on the matcher's own pairs
+
+/// The differential observed profile of the synthetic walk against the differential reference
+/// profiles of 64 candidates spread over the wide window: the pairs the search compares (43 x 43,
+/// the matcher's band ceil(0.15 n) = 7), and an abandon threshold that about 95 % of them exceed
+/// (in a search the threshold is the running second-best score, so most pairs are abandoned).
+struct DtwPairs {
+  std::vector<Vec3d> obs;
+  std::vector<std::vector<Vec3d>> refs;
+  int band = 0;
+  double threshold = 0;
+  double cells = 0;  ///< DTW cells inside the band, summed over the pairs
+};
+
+const DtwPairs& dtw_pairs() {
+  static const DtwPairs p = [] {
+    DtwPairs d;
+    const SyntheticMap map;
+    const auto profile = synthetic_profile();
+    auto m = std::make_unique<Matcher>();
+    const mfm::MatchParams<double> params;
+    m->prepare(map.view(), *profile, Eigen::Matrix2d::Identity() * (3.3 * 3.3), 7 * kDeg, params);
+    const int k = m->point_count();
+    std::vector<Vec3d> raw(static_cast<std::size_t>(k)), diff(static_cast<std::size_t>(k));
+    for (int j = 0; j < k; ++j) raw[static_cast<std::size_t>(j)] = profile->point(j).m_b_uT;
+    const int n = Matcher::differential(params.differential, raw.data(), k, diff.data());
+    d.obs.assign(diff.begin(), diff.begin() + n);
+    for (int c = 0; c < 64; ++c) {
+      const int index = static_cast<int>(static_cast<long>(m->candidate_count()) * c / 64);
+      bool ok = true;
+      for (int j = 0; j < k && ok; ++j)
+        ok = m->reference_field_b(m->candidate_xi(index), j, &raw[static_cast<std::size_t>(j)]) == mfm::MapLookupStatus::Ok;
+      if (!ok) continue;
+      Matcher::differential(params.differential, raw.data(), k, diff.data());
+      d.refs.emplace_back(diff.begin(), diff.begin() + n);
+    }
+    d.band = static_cast<int>(std::ceil(params.dtw_band_fraction * n));
+    auto ws = std::make_unique<mfm::DtwWorkspace<double, mfm::match::kProfileCapacity>>();
+    std::vector<double> costs;
+    for (const auto& r : d.refs) costs.push_back(mfm::dtw(d.obs.data(), n, r.data(), n, d.band, *ws).cost);
+    std::sort(costs.begin(), costs.end());
+    d.threshold = costs[costs.size() / 20];
+    for (int i = 1; i <= n; ++i) d.cells += std::min(n, i + d.band) - std::max(1, i - d.band) + 1;
+    d.cells *= static_cast<double>(d.refs.size());
+    return d;
+  }();
+  return p;
+}
+
+/// kernel 0: the single pass with path lengths (detail::dtw_full); 1: mfm::dtw (the costs alone
+/// first, the full pass for the pairs that survive). threshold 0: none; 1: the 5 % quantile.
+void BM_Dtw(benchmark::State& state) {
+  const DtwPairs& p = dtw_pairs();
+  if (p.refs.size() != 64) return state.SkipWithError("a candidate of the DTW pairs left the map");
+  auto ws = std::make_unique<mfm::DtwWorkspace<double, mfm::match::kProfileCapacity>>();
+  const int n = static_cast<int>(p.obs.size());
+  const double thr = state.range(1) != 0 ? p.threshold : std::numeric_limits<double>::infinity();
+  double sum = 0;
+  int abandoned = 0;
+  for (auto _ : state) {
+    abandoned = 0;
+    for (const auto& r : p.refs) {
+      const auto d = state.range(0) == 0 ? mfm::detail::dtw_full(p.obs.data(), n, r.data(), n, p.band, *ws, thr)
+                                         : mfm::dtw(p.obs.data(), n, r.data(), n, p.band, *ws, thr);
+      sum += d.path_length;
+      abandoned += d.abandoned;
+    }
+    benchmark::DoNotOptimize(sum);
+  }
+  state.counters["abandoned"] = benchmark::Counter(abandoned);
+  state.counters["s_per_cell"] =
+      benchmark::Counter(p.cells, benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_Dtw)->ArgNames({"kernel", "threshold"})->Args({0, 0})->Args({1, 0})->Args({0, 1})->Args({1, 1})->UseRealTime();
 
 // ---------------------------------------------------------------------------------------------
 // A whole simulated walk

@@ -66,28 +66,66 @@ inline int dtw_effective_band(int na, int nb, int band) {
   return std::max(std::max(band, 0), diff);
 }
 
-/// DTW of a[0..na-1] against b[0..nb-1] (see the file comment). `band` is the Sakoe-Chiba
-/// half-width in samples (widened to |na - nb|); `abandon_above` is the early-abandon threshold on
-/// the normalised cost (+inf: never abandon). Returns cost +inf if na or nb is 0 or above Capacity.
-/// Preconditions: a and b point to at least na and nb vectors (they may be null when the count is
-/// 0); the values should be finite (a non-finite value gives +inf, never NaN).
+namespace detail {
+
+/// Accumulated-cost bound of the abandon test for a normalised threshold, with a few ulps of
+/// margin so that rounding of the final division can never turn an abandoned pair into one at or
+/// below the threshold; +inf when the threshold is +inf or NaN (never abandon).
+template <class Scalar>
+Scalar dtw_row_bound(Scalar abandon_above, int na, int nb) {
+  constexpr Scalar kInf = std::numeric_limits<Scalar>::infinity();
+  if (!(abandon_above < kInf)) return kInf;
+  return abandon_above * Scalar(na + nb - 1) * (Scalar(1) + Scalar(8) * std::numeric_limits<Scalar>::epsilon());
+}
+
+/// The accumulated costs alone, row by row, until a row's minimum exceeds `row_bound`: true if
+/// it does (dtw() abandons the pair). The costs are those of dtw_full() exactly (the value of the
+/// best predecessor does not depend on the path-length tie-break), so it abandons exactly where
+/// dtw_full() would; without the path lengths the row is one short chain of min and add.
 template <class Scalar, int Capacity>
-DtwResult<Scalar> dtw(const Vec3<Scalar>* a, int na, const Vec3<Scalar>* b, int nb, int band,
-                      DtwWorkspace<Scalar, Capacity>& ws,
-                      Scalar abandon_above = std::numeric_limits<Scalar>::infinity()) {
+bool dtw_abandons(const Vec3<Scalar>* a, int na, const Vec3<Scalar>* b, int nb, int w, Scalar row_bound,
+                  DtwWorkspace<Scalar, Capacity>& ws) {
+  constexpr Scalar kInf = std::numeric_limits<Scalar>::infinity();
+  Scalar* prev = ws.cost_prev.data();
+  Scalar* curr = ws.cost_curr.data();
+  prev[0] = Scalar(0);
+  for (int j = 1; j <= nb; ++j) prev[j] = kInf;
+  for (int i = 1; i <= na; ++i) {
+    const int j_lo = std::max(1, i - w);
+    const int j_hi = std::min(nb, i + w);
+    curr[j_lo - 1] = kInf;
+    if (j_hi + 1 <= nb) curr[j_hi + 1] = kInf;
+    const Vec3<Scalar>& ai = a[i - 1];
+    Scalar left = kInf, row_min = kInf;
+    for (int j = j_lo; j <= j_hi; ++j) {
+      const Scalar up = prev[j], diag = prev[j - 1];
+      Scalar best = up < diag ? up : diag;
+      best = left < best ? left : best;
+      const Scalar d = (ai - b[j - 1]).squaredNorm() + best;
+      left = d < kInf ? d : kInf;  // NaN stored as unreachable, as in dtw_full()
+      curr[j] = left;
+      row_min = left < row_min ? left : row_min;
+    }
+    if (row_min > row_bound) return true;
+    std::swap(prev, curr);
+  }
+  return false;
+}
+
+/// dtw() in one pass: costs and path lengths together (the lengths' tie-break makes each cell a
+/// longer chain of compares and selects).
+template <class Scalar, int Capacity>
+DtwResult<Scalar> dtw_full(const Vec3<Scalar>* a, int na, const Vec3<Scalar>* b, int nb, int band,
+                           DtwWorkspace<Scalar, Capacity>& ws,
+                           Scalar abandon_above = std::numeric_limits<Scalar>::infinity()) {
   using std::isfinite;
   constexpr Scalar kInf = std::numeric_limits<Scalar>::infinity();
   DtwResult<Scalar> result;
   if (na <= 0 || nb <= 0 || na > Capacity || nb > Capacity || a == nullptr || b == nullptr) return result;
 
   const int w = dtw_effective_band(na, nb, band);
-  const int max_path_length = na + nb - 1;
-  // Accumulated-cost bound of the abandon test, with a few ulps of margin so that rounding of the
-  // final division can never turn an abandoned pair into one at or below the threshold.
   const bool may_abandon = abandon_above < kInf;  // false for +inf and NaN
-  const Scalar row_bound = may_abandon ? abandon_above * Scalar(max_path_length) *
-                                             (Scalar(1) + Scalar(8) * std::numeric_limits<Scalar>::epsilon())
-                                       : kInf;
+  const Scalar row_bound = dtw_row_bound(abandon_above, na, nb);
 
   // The rows are swapped by pointer. A row is written only inside the band and at the cell on
   // each side of it, which is all that the next row reads (the band moves by at most one cell).
@@ -149,6 +187,33 @@ DtwResult<Scalar> dtw(const Vec3<Scalar>* a, int na, const Vec3<Scalar>* b, int 
   result.path_length = lprev[nb];
   result.cost = total / Scalar(result.path_length);
   return result;
+}
+
+}  // namespace detail
+
+/// DTW of a[0..na-1] against b[0..nb-1] (see the file comment). `band` is the Sakoe-Chiba
+/// half-width in samples (widened to |na - nb|); `abandon_above` is the early-abandon threshold on
+/// the normalised cost (+inf: never abandon). Returns cost +inf if na or nb is 0 or above Capacity.
+/// Preconditions: a and b point to at least na and nb vectors (they may be null when the count is
+/// 0); the values should be finite (a non-finite value gives +inf, never NaN).
+///
+/// With a finite threshold the costs are first run alone (detail::dtw_abandons(), about twice as
+/// fast), and only a pair that survives them is run again with its path lengths
+/// (detail::dtw_full()); most pairs of a search are abandoned. The result is dtw_full()'s, bit for
+/// bit, either way.
+template <class Scalar, int Capacity>
+DtwResult<Scalar> dtw(const Vec3<Scalar>* a, int na, const Vec3<Scalar>* b, int nb, int band,
+                      DtwWorkspace<Scalar, Capacity>& ws,
+                      Scalar abandon_above = std::numeric_limits<Scalar>::infinity()) {
+  if (na <= 0 || nb <= 0 || na > Capacity || nb > Capacity || a == nullptr || b == nullptr) return DtwResult<Scalar>();
+  const Scalar row_bound = detail::dtw_row_bound(abandon_above, na, nb);
+  if (row_bound < std::numeric_limits<Scalar>::infinity() &&
+      detail::dtw_abandons(a, na, b, nb, dtw_effective_band(na, nb, band), row_bound, ws)) {
+    DtwResult<Scalar> abandoned;
+    abandoned.abandoned = true;
+    return abandoned;
+  }
+  return detail::dtw_full(a, na, b, nb, band, ws, abandon_above);
 }
 
 }  // namespace mfm

@@ -10,7 +10,9 @@
 
 #include "core/scalars.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <random>
 #include <vector>
@@ -212,6 +214,55 @@ TYPED_TEST(Dtw, EarlyAbandonIsExactWhenNotAbandonedAndSafeWhenAbandoned) {
   // NaN threshold: never abandons.
   const Seq<T> a = random_sequence<T>(20, rng), b = random_sequence<T>(20, rng);
   EXPECT_FALSE(run(a, b, 3, std::numeric_limits<T>::quiet_NaN()).abandoned);
+}
+
+// dtw() runs the costs alone first and the full kernel only on pairs that survive the abandon
+// test: bit for bit the result of the single full pass (detail::dtw_full) on random sequences, on
+// small-integer sequences where equal costs and the path-length tie-break are frequent, with
+// infinities and NaN, every band and thresholds below, at and above the cost (and overflowing).
+TYPED_TEST(Dtw, CostPassFirstGivesTheFullKernelsResultBitForBit) {
+  using T = TypeParam;
+  std::mt19937 rng(9);
+  std::uniform_int_distribution<int> len(1, kCap), bands(0, 14), small(-2, 2), pick(0, 99);
+  std::uniform_real_distribution<double> frac(0.0, 1.5);
+  int ties = 0, abandoned = 0, kept = 0;
+  for (int trial = 0; trial < 800; ++trial) {
+    Seq<T> a, b;
+    if (trial % 3 == 0) {
+      a = random_sequence<T>(len(rng), rng);
+      b = random_sequence<T>(len(rng), rng);
+    } else {  // small integers: many exactly equal accumulated costs
+      for (Seq<T>* q : {&a, &b}) {
+        q->resize(static_cast<std::size_t>(len(rng)));
+        for (auto& v : *q) v = mfm::Vec3<T>(T(small(rng)), T(small(rng)), T(0));
+      }
+    }
+    if (trial % 10 == 7) (pick(rng) < 50 ? a : b)[0].x() = std::numeric_limits<T>::infinity();
+    if (trial % 10 == 8) (pick(rng) < 50 ? a : b).back().y() = std::numeric_limits<T>::quiet_NaN();
+    const int band = bands(rng);
+    mfm::DtwWorkspace<T, kCap> ws;
+    const int na = static_cast<int>(a.size()), nb = static_cast<int>(b.size());
+    const auto full = mfm::detail::dtw_full(a.data(), na, b.data(), nb, band, ws);
+    T thr = std::numeric_limits<T>::infinity();
+    const int k = pick(rng);
+    if (std::isfinite(full.cost) && k < 60) thr = T(frac(rng)) * full.cost;
+    else if (std::isfinite(full.cost) && k < 70) thr = full.cost;
+    else if (k < 75) thr = std::numeric_limits<T>::max();
+    else if (k < 80) thr = T(-1);
+    const auto ref = mfm::detail::dtw_full(a.data(), na, b.data(), nb, band, ws, thr);
+    const auto got = run(a, b, band, thr);
+    ASSERT_EQ(std::memcmp(&got.cost, &ref.cost, sizeof(T)), 0) << trial << ": " << got.cost << " vs " << ref.cost;
+    ASSERT_EQ(std::memcmp(&got.total_cost, &ref.total_cost, sizeof(T)), 0) << trial;
+    ASSERT_EQ(got.path_length, ref.path_length) << trial;
+    ASSERT_EQ(got.abandoned, ref.abandoned) << trial;
+    abandoned += ref.abandoned;
+    kept += !ref.abandoned && thr < std::numeric_limits<T>::infinity();
+    // Optimal paths longer than the shortest possible one (where the tie-break has choices).
+    ties += trial % 3 != 0 && std::isfinite(ref.cost) && ref.path_length != std::max(na, nb);
+  }
+  EXPECT_GT(ties, 50);
+  EXPECT_GT(abandoned, 50);
+  EXPECT_GT(kept, 50);
 }
 
 TYPED_TEST(Dtw, IsExactlySymmetric) {
