@@ -103,6 +103,16 @@ namespace detail {
 /// Rounding tolerance of a grid coordinate, in ulps of the operands (see grid_coordinate()).
 inline constexpr int kGridCoordinateToleranceUlps = 8;
 
+/// The tolerance, in cells, within which a coordinate x [m] on an axis with origin x0 [m] counts as
+/// on a cell centre line: kGridCoordinateToleranceUlps ulps of the operands of (x - x0) / cell.
+/// The one definition for grid_coordinate() and the matcher's cell-aligned scoring.
+template <class Scalar>
+Scalar grid_coordinate_tolerance(Scalar x_m, Scalar x0_m, Scalar cell_m) {
+  using std::abs;
+  return Scalar(kGridCoordinateToleranceUlps) * std::numeric_limits<Scalar>::epsilon() *
+         (Scalar(1) + (abs(x_m) + abs(x0_m)) / cell_m);
+}
+
 /// Splits a coordinate x [m] along one grid axis (cell centres at x0 + i * cell, i = 0..n-1, n >= 2)
 /// into the index i0 of the interpolation interval [i0, i0 + 1] and the fraction f in [0, 1] within it.
 /// A coordinate within rounding of a cell centre is snapped onto it, so that a lookup at a centre
@@ -118,8 +128,7 @@ bool grid_coordinate(Scalar x_m, Scalar x0_m, Scalar cell_m, int n, int* i0, Sca
   const Scalar u = (x_m - x0_m) / cell_m;
   if (!isfinite(u)) return false;
   const Scalar last = Scalar(n - 1);
-  const Scalar tol = Scalar(kGridCoordinateToleranceUlps) * std::numeric_limits<Scalar>::epsilon() *
-                     (Scalar(1) + (abs(x_m) + abs(x0_m)) / cell_m);
+  const Scalar tol = grid_coordinate_tolerance(x_m, x0_m, cell_m);
   if (!(u >= -tol && u <= last + tol)) return false;
   const Scalar nearest = floor(u + Scalar(0.5));
   Scalar w = abs(u - nearest) <= tol ? nearest : u;

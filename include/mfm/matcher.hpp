@@ -616,7 +616,6 @@ auto MagMatcher<Scalar_, PointCapacity>::prepare(const GridMapView<Scalar>& map,
 
 template <class Scalar_, int PointCapacity>
 void MagMatcher<Scalar_, PointCapacity>::align_rotation(int it, Workspace& ws) const {
-  using std::abs;
   using std::floor;
   using std::isfinite;
   // The rotation as candidate_xi() gives it; the first translation is -nt steps.
@@ -628,7 +627,6 @@ void MagMatcher<Scalar_, PointCapacity>::align_rotation(int it, Workspace& ws) c
   const Scalar origin[2] = {g.x0_m, g.y0_m};
   // Cells far off the map are clamped to a value still off it (nx, ny < 2^30 when both are >= 2).
   constexpr Scalar kFar = Scalar(1 << 30);
-  constexpr Scalar kTolUlps = Scalar(detail::kGridCoordinateToleranceUlps);
   for (int j = 0; j < k_; ++j) {
     const std::size_t sj = static_cast<std::size_t>(j);
     const Vec2 p = R2 * q_[sj] + r0_;
@@ -638,7 +636,7 @@ void MagMatcher<Scalar_, PointCapacity>::align_rotation(int it, Workspace& ws) c
       const Scalar u = (p[a] - origin[a]) / g.cell_m - first;
       Scalar c = floor(u), fr = u - c;
       // Within rounding of a centre line: on it (lookup()'s snapping, grid_coordinate()).
-      const Scalar tol = kTolUlps * std::numeric_limits<Scalar>::epsilon() * (Scalar(1) + (abs(p[a]) + abs(origin[a])) / g.cell_m);
+      const Scalar tol = detail::grid_coordinate_tolerance(p[a], origin[a], g.cell_m);
       if (fr <= tol) {
         fr = Scalar(0);
       } else if (fr >= Scalar(1) - tol) {
