@@ -12,8 +12,10 @@
 //   BM_MatchUpdateCorridors kernel:0 / kernel:2 the search with a lookup per point (as it was)
 //                                               against cell-aligned scoring with the prefilter, on
 //                                               a map of two corridors (most candidates off it)
-//   BM_Dtw kernel:0 / kernel:1 (threshold:1)    DTW with path lengths in one pass against the
-//                                               costs alone first, on pairs 95 % of which are abandoned
+//   BM_Dtw kernel:0 / kernel:1 / kernel:2       DTW with path lengths in one pass, the costs alone
+//                                               first, and 8 pairs at once (lanes), without a
+//                                               threshold and with one (threshold:1) that 95 % of
+//                                               the pairs exceed
 //   BM_LocateWalk mode:amfm-pdr / mode:pdr      whole-walk cost of matching on top of the PDR
 //                                               (the difference is about attempts x one update)
 //   realtime_factor (BM_LocateWalk)             simulated walk seconds processed per wall second
@@ -22,6 +24,7 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -308,7 +311,8 @@ const DtwPairs& dtw_pairs() {
 }
 
 /// kernel 0: the single pass with path lengths (detail::dtw_full); 1: mfm::dtw (the costs alone
-/// first, the full pass for the pairs that survive). threshold 0: none; 1: the 5 % quantile.
+/// first, the full pass for the pairs that survive); 2: mfm::dtw_lanes, kMatchLanes pairs at once
+/// (the matcher's search). threshold 0: none; 1: the 5 % quantile.
 void BM_Dtw(benchmark::State& state) {
   const DtwPairs& p = dtw_pairs();
   if (p.refs.size() != 64) return state.SkipWithError("a candidate of the DTW pairs left the map");
@@ -317,8 +321,23 @@ void BM_Dtw(benchmark::State& state) {
   const double thr = state.range(1) != 0 ? p.threshold : std::numeric_limits<double>::infinity();
   double sum = 0;
   int abandoned = 0;
+  constexpr int kLanes = mfm::kMatchLanes;
+  auto lanes = std::make_unique<mfm::DtwLanesWorkspace<double, mfm::match::kProfileCapacity, kLanes>>();
+  std::array<mfm::DtwResult<double>, kLanes> out;
   for (auto _ : state) {
     abandoned = 0;
+    if (state.range(0) == 2) {  // batches of kLanes pairs, as the matcher's search runs them
+      for (std::size_t first = 0; first < p.refs.size(); first += kLanes) {
+        for (int l = 0; l < kLanes; ++l) lanes->set_lane(l, p.refs[first + static_cast<std::size_t>(l)].data(), n);
+        mfm::dtw_lanes(p.obs.data(), n, n, p.band, thr, *lanes, out.data());
+        for (const auto& d : out) {
+          sum += d.path_length;
+          abandoned += d.abandoned;
+        }
+      }
+      benchmark::DoNotOptimize(sum);
+      continue;
+    }
     for (const auto& r : p.refs) {
       const auto d = state.range(0) == 0 ? mfm::detail::dtw_full(p.obs.data(), n, r.data(), n, p.band, *ws, thr)
                                          : mfm::dtw(p.obs.data(), n, r.data(), n, p.band, *ws, thr);
@@ -331,7 +350,15 @@ void BM_Dtw(benchmark::State& state) {
   state.counters["s_per_cell"] =
       benchmark::Counter(p.cells, benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
 }
-BENCHMARK(BM_Dtw)->ArgNames({"kernel", "threshold"})->Args({0, 0})->Args({1, 0})->Args({0, 1})->Args({1, 1})->UseRealTime();
+BENCHMARK(BM_Dtw)
+    ->ArgNames({"kernel", "threshold"})
+    ->Args({0, 0})
+    ->Args({1, 0})
+    ->Args({2, 0})
+    ->Args({0, 1})
+    ->Args({1, 1})
+    ->Args({2, 1})
+    ->UseRealTime();
 
 // ---------------------------------------------------------------------------------------------
 // A whole simulated walk

@@ -26,6 +26,8 @@
 
 #include <algorithm>
 #include <array>
+#include <cstddef>
+#include <cstring>
 #include <cmath>
 #include <limits>
 #include <utility>
@@ -48,6 +50,32 @@ struct DtwWorkspace {
   std::array<int, kRowSize> len_curr{};      ///< path length of D(i, .)
 };
 
+/// Storage of dtw_lanes(): Lanes sequences b of up to Capacity samples, interleaved (component c
+/// of b_j of lane l at b[(3 j + c) Lanes + l], j = 0..nb-1), and the lane-interleaved rows of
+/// costs and path lengths (held as Scalars, exact for these small integers, so that every lane
+/// operation is on one register type). One per thread.
+template <class Scalar, int Capacity, int Lanes>
+struct DtwLanesWorkspace {
+  static_assert(Capacity > 0, "DtwLanesWorkspace needs a positive capacity");
+  static_assert(Lanes >= 1 && Lanes <= 32, "the lanes' answer is a 32-bit mask");
+  static constexpr int kLanes = Lanes;
+  std::array<Scalar, 3 * Capacity * Lanes> b{};
+  std::array<Scalar, (Capacity + 1) * Lanes> cost_prev{};
+  std::array<Scalar, (Capacity + 1) * Lanes> cost_curr{};
+  std::array<Scalar, (Capacity + 1) * Lanes> len_prev{};
+  std::array<Scalar, (Capacity + 1) * Lanes> len_curr{};
+  /// Writes sequence `seq[0..n-1]` into lane `lane` of b.
+  void set_lane(int lane, const Vec3<Scalar>* seq, int n) {
+    for (int j = 0; j < n; ++j)
+      for (int c = 0; c < 3; ++c) b[static_cast<std::size_t>((3 * j + c) * Lanes + lane)] = seq[j][c];
+  }
+  /// Reads lane `lane` of b back into seq[0..n-1].
+  void get_lane(int lane, Vec3<Scalar>* seq, int n) const {
+    for (int j = 0; j < n; ++j)
+      for (int c = 0; c < 3; ++c) seq[j][c] = b[static_cast<std::size_t>((3 * j + c) * Lanes + lane)];
+  }
+};
+
 /// Result of dtw().
 template <class Scalar>
 struct DtwResult {
@@ -67,6 +95,14 @@ inline int dtw_effective_band(int na, int nb, int band) {
 }
 
 namespace detail {
+
+/// The local cost c(i, j) = |a_i - b_j|^2 from components, one expression for every kernel (so
+/// that the scalar kernels and the lanes of dtw_abandons_lanes() round alike, bit for bit).
+template <class Scalar>
+inline Scalar dtw_local_cost(Scalar ax, Scalar ay, Scalar az, Scalar bx, Scalar by, Scalar bz) {
+  const Scalar dx = ax - bx, dy = ay - by, dz = az - bz;
+  return dx * dx + dy * dy + dz * dz;
+}
 
 /// Accumulated-cost bound of the abandon test for a normalised threshold, with a few ulps of
 /// margin so that rounding of the final division can never turn an abandoned pair into one at or
@@ -101,7 +137,8 @@ bool dtw_abandons(const Vec3<Scalar>* a, int na, const Vec3<Scalar>* b, int nb, 
       const Scalar up = prev[j], diag = prev[j - 1];
       Scalar best = up < diag ? up : diag;
       best = left < best ? left : best;
-      const Scalar d = (ai - b[j - 1]).squaredNorm() + best;
+      const Vec3<Scalar>& bj = b[j - 1];
+      const Scalar d = dtw_local_cost(ai[0], ai[1], ai[2], bj[0], bj[1], bj[2]) + best;
       left = d < kInf ? d : kInf;  // NaN stored as unreachable, as in dtw_full()
       curr[j] = left;
       row_min = left < row_min ? left : row_min;
@@ -165,7 +202,8 @@ DtwResult<Scalar> dtw_full(const Vec3<Scalar>* a, int na, const Vec3<Scalar>* b,
         best = curr[j - 1];
         best_len = lcurr[j - 1];
       }
-      const Scalar c = (ai - b[j - 1]).squaredNorm();
+      const Vec3<Scalar>& bj = b[j - 1];
+      const Scalar c = dtw_local_cost(ai[0], ai[1], ai[2], bj[0], bj[1], bj[2]);
       const Scalar d = c + best;
       // NaN (from non-finite input) is stored as unreachable, so it can never win a comparison.
       curr[j] = d < kInf ? d : kInf;
@@ -214,6 +252,191 @@ DtwResult<Scalar> dtw(const Vec3<Scalar>* a, int na, const Vec3<Scalar>* b, int 
     return abandoned;
   }
   return detail::dtw_full(a, na, b, nb, band, ws, abandon_above);
+}
+
+namespace detail {
+
+/// Whether dtw_lanes() runs its lanes as one GCC/Clang vector (`vector_size`, lowered by the
+/// compiler to the target's SIMD: SSE2/AVX on x86, NEON on ARM, scalar code where there is none);
+/// otherwise (and in the tests, as the reference) a plain loop over the lanes.
+#if (defined(__clang__) && __clang_major__ >= 12) || (!defined(__clang__) && defined(__GNUC__) && __GNUC__ >= 8)
+#define MFM_DTW_VECTOR_LANES 1
+inline constexpr bool kDtwVectorLanes = true;
+/// One vector register of Scalars: 32 bytes where the build has AVX, else 16 (SSE2, NEON),
+/// never wider than the lanes.
+template <class Scalar, int Lanes>
+struct DtwPack {
+#ifdef __AVX__
+  static constexpr int kBytes = 32;
+#else
+  static constexpr int kBytes = 16;
+#endif
+  static constexpr int kWidth = std::min<int>(Lanes, kBytes / static_cast<int>(sizeof(Scalar)));
+  typedef Scalar V __attribute__((vector_size(sizeof(Scalar) * kWidth)));
+};
+#else
+inline constexpr bool kDtwVectorLanes = false;
+#endif
+
+/// dtw_lanes() with the lanes as one vector (Vector, if kDtwVectorLanes) or as a loop.
+template <bool Vector, class Scalar, int Capacity, int Lanes>
+unsigned dtw_lanes_impl(const Vec3<Scalar>* a, int na, int nb, int band, Scalar abandon_above,
+                        DtwLanesWorkspace<Scalar, Capacity, Lanes>& ws, DtwResult<Scalar>* out) {
+  using std::isfinite;
+  static_assert(!Vector || kDtwVectorLanes, "no vector extensions in this build");
+  static_assert(!Vector || (Lanes & (Lanes - 1)) == 0, "vector lanes: a power of two");
+  constexpr Scalar kInf = std::numeric_limits<Scalar>::infinity();
+  constexpr unsigned kAll = Lanes == 32 ? ~0u : (1u << Lanes) - 1u;
+  for (int l = 0; l < Lanes; ++l) out[l] = DtwResult<Scalar>();
+  if (na <= 0 || nb <= 0 || na > Capacity || nb > Capacity || a == nullptr) return 0;
+  const int w = dtw_effective_band(na, nb, band);
+  const Scalar row_bound = dtw_row_bound(abandon_above, na, nb);  // +inf: never abandon
+  const Scalar* b_lanes = ws.b.data();
+  Scalar* prev = ws.cost_prev.data();
+  Scalar* curr = ws.cost_curr.data();
+  Scalar* lprev = ws.len_prev.data();
+  Scalar* lcurr = ws.len_curr.data();
+  for (int x = 0; x < (nb + 1) * Lanes; ++x) {
+    prev[x] = x < Lanes ? Scalar(0) : kInf;
+    lprev[x] = Scalar(0);
+  }
+  unsigned over = 0;
+  Scalar row_min[Lanes];
+  for (int i = 1; i <= na; ++i) {
+    const int j_lo = std::max(1, i - w);
+    const int j_hi = std::min(nb, i + w);
+    for (int l = 0; l < Lanes; ++l) {
+      curr[(j_lo - 1) * Lanes + l] = kInf;
+      lcurr[(j_lo - 1) * Lanes + l] = Scalar(0);
+    }
+    if (j_hi + 1 <= nb)
+      for (int l = 0; l < Lanes; ++l) {
+        curr[(j_hi + 1) * Lanes + l] = kInf;
+        lcurr[(j_hi + 1) * Lanes + l] = Scalar(0);
+      }
+    const Scalar ax = a[i - 1][0], ay = a[i - 1][1], az = a[i - 1][2];
+    if constexpr (Vector) {
+#ifdef MFM_DTW_VECTOR_LANES
+      // The loop below, the lanes as P vectors of the target's width; left and its length stay
+      // in registers.
+      using Pack = DtwPack<Scalar, Lanes>;
+      using V = typename Pack::V;
+      constexpr int W = Pack::kWidth, P = Lanes / W;
+      V inf, one, axv, ayv, azv;
+      for (int l = 0; l < W; ++l) {
+        inf[l] = kInf;
+        one[l] = Scalar(1);
+        axv[l] = ax;
+        ayv[l] = ay;
+        azv[l] = az;
+      }
+      V left[P], lleft[P], rmin[P];
+      for (int q = 0; q < P; ++q) {
+        std::memcpy(&left[q], curr + (j_lo - 1) * Lanes + q * W, sizeof(V));
+        std::memcpy(&lleft[q], lcurr + (j_lo - 1) * Lanes + q * W, sizeof(V));
+        rmin[q] = inf;
+      }
+      for (int j = j_lo; j <= j_hi; ++j) {
+        const Scalar* bj = b_lanes + 3 * (j - 1) * Lanes;
+        for (int q = 0; q < P; ++q) {
+          V up, diag, lup, ldiag, bx, by, bz;
+          std::memcpy(&up, prev + j * Lanes + q * W, sizeof(V));
+          std::memcpy(&diag, prev + (j - 1) * Lanes + q * W, sizeof(V));
+          std::memcpy(&lup, lprev + j * Lanes + q * W, sizeof(V));
+          std::memcpy(&ldiag, lprev + (j - 1) * Lanes + q * W, sizeof(V));
+          std::memcpy(&bx, bj + q * W, sizeof(V));
+          std::memcpy(&by, bj + Lanes + q * W, sizeof(V));
+          std::memcpy(&bz, bj + 2 * Lanes + q * W, sizeof(V));
+          V best = diag, blen = ldiag;
+          const auto take_up = (up < best) | ((up == best) & (lup < blen));
+          best = take_up ? up : best;
+          blen = take_up ? lup : blen;
+          const auto take_left = (left[q] < best) | ((left[q] == best) & (lleft[q] < blen));
+          best = take_left ? left[q] : best;
+          blen = take_left ? lleft[q] : blen;
+          const V dx = axv - bx, dy = ayv - by, dz = azv - bz;  // dtw_local_cost(), lane by lane
+          const V d = (dx * dx + dy * dy + dz * dz) + best;
+          left[q] = d < inf ? d : inf;
+          lleft[q] = blen + one;
+          std::memcpy(curr + j * Lanes + q * W, &left[q], sizeof(V));
+          std::memcpy(lcurr + j * Lanes + q * W, &lleft[q], sizeof(V));
+          rmin[q] = left[q] < rmin[q] ? left[q] : rmin[q];
+        }
+      }
+      for (int q = 0; q < P; ++q)
+        for (int l = 0; l < W; ++l) row_min[q * W + l] = rmin[q][l];
+#endif
+    } else {
+      for (int l = 0; l < Lanes; ++l) row_min[l] = kInf;
+      for (int j = j_lo; j <= j_hi; ++j) {
+        const Scalar* bj = b_lanes + 3 * (j - 1) * Lanes;
+        const Scalar *up = prev + j * Lanes, *diag = prev + (j - 1) * Lanes, *left = curr + (j - 1) * Lanes;
+        const Scalar *lup = lprev + j * Lanes, *ldiag = lprev + (j - 1) * Lanes, *lleft = lcurr + (j - 1) * Lanes;
+        Scalar* o = curr + j * Lanes;
+        Scalar* lo = lcurr + j * Lanes;
+        for (int l = 0; l < Lanes; ++l) {
+          // dtw_full()'s choice: diagonal, then up, then left, each taken if cheaper or as cheap
+          // on a shorter path.
+          Scalar best = diag[l], blen = ldiag[l];
+          const bool take_up = up[l] < best || (up[l] == best && lup[l] < blen);
+          best = take_up ? up[l] : best;
+          blen = take_up ? lup[l] : blen;
+          const bool take_left = left[l] < best || (left[l] == best && lleft[l] < blen);
+          best = take_left ? left[l] : best;
+          blen = take_left ? lleft[l] : blen;
+          const Scalar d = dtw_local_cost(ax, ay, az, bj[l], bj[Lanes + l], bj[2 * Lanes + l]) + best;
+          const Scalar v = d < kInf ? d : kInf;  // NaN stored as unreachable, as in dtw_full()
+          o[l] = v;
+          lo[l] = blen + Scalar(1);
+          row_min[l] = v < row_min[l] ? v : row_min[l];
+        }
+      }
+    }
+    unsigned row_over = 0, dead = 0;
+    for (int l = 0; l < Lanes; ++l) {
+      row_over |= (row_min[l] > row_bound ? 1u : 0u) << l;
+      dead |= (row_min[l] < kInf ? 0u : 1u) << l;
+    }
+    over |= row_over;
+    // Nothing left to compute: each lane abandoned or unreachable (cost +inf, as dtw_full()
+    // returns it); the results are then only the abandoned flags.
+    if ((over | dead) == kAll) {
+      for (int l = 0; l < Lanes; ++l) out[l].abandoned = ((over >> l) & 1u) != 0;
+      return over;
+    }
+    std::swap(prev, curr);
+    std::swap(lprev, lcurr);
+  }
+  // Row na is in prev.
+  for (int l = 0; l < Lanes; ++l) {
+    if ((over >> l) & 1u) {
+      out[l].abandoned = true;
+      continue;
+    }
+    const Scalar total = prev[nb * Lanes + l];
+    if (!(total < kInf) || !isfinite(total)) continue;
+    out[l].total_cost = total;
+    out[l].path_length = static_cast<int>(lprev[nb * Lanes + l]);
+    out[l].cost = total / Scalar(out[l].path_length);
+  }
+  return over;
+}
+
+}  // namespace detail
+
+/// dtw() of one sequence a[0..na-1] against Lanes sequences of one length nb, given in ws.b
+/// (DtwLanesWorkspace::set_lane), side by side: out[l] is bit for bit dtw_full()'s (and so
+/// dtw()'s) result for lane l with the same band and threshold. The lanes are independent chains
+/// of the same operations, the path-length tie-break done with selects instead of branches:
+/// several chains in flight, packed into the build's SIMD registers (detail::kDtwVectorLanes).
+/// The rows stop when every lane is abandoned: a row's minimum never decreases from one row to
+/// the next (D(i, j) = c + a cost of row i - 1 or of a cell of row i left of j, c >= 0), so a
+/// lane over the bound stays over it. Returns the mask of abandoned lanes.
+template <class Scalar, int Capacity, int Lanes>
+unsigned dtw_lanes(const Vec3<Scalar>* a, int na, int nb, int band, Scalar abandon_above,
+                   DtwLanesWorkspace<Scalar, Capacity, Lanes>& ws, DtwResult<Scalar>* out) {
+  constexpr bool kVector = detail::kDtwVectorLanes && (Lanes & (Lanes - 1)) == 0;
+  return detail::dtw_lanes_impl<kVector>(a, na, nb, band, abandon_above, ws, out);
 }
 
 }  // namespace mfm

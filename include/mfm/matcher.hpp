@@ -141,6 +141,9 @@ struct MatchParams {
   Scalar min_valid_fraction = Scalar(1);
   int min_points = 10;        ///< fewer profile points: ProfileTooShort
   bool early_abandon = true;  ///< abandon hopeless candidates in search() (never changes the result)
+  /// With cell_aligned: search() runs the DTW of kMatchLanes candidates whose points are all on
+  /// the map at once (dtw.hpp, dtw_lanes(); never changes the result; false: one at a time).
+  bool batched_dtw = true;
   /// Score candidates by whole-cell shifts when the translation step is a whole number of map
   /// cells (the file comment; false: a map lookup per point and candidate, the reference).
   bool cell_aligned = true;
@@ -302,6 +305,9 @@ struct MatchResult {
 /// without it.
 inline constexpr int kPrefilterRowCapacity = 512;
 
+/// Candidates whose DTW abandon test search() runs side by side (MatchParams::batched_dtw).
+inline constexpr int kMatchLanes = 8;
+
 /// Scratch storage of one scoring thread.
 template <class Scalar, int PointCapacity>
 struct MatchWorkspace {
@@ -325,6 +331,12 @@ struct MatchWorkspace {
   std::array<Mat3<Scalar>, PointCapacity> al_C_n_b_R3t{};
   /// Prefilter: per translation of the current row, the points off the map or on an invalid corner.
   std::array<std::uint16_t, kPrefilterRowCapacity> pf_invalid{};
+  /// Batched DTW: the differential reference sequences of up to kMatchLanes pending candidates
+  /// (every point on the map) and their candidate indices.
+  DtwLanesWorkspace<Scalar, PointCapacity, kMatchLanes> dtw_lanes;
+  std::array<int, kMatchLanes> lane_index{};
+  int lane_count = 0;
+  int lane_length = 0;  ///< their (common) length
 };
 
 /// The matcher of one profile against one map. prepare() copies the profile and sets up the
@@ -491,6 +503,13 @@ class MagMatcher {
   /// of translation (ix, iy) from it; the prefilter's count for every candidate of row iy.
   void align_rotation(int it, Workspace& ws) const;
   CandidateScore<Scalar> score_aligned(int ix, int iy, Workspace& ws, Scalar abandon_above) const;
+  /// score_aligned()'s first half: the reference fields of the points of translation (ix, iy) on
+  /// the map into ws.ref_points (their profile indices into ws.used); false if more than
+  /// max_invalid_ points leave it.
+  bool gather_aligned(int ix, int iy, Workspace& ws, int* used, int* invalid) const;
+  /// Batched DTW: the pending candidates' DTW at once (a full batch) or one by one, into r.
+  void flush_lanes(Workspace& ws, MatchSearchResult<Scalar>& r) const;
+  void add_candidate(MatchSearchResult<Scalar>& r, int index, const CandidateScore<Scalar>& c) const;
   void prefilter_row(int iy, Workspace& ws) const;
   /// The differential profiles of the `used` points whose reference fields are in ws, then DTW.
   CandidateScore<Scalar> score_used(int used, int invalid, Workspace& ws, Scalar abandon_above) const;
@@ -662,6 +681,14 @@ void MagMatcher<Scalar_, PointCapacity>::align_rotation(int it, Workspace& ws) c
 template <class Scalar_, int PointCapacity>
 auto MagMatcher<Scalar_, PointCapacity>::score_aligned(int ix, int iy, Workspace& ws,
                                                        Scalar abandon_above) const -> CandidateScore<Scalar> {
+  int used = 0, invalid = 0;
+  if (!gather_aligned(ix, iy, ws, &used, &invalid)) return {CandidateStatus::LeftMap, std::numeric_limits<Scalar>::infinity()};
+  return score_used(used, invalid, ws, abandon_above);
+}
+
+template <class Scalar_, int PointCapacity>
+bool MagMatcher<Scalar_, PointCapacity>::gather_aligned(int ix, int iy, Workspace& ws, int* used_out,
+                                                        int* invalid_out) const {
   const GridGeometry<Scalar>& g = map_.geometry();
   const std::uint8_t* valid = map_.valid_data();
   const Scalar* field = map_.field_data();
@@ -676,7 +703,7 @@ auto MagMatcher<Scalar_, PointCapacity>::score_aligned(int ix, int iy, Workspace
     const bool ok = cx >= 0 && cx + hx < g.nx && cy >= 0 && cy + hy < g.ny && valid[b] != 0 &&
                     (!hx || valid[b + 1] != 0) && (!hy || valid[b + nx] != 0) && (!(hx & hy) || valid[b + nx + 1] != 0);
     if (!ok) {
-      if (++invalid > max_invalid_) return {CandidateStatus::LeftMap, std::numeric_limits<Scalar>::infinity()};
+      if (++invalid > max_invalid_) return false;
       continue;
     }
     // Eq. 20 in lookup()'s order, corners of zero weight skipped (they may be NaN); Eq. 21.
@@ -690,7 +717,9 @@ auto MagMatcher<Scalar_, PointCapacity>::score_aligned(int ix, int iy, Workspace
     ws.used[static_cast<std::size_t>(used)] = j;
     ++used;
   }
-  return score_used(used, invalid, ws, abandon_above);
+  *used_out = used;
+  *invalid_out = invalid;
+  return true;
 }
 
 template <class Scalar_, int PointCapacity>
@@ -807,12 +836,67 @@ auto MagMatcher<Scalar_, PointCapacity>::score_used(int used, int invalid, Works
 }
 
 template <class Scalar_, int PointCapacity>
+void MagMatcher<Scalar_, PointCapacity>::add_candidate(MatchSearchResult<Scalar>& r, int index,
+                                                       const CandidateScore<Scalar>& c) const {
+  switch (c.status) {
+    case CandidateStatus::Scored:
+      ++r.evaluated;
+      add_scored_candidate(r, index, c.score);
+      break;
+    case CandidateStatus::Abandoned:
+      ++r.evaluated;
+      ++r.abandoned;
+      break;
+    case CandidateStatus::LeftMap:
+      ++r.skipped;
+      break;
+    case CandidateStatus::BadIndex:
+      break;
+  }
+}
+
+template <class Scalar_, int PointCapacity>
+void MagMatcher<Scalar_, PointCapacity>::flush_lanes(Workspace& ws, MatchSearchResult<Scalar>& r) const {
+  using std::ceil;
+  constexpr Scalar kInf = std::numeric_limits<Scalar>::infinity();
+  const int m = ws.lane_count;
+  ws.lane_count = 0;
+  if (m == 0) return;
+  // Every pending candidate has all k_ points on the map: the full observed sequence, and
+  // reference sequences of one length.
+  const int n_ref = ws.lane_length;
+  const int band = static_cast<int>(ceil(params_.dtw_band_fraction * Scalar(n_ref)));
+  const Vec3* obs = obs_full_.data();
+  const int n_obs = n_obs_full_;
+  if (m == kMatchLanes) {
+    // A full batch at once, against the running second-best before it.
+    std::array<DtwResult<Scalar>, kMatchLanes> d;
+    dtw_lanes(obs, n_obs, n_ref, band, params_.early_abandon ? r.second_score : kInf, ws.dtw_lanes, d.data());
+    for (int l = 0; l < m; ++l)
+      add_candidate(r, ws.lane_index[static_cast<std::size_t>(l)],
+                    {d[static_cast<std::size_t>(l)].abandoned ? CandidateStatus::Abandoned : CandidateStatus::Scored,
+                     d[static_cast<std::size_t>(l)].cost});
+    return;
+  }
+  // A partial batch (the end of the range): one candidate at a time, as without batching.
+  for (int l = 0; l < m; ++l) {
+    ws.dtw_lanes.get_lane(l, ws.ref_seq.data(), n_ref);
+    const Scalar t = params_.early_abandon ? r.second_score : kInf;
+    const DtwResult<Scalar> d = dtw(obs, n_obs, ws.ref_seq.data(), n_ref, band, ws.dtw, t);
+    add_candidate(r, ws.lane_index[static_cast<std::size_t>(l)],
+                  {d.abandoned ? CandidateStatus::Abandoned : CandidateStatus::Scored, d.cost});
+  }
+}
+
+template <class Scalar_, int PointCapacity>
 auto MagMatcher<Scalar_, PointCapacity>::search(int begin, int end, Workspace& ws) const -> MatchSearchResult<Scalar> {
   MatchSearchResult<Scalar> r;
   if (status_ != MatchStatus::Ok) return r;
   begin = std::max(begin, 0);
   end = std::min(end, count_);
   const bool prefilter = prefilter_active();
+  const bool batched = aligned_ && params_.batched_dtw;
+  ws.lane_count = 0;
   int row = -1, theta = -1;  // the translation row (it * n_t + iy) and rotation whose data ws holds
   for (int i = begin; i < end; ++i) {
     const Scalar threshold = params_.early_abandon ? r.second_score : std::numeric_limits<Scalar>::infinity();
@@ -831,26 +915,28 @@ auto MagMatcher<Scalar_, PointCapacity>::search(int begin, int end, Workspace& w
         ++r.skipped;
         continue;
       }
-      c = score_aligned(ix, iy, ws, threshold);
+      int used = 0, invalid = 0;
+      if (!gather_aligned(ix, iy, ws, &used, &invalid)) {
+        ++r.skipped;
+        continue;
+      }
+      if (batched && invalid == 0 && used >= match::kMinUsablePoints) {
+        // Pending: its reference sequence joins the batch (the abandon order does not change the
+        // result: an abandoned candidate is above the second-best at any time of the search).
+        const int n = differential(params_.differential, ws.ref_points.data(), used, ws.ref_seq.data());
+        ws.dtw_lanes.set_lane(ws.lane_count, ws.ref_seq.data(), n);
+        ws.lane_length = n;
+        ws.lane_index[static_cast<std::size_t>(ws.lane_count++)] = i;
+        if (ws.lane_count == kMatchLanes) flush_lanes(ws, r);
+        continue;
+      }
+      c = score_used(used, invalid, ws, threshold);
     } else {
       c = score_candidate(i, ws, threshold);
     }
-    switch (c.status) {
-      case CandidateStatus::Scored:
-        ++r.evaluated;
-        add_scored_candidate(r, i, c.score);
-        break;
-      case CandidateStatus::Abandoned:
-        ++r.evaluated;
-        ++r.abandoned;
-        break;
-      case CandidateStatus::LeftMap:
-        ++r.skipped;
-        break;
-      case CandidateStatus::BadIndex:
-        break;
-    }
+    add_candidate(r, i, c);
   }
+  flush_lanes(ws, r);
   return r;
 }
 

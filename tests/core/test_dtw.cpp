@@ -11,10 +11,13 @@
 #include "core/scalars.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <memory>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "mfm/dtw.hpp"
@@ -263,6 +266,80 @@ TYPED_TEST(Dtw, CostPassFirstGivesTheFullKernelsResultBitForBit) {
   EXPECT_GT(ties, 50);
   EXPECT_GT(abandoned, 50);
   EXPECT_GT(kept, 50);
+}
+
+// The lanes kernel that the matcher runs over several candidates at once: each lane's result is
+// bit for bit dtw_full()'s for that pair alone, on random and small-integer lanes (equal costs,
+// where the path-length tie-break decides) with infinities and NaN, every band, thresholds below,
+// at and above a lane's cost, none, at 8 lanes and at 1, and the batch's early stop.
+template <int Lanes, bool Vector, class T>
+void check_lanes_against_single(std::mt19937& rng, int* abandoned, int* kept, int* mixed, int* ties) {
+  std::uniform_int_distribution<int> len(1, kCap), bands(0, 14), small(-2, 2), pick(0, 99);
+  std::uniform_real_distribution<double> frac(0.0, 1.5);
+  mfm::DtwWorkspace<T, kCap> ws;
+  auto lanes = std::make_unique<mfm::DtwLanesWorkspace<T, kCap, Lanes>>();
+  for (int trial = 0; trial < 300; ++trial) {
+    const int na = len(rng), nb = trial % 5 == 0 ? na : len(rng), band = bands(rng);
+    const bool integers = trial % 3 != 0;
+    const auto make = [&](int n) {
+      if (!integers) return random_sequence<T>(n, rng);
+      Seq<T> q(static_cast<std::size_t>(n));
+      for (auto& v : q) v = mfm::Vec3<T>(T(small(rng)), T(small(rng)), T(0));
+      return q;
+    };
+    const Seq<T> a = make(na);
+    std::vector<Seq<T>> b;
+    for (int l = 0; l < Lanes; ++l) {
+      b.push_back(make(nb));
+      if (pick(rng) < 5) b.back()[0].x() = std::numeric_limits<T>::infinity();
+      if (pick(rng) < 5) b.back().back().y() = std::numeric_limits<T>::quiet_NaN();
+      lanes->set_lane(l, b.back().data(), nb);
+    }
+    // A threshold around one lane's cost, so that some lanes abandon and others do not.
+    const auto one = mfm::detail::dtw_full(a.data(), na, b[0].data(), nb, band, ws);
+    T thr = std::numeric_limits<T>::infinity();
+    const int k = pick(rng);
+    if (std::isfinite(one.cost) && k < 60) thr = T(frac(rng)) * one.cost;
+    else if (std::isfinite(one.cost) && k < 70) thr = one.cost;
+    else if (k < 75) thr = std::numeric_limits<T>::max();
+    else if (k < 80) thr = T(-1);
+    std::array<mfm::DtwResult<T>, Lanes> got;
+    const unsigned mask = Vector ? mfm::dtw_lanes(a.data(), na, nb, band, thr, *lanes, got.data())
+                                 : mfm::detail::dtw_lanes_impl<false>(a.data(), na, nb, band, thr, *lanes, got.data());
+    ASSERT_EQ(mask >> Lanes, 0u) << trial;  // no bits beyond the lanes
+    int n_abandoned = 0;
+    for (int l = 0; l < Lanes; ++l) {
+      const auto& g = got[static_cast<std::size_t>(l)];
+      const auto ref = mfm::detail::dtw_full(a.data(), na, b[static_cast<std::size_t>(l)].data(), nb, band, ws, thr);
+      const std::string where = "trial " + std::to_string(trial) + " lane " + std::to_string(l);
+      ASSERT_EQ(std::memcmp(&g.cost, &ref.cost, sizeof(T)), 0) << where << ": " << g.cost << " vs " << ref.cost;
+      ASSERT_EQ(std::memcmp(&g.total_cost, &ref.total_cost, sizeof(T)), 0) << where;
+      ASSERT_EQ(g.path_length, ref.path_length) << where;
+      ASSERT_EQ(g.abandoned, ref.abandoned) << where;
+      ASSERT_EQ(((mask >> l) & 1u) != 0, ref.abandoned) << where;
+      n_abandoned += ref.abandoned;
+      *ties += integers && std::isfinite(ref.cost) && ref.path_length != std::max(na, nb);
+    }
+    *abandoned += n_abandoned;
+    *kept += Lanes - n_abandoned;
+    *mixed += n_abandoned > 0 && n_abandoned < Lanes;
+  }
+}
+
+TYPED_TEST(Dtw, LanesGiveEachPairsOwnResultBitForBit) {
+  using T = TypeParam;
+  std::mt19937 rng(21);
+  int abandoned = 0, kept = 0, mixed = 0, ties = 0;
+  // dtw_lanes() as built (vector lanes where the compiler has them), the plain loop over the
+  // lanes, and a single lane.
+  EXPECT_TRUE(mfm::detail::kDtwVectorLanes) << "GCC builds the vector lanes";
+  check_lanes_against_single<8, true, T>(rng, &abandoned, &kept, &mixed, &ties);
+  check_lanes_against_single<8, false, T>(rng, &abandoned, &kept, &mixed, &ties);
+  check_lanes_against_single<1, true, T>(rng, &abandoned, &kept, &mixed, &ties);
+  EXPECT_GT(abandoned, 200);
+  EXPECT_GT(kept, 200);
+  EXPECT_GT(mixed, 30);  // batches where the lanes disagree
+  EXPECT_GT(ties, 100);  // optimal paths longer than the shortest: the tie-break had choices
 }
 
 TYPED_TEST(Dtw, IsExactlySymmetric) {

@@ -237,7 +237,7 @@ TYPED_TEST(MatchingSearch, CellAlignedScoringAndPrefilterGiveTheLookupsResult) {
            a.evaluated == b.evaluated && a.skipped == b.skipped;
   };
   auto ws = std::make_unique<Workspace<T>>();
-  int active = 0;
+  int active = 0, full_batches = 0;
   for (const double step : {0.3, 0.6, 0.45}) {
     for (const double min_valid : {1.0, 0.5}) {
       for (const bool lines : {false, true}) {
@@ -261,6 +261,14 @@ TYPED_TEST(MatchingSearch, CellAlignedScoringAndPrefilterGiveTheLookupsResult) {
         const auto a = with->search(*ws), b = without->search(*ws);
         EXPECT_TRUE(same(a, b)) << what << ": best " << a.best_index << " / " << b.best_index << ", skipped "
                                 << a.skipped << " / " << b.skipped;
+        // The DTW's abandon test of kMatchLanes candidates at once (the default), against one at a time.
+        p.batched_dtw = false;
+        auto single = std::make_unique<Matcher<T>>();
+        ASSERT_EQ(prep(*single, true), MatchStatus::Ok);
+        p.batched_dtw = true;
+        const auto one_by_one = single->search(*ws);
+        EXPECT_TRUE(same(a, one_by_one)) << what << ": best " << a.best_index << " / " << one_by_one.best_index;
+        full_batches += with->cell_aligned() ? one_by_one.evaluated / mfm::kMatchLanes : 0;
         EXPECT_GT(b.skipped, with->candidate_count() / 10) << what;  // the window leaves the map
         EXPECT_GT(b.evaluated, 0) << what;
         active += with->prefilter_active();
@@ -288,6 +296,7 @@ TYPED_TEST(MatchingSearch, CellAlignedScoringAndPrefilterGiveTheLookupsResult) {
     }
   }
   EXPECT_EQ(active, 8);
+  EXPECT_GT(full_batches, 20);  // candidates went through the lanes in full batches
 }
 
 TYPED_TEST(MatchingSearch, SearchScoreAndFinishDoNotAllocate) {
