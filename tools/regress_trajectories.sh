@@ -8,6 +8,9 @@
 #   tools/regress_trajectories.sh BIN_DIR OUT [DATA_DIR]
 #
 # BIN_DIR holds mfm_import, mfm_map, mfm_sim and mfm_locate (e.g. build/apps).
+# With DUMP_SEARCHES=1 the amfm-pdr runs also write every search's input to OUT/searches/NAME.json
+# (mfm_locate --dump-searches), for bench/bench_replay.cpp: e.g.
+#   build/bench/mfm_bench_replay build/regress/X/searches/ipin_*.json
 set -euo pipefail
 BIN=$(cd "$1" && pwd); OUT=$2; DATA=${3:-$(dirname "$0")/../../shared/data}
 LOGS=$DATA/ipin2023_track3/logs
@@ -39,6 +42,9 @@ run_one() {  # rec map init init_time name
     mkdir -p "$OUT/traj/$mode"
     local args=(--mode "$mode" --init "$init" --init-time "$t0" --out "$OUT/traj/$mode/$name.csv" --force)
     [ "$mode" = pdr ] || args+=(--map "$map" --match-log "$OUT/traj/$mode/$name.matches.csv")
+    if [ -n "${DUMP_SEARCHES:-}" ] && [ "$mode" = amfm-pdr ]; then
+      mkdir -p "$OUT/searches"; args+=(--dump-searches "$OUT/searches/$name.json")
+    fi
     # shellcheck disable=SC2086
     "$BIN/mfm_locate" "$rec" "${args[@]}" $extra >/dev/null
   done
