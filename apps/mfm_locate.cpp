@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <optional>
 #include <string>
 #include <vector>
@@ -64,6 +65,9 @@ int main(int argc, char** argv) {
   cli.add_option("--map", map_file, "Magnetic map (mfm_map build); needed by every mode but pdr");
   std::string match_log;
   cli.add_option("--match-log", match_log, "Also write every matching attempt to this CSV (docs/formats.md)");
+  std::string dump_searches;
+  cli.add_option("--dump-searches", dump_searches,
+                 "Also write every candidate search's input to this JSON file, for bench/ replays (docs/formats.md)");
   cli.add_option("--threads", mo.threads, "Threads of the candidate search (0: the machine's)")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
@@ -219,6 +223,10 @@ int main(int argc, char** argv) {
     mo.locator.output_rate_hz = rate_hz;
     mfm::io::check_can_write(out, force);
     if (!match_log.empty()) mfm::io::check_can_write(match_log, force);
+    if (!dump_searches.empty() && mo.locator.mode == mfm::match::LocateMode::kPdr)
+      throw std::runtime_error("--dump-searches: the pdr mode searches nothing");
+    if (!dump_searches.empty()) mfm::io::check_can_write(dump_searches, force);
+    mo.record_searches = !dump_searches.empty();
 
     const auto rec = mfm::io::read_recording(rec_dir);
     std::optional<mfm::map::MagneticMap> map;
@@ -233,6 +241,14 @@ int main(int argc, char** argv) {
     const auto& track = res.track;
     mfm::io::write_track_csv(track.epochs, out, mode, rec.meta.origin, force);
     if (!match_log.empty()) mfm::io::write_match_log_csv(res.events, match_log, force);
+    if (!dump_searches.empty()) {
+      mfm::io::SearchDump dump;
+      dump.recording = rec_dir;
+      dump.map_file = std::filesystem::absolute(map_file).string();
+      dump.params = mo.locator.match;
+      dump.searches = res.searches;
+      mfm::io::write_search_dump(dump, dump_searches, force);
+    }
 
     double dist = 0;
     for (std::size_t i = 1; i < track.epochs.size(); ++i)

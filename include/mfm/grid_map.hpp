@@ -143,6 +143,49 @@ bool grid_coordinate(Scalar x_m, Scalar x0_m, Scalar cell_m, int n, int* i0, Sca
 
 }  // namespace detail
 
+/// Corner planes: which cells can be the lower-left corner of a bilinear interpolation, as bits,
+/// for the matcher's prefilter (MagMatcher, search()). Plane p = hx + 2 hy (0: the cell alone;
+/// 1: it and its east neighbour; 2: it and its north neighbour; 3: all four) has one bit per cell,
+/// set where a cell of that set is invalid or outside the grid. Row iy of plane p is
+/// grid_corner_words_per_row(nx) 64-bit words at words[(p ny + iy) words_per_row], cell ix at bit
+/// ix % 64 of word ix / 64; bits past the last cell of a row are set (outside). The storage is
+/// the map owner's (grid_corner_bits_size() words): filled once by grid_corner_bits_fill() and
+/// kept in step by grid_corner_bits_update() when a cell changes.
+inline int grid_corner_words_per_row(int nx) { return nx / 64 + 1; }
+inline std::size_t grid_corner_bits_size(int nx, int ny) {
+  return nx > 0 && ny > 0 ? std::size_t(4) * std::size_t(ny) * std::size_t(grid_corner_words_per_row(nx)) : 0;
+}
+
+namespace detail {
+inline void grid_corner_bits_set(int nx, int ny, const std::uint8_t* valid, std::uint64_t* words, int ix, int iy) {
+  const int wpr = grid_corner_words_per_row(nx);
+  const auto ok = [&](int x, int y) { return x < nx && y < ny && valid[static_cast<std::size_t>(y) * nx + x] != 0; };
+  const bool c = ok(ix, iy), e = ok(ix + 1, iy), n = ok(ix, iy + 1), ne = ok(ix + 1, iy + 1);
+  const bool bad[4] = {!c, !(c && e), !(c && n), !(c && e && n && ne)};
+  const std::uint64_t bit = std::uint64_t(1) << (ix % 64);
+  for (int p = 0; p < 4; ++p) {
+    std::uint64_t& w = words[(static_cast<std::size_t>(p) * ny + iy) * wpr + ix / 64];
+    w = bad[p] ? (w | bit) : (w & ~bit);
+  }
+}
+}  // namespace detail
+
+/// Fills the corner planes of an nx x ny grid from its validity bytes (nx * ny, row-major).
+inline void grid_corner_bits_fill(int nx, int ny, const std::uint8_t* valid, std::uint64_t* words) {
+  const std::size_t size = grid_corner_bits_size(nx, ny);
+  for (std::size_t i = 0; i < size; ++i) words[i] = ~std::uint64_t(0);  // outside, and the padding
+  for (int iy = 0; iy < ny; ++iy)
+    for (int ix = 0; ix < nx; ++ix) detail::grid_corner_bits_set(nx, ny, valid, words, ix, iy);
+}
+
+/// Updates the corner planes after the validity of cell (ix, iy) changed (it is the corner of the
+/// sets of itself and its west, south and south-west neighbours).
+inline void grid_corner_bits_update(int nx, int ny, const std::uint8_t* valid, std::uint64_t* words, int ix, int iy) {
+  for (int y = iy - 1; y <= iy; ++y)
+    for (int x = ix - 1; x <= ix; ++x)
+      if (x >= 0 && y >= 0 && x < nx && y < ny) detail::grid_corner_bits_set(nx, ny, valid, words, x, y);
+}
+
 /// Non-owning view over the cell storage of a grid map.
 ///
 /// Storage: `field_n_uT` holds nx * ny * 3 Scalars, the field of each cell (east, north, up) [uT]
@@ -160,8 +203,11 @@ class GridMapView {
 
   /// An empty view: every lookup is OutsideMap.
   GridMapView() = default;
-  GridMapView(const GridGeometry<Scalar>& geometry, const Scalar* field_n_uT, const std::uint8_t* valid)
-      : geometry_(geometry), field_n_uT_(field_n_uT), valid_(valid) {}
+  /// `corner_bits` (optional): the grid's corner planes (grid_corner_bits_fill()), in step with
+  /// `valid`; with them the matcher's prefilter tests a row of candidates a word at a time.
+  GridMapView(const GridGeometry<Scalar>& geometry, const Scalar* field_n_uT, const std::uint8_t* valid,
+              const std::uint64_t* corner_bits = nullptr)
+      : geometry_(geometry), field_n_uT_(field_n_uT), valid_(valid), corner_bits_(corner_bits) {}
 
   const GridGeometry<Scalar>& geometry() const { return geometry_; }
 
@@ -173,6 +219,8 @@ class GridMapView {
   const std::uint8_t* valid_data() const { return valid_; }
   /// The cell fields (nx * ny * 3, row-major, east north up) [uT], or nullptr.
   const Scalar* field_data() const { return field_n_uT_; }
+  /// The corner planes (grid_corner_bits_fill()), or nullptr.
+  const std::uint64_t* corner_bits() const { return corner_bits_; }
   /// Stored field of cell (ix, iy) (east, north, up) [uT]. Precondition: cell_valid(ix, iy).
   Vec3 cell_field_n_uT(int ix, int iy) const {
     return Eigen::Map<const Vec3>(field_n_uT_ + kFieldComponents * geometry_.linear_index(ix, iy));
@@ -255,6 +303,7 @@ class GridMapView {
   GridGeometry<Scalar> geometry_{};
   const Scalar* field_n_uT_ = nullptr;
   const std::uint8_t* valid_ = nullptr;
+  const std::uint64_t* corner_bits_ = nullptr;
 };
 
 using GridMapViewd = GridMapView<double>;

@@ -298,6 +298,16 @@ class Locator {
 
   /// A wall clock for the search's time in events and counters (seconds, any origin); none: 0.
   void set_clock(double (*now_s)()) { clock_ = now_s; }
+  /// Optional: called with every search's input once the matcher is prepared (the anchored
+  /// profile points, oldest first, the position covariance and heading sigma that set the
+  /// window), before the search; e.g. to record the searches for a replay (bench/). The points
+  /// are valid only during the call. nullptr: none.
+  using SearchObserver = void (*)(void* context, double t_s, const MagProfilePoint<Scalar>* points, int count,
+                                  const Mat2& P_search_xy_m2, Scalar heading_sigma_rad);
+  void set_search_observer(SearchObserver observer, void* context) {
+    observer_ = observer;
+    observer_context_ = context;
+  }
 
   /// Samples, each stream in time order (body frame: m/s^2, rad/s, uT).
   SamplePush push_acc(double t_s, const Vec3& f_b_mps2) {
@@ -421,6 +431,8 @@ class Locator {
   SearchExecutor* executor_ = nullptr;
   const char* invalid_reason_ = nullptr;
   double (*clock_)() = nullptr;
+  SearchObserver observer_ = nullptr;
+  void* observer_context_ = nullptr;
 
   Pdr<Scalar> pdr_;
   ImuSynchronizer<Scalar> sync_;
@@ -631,6 +643,7 @@ void Locator<Scalar_, ProfileCapacity, MaxWorkers>::attempt(double t, const Vec2
   const MatchStatus ps = matcher_.prepare(map_, points_.data(), n, P_search, heading_sigma, p_.match);
   MatchResult<Scalar> r;
   if (ps == MatchStatus::Ok) {
+    if (observer_) observer_(observer_context_, t, points_.data(), n, P_search, heading_sigma);
     const MatchSearchResult<Scalar> s = search_candidates(matcher_, executor_, workspaces_);
     r = matcher_.finish(s, workspaces_[0]);
     counters_.candidates += s.evaluated;

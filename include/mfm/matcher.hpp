@@ -301,6 +301,37 @@ struct MatchResult {
   Mat2 R_last_xy_m2 = Mat2::Zero();
 };
 
+namespace detail {
+
+/// Bits needed to count 0..n.
+constexpr int bits_for_count(int n) { return n <= 0 ? 1 : 1 + (n > 1 ? bits_for_count(n / 2) : 0); }
+
+/// Index of the lowest set bit of x != 0.
+inline int lowest_set_bit(std::uint64_t x) {
+#if defined(__GNUC__)
+  return __builtin_ctzll(x);
+#else
+  int i = 0;
+  while (!(x & 1u)) {
+    x >>= 1;
+    ++i;
+  }
+  return i;
+#endif
+}
+
+/// Bits x0 .. x0 + 63 of a row of `words` 64-bit words (bit t of the result: bit x0 + t of the
+/// row); bits outside the row read as set.
+inline std::uint64_t row_bits(const std::uint64_t* row, int words, std::int64_t x0) {
+  const std::int64_t w0 = x0 >= 0 ? x0 / 64 : -((-x0 + 63) / 64);
+  const int shift = static_cast<int>(x0 - 64 * w0);
+  const auto word = [&](std::int64_t w) { return w >= 0 && w < words ? row[w] : ~std::uint64_t(0); };
+  const std::uint64_t lo = word(w0);
+  return shift == 0 ? lo : (lo >> shift) | (word(w0 + 1) << (64 - shift));
+}
+
+}  // namespace detail
+
 /// Widest translation row (2 nt + 1 candidates) the prefilter handles; wider windows are scored
 /// without it.
 inline constexpr int kPrefilterRowCapacity = 512;
@@ -329,8 +360,11 @@ struct MatchWorkspace {
   std::array<std::uint8_t, PointCapacity> al_corners{};
   std::array<Eigen::Matrix<Scalar, 4, 1>, PointCapacity> al_weights{};
   std::array<Mat3<Scalar>, PointCapacity> al_C_n_b_R3t{};
-  /// Prefilter: per translation of the current row, the points off the map or on an invalid corner.
+  /// Prefilter: per translation of the current row, the points off the map or on an invalid
+  /// corner (counted byte by byte, without the map's corner planes), and the translations to skip
+  /// (more than the matcher's allowance), a bit each.
   std::array<std::uint16_t, kPrefilterRowCapacity> pf_invalid{};
+  std::array<std::uint64_t, (kPrefilterRowCapacity + 63) / 64> pf_skip{};
   /// Batched DTW: the differential reference sequences of up to kMatchLanes pending candidates
   /// (every point on the map) and their candidate indices.
   DtwLanesWorkspace<Scalar, PointCapacity, kMatchLanes> dtw_lanes;
@@ -727,6 +761,43 @@ void MagMatcher<Scalar_, PointCapacity>::prefilter_row(int iy, Workspace& ws) co
   const GridGeometry<Scalar>& g = map_.geometry();
   const std::uint8_t* valid = map_.valid_data();
   const int n = n_t_, m = step_cells_;
+  std::uint64_t* skip = ws.pf_skip.data();
+  const int chunks = (n + 63) / 64;
+  if (map_.corner_bits() != nullptr && m == 1) {
+    // 64 translations at a time: per point, the bits of its corner plane over the chunk's cells
+    // (one shifted word), added into bit-sliced counters; the skip mask is count > max_invalid_.
+    constexpr int kB = detail::bits_for_count(PointCapacity);
+    const int wpr = grid_corner_words_per_row(g.nx);
+    const std::uint64_t* planes = map_.corner_bits();
+    for (int q = 0; q < chunks; ++q) {
+      std::uint64_t c[kB] = {};
+      for (int j = 0; j < k_; ++j) {
+        const std::size_t sj = static_cast<std::size_t>(j);
+        const std::int64_t cy = std::int64_t(ws.al_cell_y[sj]) + iy;
+        std::uint64_t x = ~std::uint64_t(0);  // a row off the grid: every translation invalid here
+        if (cy >= 0 && cy < g.ny) {
+          const std::uint64_t* row = planes + (std::size_t(ws.al_corners[sj]) * std::size_t(g.ny) + std::size_t(cy)) * wpr;
+          x = detail::row_bits(row, wpr, std::int64_t(ws.al_cell_x[sj]) + 64 * q);
+        }
+        for (int b = 0; b < kB && x != 0; ++b) {
+          const std::uint64_t carry = c[b] & x;
+          c[b] ^= x;
+          x = carry;
+        }
+      }
+      std::uint64_t gt = 0, eq = ~std::uint64_t(0);
+      for (int b = kB - 1; b >= 0; --b) {
+        if ((max_invalid_ >> b) & 1) {
+          eq &= c[b];
+        } else {
+          gt |= eq & c[b];
+          eq &= ~c[b];
+        }
+      }
+      skip[q] = gt;
+    }
+    return;
+  }
   std::uint16_t* count = ws.pf_invalid.data();
   std::fill(count, count + n, std::uint16_t(0));
   for (int j = 0; j < k_; ++j) {
@@ -761,6 +832,11 @@ void MagMatcher<Scalar_, PointCapacity>::prefilter_row(int iy, Workspace& ws) co
       add([&](std::int64_t c) { return (r0[c] == 0) | (r1[c] == 0); });
     else
       add([&](std::int64_t c) { return int(r0[c] == 0); });
+  }
+  for (int q = 0; q < chunks; ++q) {
+    std::uint64_t word = 0;
+    for (int t = 0; t < 64 && 64 * q + t < n; ++t) word |= std::uint64_t(count[64 * q + t] > max_invalid_) << t;
+    skip[q] = word;
   }
 }
 
@@ -911,9 +987,17 @@ auto MagMatcher<Scalar_, PointCapacity>::search(int begin, int end, Workspace& w
         prefilter_row(iy, ws);
         row = row_i;
       }
-      if (prefilter && static_cast<int>(ws.pf_invalid[static_cast<std::size_t>(ix)]) > max_invalid_) {
-        ++r.skipped;
-        continue;
+      if (prefilter) {
+        // Skipped by the prefilter: this translation and the ones after it in the row up to the
+        // next that is not (at most to the end of the range).
+        const std::uint64_t w = ws.pf_skip[static_cast<std::size_t>(ix >> 6)] >> (ix & 63);
+        if (w & 1u) {
+          const int run = (~w) != 0 ? detail::lowest_set_bit(~w) : 64 - (ix & 63);
+          const int stop = std::min({ix + run, n_t_, ix + (end - i)});
+          r.skipped += stop - ix;
+          i += stop - ix - 1;
+          continue;
+        }
       }
       int used = 0, invalid = 0;
       if (!gather_aligned(ix, iy, ws, &used, &invalid)) {

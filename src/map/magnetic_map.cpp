@@ -183,6 +183,8 @@ MagneticMap::MagneticMap(const GridGeometry<double>& geometry) : geometry_(geome
   valid_.assign(n, 0);
   sample_count_.assign(n, 0);
   spread_uT_.assign(n, 0.0);
+  corner_bits_.assign(grid_corner_bits_size(geometry.nx, geometry.ny), 0);
+  grid_corner_bits_fill(geometry.nx, geometry.ny, valid_.data(), corner_bits_.data());
 }
 
 std::size_t MagneticMap::index(int ix, int iy) const {
@@ -223,6 +225,7 @@ void MagneticMap::set_cell(int ix, int iy, const Eigen::Vector3d& B_n_uT, int sa
     throw std::invalid_argument("MagneticMap::set_cell: spread must be finite and >= 0");
   Eigen::Map<Eigen::Vector3d>(field_n_uT_.data() + kFieldComponents * i) = B_n_uT;
   valid_[i] = 1;
+  grid_corner_bits_update(geometry_.nx, geometry_.ny, valid_.data(), corner_bits_.data(), ix, iy);
   sample_count_[i] = sample_count;
   spread_uT_[i] = sample_count > 0 ? spread_uT : 0.0;
 }
@@ -231,6 +234,7 @@ void MagneticMap::clear_cell(int ix, int iy) {
   const std::size_t i = index(ix, iy);
   Eigen::Map<Eigen::Vector3d>(field_n_uT_.data() + kFieldComponents * i).setZero();
   valid_[i] = 0;
+  grid_corner_bits_update(geometry_.nx, geometry_.ny, valid_.data(), corner_bits_.data(), ix, iy);
   sample_count_[i] = 0;
   spread_uT_[i] = 0.0;
 }

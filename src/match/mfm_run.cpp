@@ -61,6 +61,18 @@ MfmRunResult run_mfm(const io::Recording& rec, const map::MagneticMap* map, cons
   auto locator = std::make_unique<RunLocator>(p, view, start, pool.get());
   if (!locator->is_valid()) throw std::invalid_argument(std::string("matching: ") + locator->invalid_reason());
   locator->set_clock(&steady_now_s);
+  if (o.record_searches)
+    locator->set_search_observer(
+        [](void* context, double t_s, const MagProfilePoint<double>* points, int count, const Eigen::Matrix2d& P,
+           double heading_sigma_rad) {
+          io::RecordedSearch s;
+          s.t_s = t_s;
+          s.P_search_xy_m2 = P;
+          s.heading_sigma_rad = heading_sigma_rad;
+          s.points.assign(points, points + count);
+          static_cast<std::vector<io::RecordedSearch>*>(context)->push_back(std::move(s));
+        },
+        &res.searches);
 
   // The streams merged in time order, as a phone delivers them (at equal times: magnetometer,
   // accelerometer, gyroscope, so that an epoch finds the magnetometer samples up to its time).

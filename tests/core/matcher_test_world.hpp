@@ -73,6 +73,13 @@ struct TestMap {
       }
   }
   mfm::GridMapView<T> view() const { return mfm::GridMapView<T>(g, field.data(), valid.data()); }
+  /// The view with the corner planes of the current validity (filled anew by each call).
+  mfm::GridMapView<T> view_with_corner_bits() {
+    corner_bits.assign(mfm::grid_corner_bits_size(g.nx, g.ny), 0);
+    mfm::grid_corner_bits_fill(g.nx, g.ny, valid.data(), corner_bits.data());
+    return mfm::GridMapView<T>(g, field.data(), valid.data(), corner_bits.data());
+  }
+  std::vector<std::uint64_t> corner_bits;
 };
 
 Mat3d rot_z(double a) { return Eigen::AngleAxisd(a, Vec3d::UnitZ()).toRotationMatrix(); }

@@ -12,6 +12,8 @@
 #include <cstdint>
 #include <limits>
 #include <random>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include "core/numdiff.hpp"
@@ -355,3 +357,37 @@ TYPED_TEST(GridMap, NumDiffCheckerRejectsAWrongJacobian) {
 }
 
 }  // namespace
+
+// The matcher's corner planes: each bit as defined (a cell of the corner set invalid or outside
+// the grid, padding set) after a fill, and after cells change with grid_corner_bits_update(), on
+// grids narrower and wider than a 64-bit word.
+TEST(GridCornerBits, MatchTheirDefinitionAfterFillAndUpdates) {
+  std::mt19937 rng(3);
+  for (const auto& [nx, ny] : std::vector<std::pair<int, int>>{{7, 5}, {64, 3}, {130, 4}, {1, 1}}) {
+    std::vector<std::uint8_t> valid(static_cast<std::size_t>(nx * ny));
+    for (auto& v : valid) v = rng() % 5 != 0;
+    std::vector<std::uint64_t> bits(mfm::grid_corner_bits_size(nx, ny));
+    const int wpr = mfm::grid_corner_words_per_row(nx);
+    ASSERT_GE(wpr * 64, nx);
+    const auto check = [&](const std::string& when) {
+      const auto ok = [&](int x, int y) { return x < nx && y < ny && valid[static_cast<std::size_t>(y * nx + x)] != 0; };
+      for (int p = 0; p < 4; ++p)
+        for (int iy = 0; iy < ny; ++iy)
+          for (int ix = 0; ix < wpr * 64; ++ix) {
+            const int hx = p & 1, hy = p >> 1;
+            const bool good = ix < nx && ok(ix, iy) && (!hx || ok(ix + 1, iy)) && (!hy || ok(ix, iy + 1)) &&
+                              (!(hx && hy) || ok(ix + 1, iy + 1));
+            const std::uint64_t w = bits[static_cast<std::size_t>((p * ny + iy) * wpr + ix / 64)];
+            ASSERT_EQ(((w >> (ix % 64)) & 1u) != 0, !good) << when << " " << nx << "x" << ny << " plane " << p << " cell " << ix << "," << iy;
+          }
+    };
+    mfm::grid_corner_bits_fill(nx, ny, valid.data(), bits.data());
+    check("fill");
+    for (int k = 0; k < 40; ++k) {
+      const int ix = static_cast<int>(rng() % nx), iy = static_cast<int>(rng() % ny);
+      valid[static_cast<std::size_t>(iy * nx + ix)] ^= 1;
+      mfm::grid_corner_bits_update(nx, ny, valid.data(), bits.data(), ix, iy);
+    }
+    check("updates");
+  }
+}

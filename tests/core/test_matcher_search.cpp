@@ -269,6 +269,16 @@ TYPED_TEST(MatchingSearch, CellAlignedScoringAndPrefilterGiveTheLookupsResult) {
         const auto one_by_one = single->search(*ws);
         EXPECT_TRUE(same(a, one_by_one)) << what << ": best " << a.best_index << " / " << one_by_one.best_index;
         full_batches += with->cell_aligned() ? one_by_one.evaluated / mfm::kMatchLanes : 0;
+        // The prefilter a word of translations at a time, from the map's corner planes.
+        auto planes = std::make_unique<Matcher<T>>();
+        const auto bits_view = map.view_with_corner_bits();
+        ASSERT_EQ(lines ? planes->prepare(bits_view, on_lines.data(), static_cast<int>(on_lines.size()), pdr_cov<T>(2),
+                                          T(3 * kDeg), p)
+                        : planes->prepare(bits_view, buf, pdr_cov<T>(2), T(3 * kDeg), p),
+                  MatchStatus::Ok);
+        const auto by_words = planes->search(*ws);
+        EXPECT_TRUE(same(a, by_words)) << what << ": best " << a.best_index << " / " << by_words.best_index
+                                       << ", skipped " << a.skipped << " / " << by_words.skipped;
         EXPECT_GT(b.skipped, with->candidate_count() / 10) << what;  // the window leaves the map
         EXPECT_GT(b.evaluated, 0) << what;
         active += with->prefilter_active();

@@ -6,14 +6,21 @@
 
 #include <cmath>
 #include <cstdint>
+#include <cstring>
+#include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "mfm/frames.hpp"
 #include "mfm/map/magnetic_map.hpp"
+#include "mfm/io/error.hpp"
+#include "mfm/io/search_dump.hpp"
+#include "mfm/io/text_file.hpp"
 #include "mfm/io/track_files.hpp"
 #include "mfm/match/mfm_run.hpp"
 #include "mfm/sim/scenario.hpp"
+#include "test_data.hpp"
 
 namespace {
 
@@ -135,6 +142,107 @@ TEST(MfmRun, ResultDoesNotDependOnTheThreadCount) {
   }
   ASSERT_EQ(a.track.epochs.size(), b.track.epochs.size());
   for (std::size_t i = 0; i < a.track.epochs.size(); ++i) ASSERT_EQ(a.track.epochs[i].p_n_m, b.track.epochs[i].p_n_m);
+}
+
+// The searches of a run recorded (the replay bench's input, io/search_dump.hpp): recording
+// changes nothing; the dump file reads back bit for bit; each search replayed gives the run's own
+// best score, and the three search kernels (a lookup per point; cell-aligned; cell-aligned with
+// the DTW in lanes) agree on it: the same best candidate and counts, the same scores (to rounding
+// between a lookup and the cell-aligned weights, bit for bit between the last two).
+TEST(MfmRun, RecordedSearchesReplayToTheRunsResultWithEveryKernel) {
+  const SimCase c = sim_case(6);
+  auto o = options_from_truth(c, match::LocateMode::kAmfmPdr);
+  o.threads = 1;
+  const auto plain = match::run_mfm(c.rec, c.map, o);
+  o.record_searches = true;
+  const auto res = match::run_mfm(c.rec, c.map, o);
+  EXPECT_TRUE(plain.searches.empty());
+  ASSERT_GT(res.searches.size(), 5u);
+  ASSERT_EQ(plain.track.epochs.size(), res.track.epochs.size());
+  for (std::size_t i = 0; i < res.track.epochs.size(); ++i) ASSERT_EQ(plain.track.epochs[i].p_n_m, res.track.epochs[i].p_n_m);
+
+  io::SearchDump dump;
+  dump.recording = "sim";
+  dump.map_file = "true-field";
+  dump.params = o.locator.match;
+  dump.params.min_valid_fraction = 0.75;  // a non-default value travels too
+  dump.searches = res.searches;
+  const auto file = mfm::test::scratch_dir("mfm_search_dump") / "searches.json";
+  io::write_search_dump(dump, file, false);
+  const io::SearchDump back = io::read_search_dump(file);
+  EXPECT_EQ(back.recording, "sim");
+  EXPECT_EQ(back.params.min_valid_fraction, 0.75);
+  EXPECT_EQ(back.params.translation_step_m, dump.params.translation_step_m);
+  EXPECT_EQ(back.params.rotation_step_rad, dump.params.rotation_step_rad);
+  ASSERT_EQ(back.searches.size(), res.searches.size());
+  for (std::size_t i = 0; i < back.searches.size(); ++i) {
+    const auto &a = res.searches[i], &b = back.searches[i];
+    ASSERT_EQ(a.t_s, b.t_s);
+    ASSERT_EQ(a.P_search_xy_m2, b.P_search_xy_m2);
+    ASSERT_EQ(a.heading_sigma_rad, b.heading_sigma_rad);
+    ASSERT_EQ(a.points.size(), b.points.size());
+    for (std::size_t j = 0; j < a.points.size(); ++j) {
+      ASSERT_EQ(a.points[j].p_xy_m, b.points[j].p_xy_m) << i << " " << j;
+      ASSERT_EQ(a.points[j].C_b_n, b.points[j].C_b_n);
+      ASSERT_EQ(a.points[j].m_b_uT, b.points[j].m_b_uT);
+      ASSERT_EQ(a.points[j].t_mid_s, b.points[j].t_mid_s);
+      ASSERT_EQ(a.points[j].sample_count, b.points[j].sample_count);
+    }
+  }
+
+  // Replayed: the run's own best score (the events of the searched attempts, in order).
+  using Matcher = MagMatcher<double, match::kProfileCapacity>;
+  auto m = std::make_unique<Matcher>();
+  auto ws = std::make_unique<MatchWorkspace<double, match::kProfileCapacity>>();
+  std::size_t e = 0, compared = 0;
+  for (const auto& s : back.searches) {
+    while (e < res.events.size() && res.events[e].t_s != s.t_s) ++e;
+    ASSERT_LT(e, res.events.size()) << "no event at " << s.t_s;
+    MatchSearchResult<double> r[3];
+    for (int k = 0; k < 3; ++k) {
+      MatchParams<double> p = o.locator.match;
+      p.cell_aligned = p.prefilter = k >= 1;
+      p.batched_dtw = k >= 2;
+      ASSERT_EQ(m->prepare(c.map.view(), s.points.data(), static_cast<int>(s.points.size()), s.P_search_xy_m2,
+                           s.heading_sigma_rad, p),
+                MatchStatus::Ok);
+      r[k] = m->search(*ws);
+    }
+    EXPECT_EQ(std::memcmp(&r[2].best_score, &res.events[e].match.best_score, sizeof(double)), 0) << s.t_s;
+    EXPECT_EQ(r[0].best_index, r[2].best_index) << s.t_s;
+    EXPECT_EQ(r[0].evaluated, r[2].evaluated);
+    EXPECT_EQ(r[0].skipped, r[2].skipped);
+    EXPECT_NEAR(r[0].best_score, r[2].best_score, 1e-9 * r[2].best_score);
+    EXPECT_NEAR(r[0].second_score, r[2].second_score, 1e-9 * r[2].second_score);
+    EXPECT_EQ(r[1].best_index, r[2].best_index);
+    EXPECT_EQ(std::memcmp(&r[1].best_score, &r[2].best_score, sizeof(double)), 0);
+    EXPECT_EQ(std::memcmp(&r[1].second_score, &r[2].second_score, sizeof(double)), 0);
+    ++compared;
+  }
+  EXPECT_EQ(compared, res.searches.size());
+}
+
+TEST(MfmRun, ASearchDumpThatIsNotOneIsRefusedNamingTheFile) {
+  const auto dir = mfm::test::scratch_dir("mfm_search_dump_bad");
+  const auto write = [&](const std::string& name, const std::string& text) {
+    const auto f = dir / name;
+    io::write_file_atomic(f, text);
+    return f;
+  };
+  for (const auto& [name, text] : std::vector<std::pair<std::string, std::string>>{
+           {"not_json.json", "{\"format\": "},
+           {"other.json", "{\"format\": \"mfm-map\", \"format_version\": 1}"},
+           {"short_point.json", "{\"format\": \"mfm-search-dump\", \"format_version\": 1, \"recording\": \"r\", \"map\": \"m\", "
+                                "\"params\": {}, \"searches\": []}"}}) {
+    const auto f = write(name, text);  // the third: params without their fields
+    try {
+      io::read_search_dump(f);
+      ADD_FAILURE() << name << " was read";
+    } catch (const io::InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(f.string()), std::string::npos) << e.what();
+      EXPECT_EQ(std::string(e.what()).find('\n'), std::string::npos) << e.what();
+    }
+  }
 }
 
 // A gate that refuses nearly every match: alone it leaves the PDR uncorrected; with reseats a

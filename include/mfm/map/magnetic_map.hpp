@@ -81,7 +81,9 @@ class MagneticMap {
 
   /// A core view of the field layer, for lookups (Eq. 20, Eqs. 27-28). Valid while this map is
   /// alive and its geometry unchanged.
-  GridMapView<double> view() const { return GridMapView<double>(geometry_, field_n_uT_.data(), valid_.data()); }
+  GridMapView<double> view() const {
+    return GridMapView<double>(geometry_, field_n_uT_.data(), valid_.data(), corner_bits_.empty() ? nullptr : corner_bits_.data());
+  }
 
   MagneticMapMeta meta;
 
@@ -93,6 +95,7 @@ class MagneticMap {
   std::vector<std::uint8_t> valid_;   // 1 per cell
   std::vector<int> sample_count_;     // 1 per cell
   std::vector<double> spread_uT_;     // 1 per cell; 0 where sample_count is 0
+  std::vector<std::uint64_t> corner_bits_;  // the matcher's corner planes (grid_map.hpp), kept in step with valid_
 };
 
 /// Current version of the map file format written by write_map().

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "mfm/io/recording.hpp"
+#include "mfm/io/search_dump.hpp"
 #include "mfm/locator.hpp"
 #include "mfm/map/magnetic_map.hpp"
 #include "mfm/pdr/pdr_run.hpp"
@@ -42,12 +43,14 @@ struct MfmRunOptions {
   LocatorParams<double> locator;  ///< the PDR, the mode, the matching and its policy, the output rate
   pdr::StartOptions start;        ///< where, when and with which heading the walk starts
   int threads = 0;                ///< candidate-search threads; 0: the machine's
+  bool record_searches = false;   ///< keep every search's input in MfmRunResult::searches
 };
 
 struct MfmRunResult {
   pdr::PdrTrack track;
   MfmCounters counters;
   std::vector<MatchEvent> events;
+  std::vector<io::RecordedSearch> searches;  ///< with MfmRunOptions::record_searches
 };
 
 /// Runs `rec` through a Locator with `options` against `map` (may be null in the Pdr mode).
