@@ -328,8 +328,8 @@ void BM_Dtw(benchmark::State& state) {
     abandoned = 0;
     if (state.range(0) == 2) {  // batches of kLanes pairs, as the matcher's search runs them
       for (std::size_t first = 0; first < p.refs.size(); first += kLanes) {
-        for (int l = 0; l < kLanes; ++l) lanes->set_lane(l, p.refs[first + static_cast<std::size_t>(l)].data(), n);
-        mfm::dtw_lanes(p.obs.data(), n, n, p.band, thr, *lanes, out.data());
+        for (int l = 0; l < kLanes; ++l) lanes->set_lane(l, p.obs.data(), p.refs[first + static_cast<std::size_t>(l)].data(), n, p.band);
+        mfm::dtw_lanes(thr, *lanes, out.data());
         for (const auto& d : out) {
           sum += d.path_length;
           abandoned += d.abandoned;

@@ -50,29 +50,43 @@ struct DtwWorkspace {
   std::array<int, kRowSize> len_curr{};      ///< path length of D(i, .)
 };
 
-/// Storage of dtw_lanes(): Lanes sequences b of up to Capacity samples, interleaved (component c
-/// of b_j of lane l at b[(3 j + c) Lanes + l], j = 0..nb-1), and the lane-interleaved rows of
-/// costs and path lengths (held as Scalars, exact for these small integers, so that every lane
-/// operation is on one register type). One per thread.
+/// Storage of dtw_lanes(): per lane a pair of sequences (a, b) of one length n <= Capacity and
+/// its band, interleaved (component c of a_j of lane l at a[(3 j + c) Lanes + l], j = 0..n-1, and
+/// so b), and the lane-interleaved rows of costs and path lengths (held as Scalars, exact for
+/// these small integers, so that every lane operation is on one register type). One per thread.
 template <class Scalar, int Capacity, int Lanes>
 struct DtwLanesWorkspace {
   static_assert(Capacity > 0, "DtwLanesWorkspace needs a positive capacity");
   static_assert(Lanes >= 1 && Lanes <= 32, "the lanes' answer is a 32-bit mask");
   static constexpr int kLanes = Lanes;
+  std::array<Scalar, 3 * Capacity * Lanes> a{};
   std::array<Scalar, 3 * Capacity * Lanes> b{};
+  std::array<int, Lanes> n{};     ///< length of both sequences of each lane (0: no pair)
+  std::array<int, Lanes> band{};  ///< Sakoe-Chiba half-width of each lane (negative: 0)
   std::array<Scalar, (Capacity + 1) * Lanes> cost_prev{};
   std::array<Scalar, (Capacity + 1) * Lanes> cost_curr{};
   std::array<Scalar, (Capacity + 1) * Lanes> len_prev{};
   std::array<Scalar, (Capacity + 1) * Lanes> len_curr{};
-  /// Writes sequence `seq[0..n-1]` into lane `lane` of b.
-  void set_lane(int lane, const Vec3<Scalar>* seq, int n) {
-    for (int j = 0; j < n; ++j)
-      for (int c = 0; c < 3; ++c) b[static_cast<std::size_t>((3 * j + c) * Lanes + lane)] = seq[j][c];
+  /// Lane `lane` compares a_seq[0..count-1] with b_seq[0..count-1] (count clamped to 0..Capacity).
+  void set_lane(int lane, const Vec3<Scalar>* a_seq, const Vec3<Scalar>* b_seq, int count, int band_half_width) {
+    count = std::min(std::max(count, 0), Capacity);
+    n[static_cast<std::size_t>(lane)] = count;
+    band[static_cast<std::size_t>(lane)] = band_half_width;
+    for (int j = 0; j < count; ++j)
+      for (int c = 0; c < 3; ++c) {
+        const std::size_t at = static_cast<std::size_t>((3 * j + c) * Lanes + lane);
+        a[at] = a_seq[j][c];
+        b[at] = b_seq[j][c];
+      }
   }
-  /// Reads lane `lane` of b back into seq[0..n-1].
-  void get_lane(int lane, Vec3<Scalar>* seq, int n) const {
-    for (int j = 0; j < n; ++j)
-      for (int c = 0; c < 3; ++c) seq[j][c] = b[static_cast<std::size_t>((3 * j + c) * Lanes + lane)];
+  /// Reads lane `lane`'s sequences back (n[lane] vectors each).
+  void get_lane(int lane, Vec3<Scalar>* a_seq, Vec3<Scalar>* b_seq) const {
+    for (int j = 0; j < n[static_cast<std::size_t>(lane)]; ++j)
+      for (int c = 0; c < 3; ++c) {
+        const std::size_t at = static_cast<std::size_t>((3 * j + c) * Lanes + lane);
+        a_seq[j][c] = a[at];
+        b_seq[j][c] = b[at];
+      }
   }
 };
 
@@ -278,43 +292,61 @@ struct DtwPack {
 inline constexpr bool kDtwVectorLanes = false;
 #endif
 
-/// dtw_lanes() with the lanes as one vector (Vector, if kDtwVectorLanes) or as a loop.
+/// dtw_lanes() with the lanes as vectors (Vector, if kDtwVectorLanes) or as a loop.
 template <bool Vector, class Scalar, int Capacity, int Lanes>
-unsigned dtw_lanes_impl(const Vec3<Scalar>* a, int na, int nb, int band, Scalar abandon_above,
-                        DtwLanesWorkspace<Scalar, Capacity, Lanes>& ws, DtwResult<Scalar>* out) {
+unsigned dtw_lanes_impl(Scalar abandon_above, DtwLanesWorkspace<Scalar, Capacity, Lanes>& ws, DtwResult<Scalar>* out) {
   using std::isfinite;
   static_assert(!Vector || kDtwVectorLanes, "no vector extensions in this build");
   static_assert(!Vector || (Lanes & (Lanes - 1)) == 0, "vector lanes: a power of two");
   constexpr Scalar kInf = std::numeric_limits<Scalar>::infinity();
   constexpr unsigned kAll = Lanes == 32 ? ~0u : (1u << Lanes) - 1u;
-  for (int l = 0; l < Lanes; ++l) out[l] = DtwResult<Scalar>();
-  if (na <= 0 || nb <= 0 || na > Capacity || nb > Capacity || a == nullptr) return 0;
-  const int w = dtw_effective_band(na, nb, band);
-  const Scalar row_bound = dtw_row_bound(abandon_above, na, nb);  // +inf: never abandon
+  // Per lane: its length, band (dtw_effective_band() of two sequences of one length), the
+  // accumulated-cost bound, and the cells of row i it owns, [lo, hi] (none once i > n).
+  int n_max = 0, w_max = 0;
+  Scalar bound[Lanes];
+  unsigned finished = 0;  // lanes with a result (or no pair): nothing left to compute
+  for (int l = 0; l < Lanes; ++l) {
+    out[l] = DtwResult<Scalar>();
+    const int n = ws.n[static_cast<std::size_t>(l)];
+    if (n <= 0 || n > Capacity) {
+      finished |= 1u << l;
+      continue;
+    }
+    n_max = std::max(n_max, n);
+    w_max = std::max(w_max, dtw_effective_band(n, n, ws.band[static_cast<std::size_t>(l)]));
+    bound[l] = dtw_row_bound(abandon_above, n, n);  // +inf: never abandon
+  }
+  if (finished == kAll) return 0;
+  const Scalar* a_lanes = ws.a.data();
   const Scalar* b_lanes = ws.b.data();
   Scalar* prev = ws.cost_prev.data();
   Scalar* curr = ws.cost_curr.data();
   Scalar* lprev = ws.len_prev.data();
   Scalar* lcurr = ws.len_curr.data();
-  for (int x = 0; x < (nb + 1) * Lanes; ++x) {
+  for (int x = 0; x < (n_max + 1) * Lanes; ++x) {
     prev[x] = x < Lanes ? Scalar(0) : kInf;
     lprev[x] = Scalar(0);
   }
   unsigned over = 0;
-  Scalar row_min[Lanes];
-  for (int i = 1; i <= na; ++i) {
-    const int j_lo = std::max(1, i - w);
-    const int j_hi = std::min(nb, i + w);
+  Scalar row_min[Lanes], lo[Lanes], hi[Lanes];
+  for (int i = 1; i <= n_max; ++i) {
+    const int j_lo = std::max(1, i - w_max);
+    const int j_hi = std::min(n_max, i + w_max);
     for (int l = 0; l < Lanes; ++l) {
       curr[(j_lo - 1) * Lanes + l] = kInf;
       lcurr[(j_lo - 1) * Lanes + l] = Scalar(0);
+      const int n = ws.n[static_cast<std::size_t>(l)];
+      const int w = dtw_effective_band(n, n, ws.band[static_cast<std::size_t>(l)]);
+      const bool owns = ((finished | over) >> l & 1u) == 0 && i <= n;
+      lo[l] = owns ? Scalar(std::max(1, i - w)) : kInf;
+      hi[l] = owns ? Scalar(std::min(n, i + w)) : -kInf;
     }
-    if (j_hi + 1 <= nb)
+    if (j_hi + 1 <= n_max)
       for (int l = 0; l < Lanes; ++l) {
         curr[(j_hi + 1) * Lanes + l] = kInf;
         lcurr[(j_hi + 1) * Lanes + l] = Scalar(0);
       }
-    const Scalar ax = a[i - 1][0], ay = a[i - 1][1], az = a[i - 1][2];
+    const Scalar* ai = a_lanes + 3 * (i - 1) * Lanes;
     if constexpr (Vector) {
 #ifdef MFM_DTW_VECTOR_LANES
       // The loop below, the lanes as P vectors of the target's width; left and its length stay
@@ -322,22 +354,27 @@ unsigned dtw_lanes_impl(const Vec3<Scalar>* a, int na, int nb, int band, Scalar 
       using Pack = DtwPack<Scalar, Lanes>;
       using V = typename Pack::V;
       constexpr int W = Pack::kWidth, P = Lanes / W;
-      V inf, one, axv, ayv, azv;
-      for (int l = 0; l < W; ++l) {
-        inf[l] = kInf;
-        one[l] = Scalar(1);
-        axv[l] = ax;
-        ayv[l] = ay;
-        azv[l] = az;
+      V inf, one, zero;
+      for (int t = 0; t < W; ++t) {
+        inf[t] = kInf;
+        one[t] = Scalar(1);
+        zero[t] = Scalar(0);
       }
-      V left[P], lleft[P], rmin[P];
+      V ax[P], ay[P], az[P], vlo[P], vhi[P], left[P], lleft[P], rmin[P];
       for (int q = 0; q < P; ++q) {
+        std::memcpy(&ax[q], ai + q * W, sizeof(V));
+        std::memcpy(&ay[q], ai + Lanes + q * W, sizeof(V));
+        std::memcpy(&az[q], ai + 2 * Lanes + q * W, sizeof(V));
+        std::memcpy(&vlo[q], lo + q * W, sizeof(V));
+        std::memcpy(&vhi[q], hi + q * W, sizeof(V));
         std::memcpy(&left[q], curr + (j_lo - 1) * Lanes + q * W, sizeof(V));
         std::memcpy(&lleft[q], lcurr + (j_lo - 1) * Lanes + q * W, sizeof(V));
         rmin[q] = inf;
       }
       for (int j = j_lo; j <= j_hi; ++j) {
         const Scalar* bj = b_lanes + 3 * (j - 1) * Lanes;
+        V jv;
+        for (int t = 0; t < W; ++t) jv[t] = Scalar(j);
         for (int q = 0; q < P; ++q) {
           V up, diag, lup, ldiag, bx, by, bz;
           std::memcpy(&up, prev + j * Lanes + q * W, sizeof(V));
@@ -354,17 +391,18 @@ unsigned dtw_lanes_impl(const Vec3<Scalar>* a, int na, int nb, int band, Scalar 
           const auto take_left = (left[q] < best) | ((left[q] == best) & (lleft[q] < blen));
           best = take_left ? left[q] : best;
           blen = take_left ? lleft[q] : blen;
-          const V dx = axv - bx, dy = ayv - by, dz = azv - bz;  // dtw_local_cost(), lane by lane
+          const V dx = ax[q] - bx, dy = ay[q] - by, dz = az[q] - bz;  // dtw_local_cost(), lane by lane
           const V d = (dx * dx + dy * dy + dz * dz) + best;
-          left[q] = d < inf ? d : inf;
-          lleft[q] = blen + one;
+          const auto in_band = (jv >= vlo[q]) & (jv <= vhi[q]);
+          left[q] = in_band ? (d < inf ? d : inf) : inf;
+          lleft[q] = in_band ? blen + one : zero;
           std::memcpy(curr + j * Lanes + q * W, &left[q], sizeof(V));
           std::memcpy(lcurr + j * Lanes + q * W, &lleft[q], sizeof(V));
           rmin[q] = left[q] < rmin[q] ? left[q] : rmin[q];
         }
       }
       for (int q = 0; q < P; ++q)
-        for (int l = 0; l < W; ++l) row_min[q * W + l] = rmin[q][l];
+        for (int t = 0; t < W; ++t) row_min[q * W + t] = rmin[q][t];
 #endif
     } else {
       for (int l = 0; l < Lanes; ++l) row_min[l] = kInf;
@@ -373,10 +411,10 @@ unsigned dtw_lanes_impl(const Vec3<Scalar>* a, int na, int nb, int band, Scalar 
         const Scalar *up = prev + j * Lanes, *diag = prev + (j - 1) * Lanes, *left = curr + (j - 1) * Lanes;
         const Scalar *lup = lprev + j * Lanes, *ldiag = lprev + (j - 1) * Lanes, *lleft = lcurr + (j - 1) * Lanes;
         Scalar* o = curr + j * Lanes;
-        Scalar* lo = lcurr + j * Lanes;
+        Scalar* lo_len = lcurr + j * Lanes;
         for (int l = 0; l < Lanes; ++l) {
           // dtw_full()'s choice: diagonal, then up, then left, each taken if cheaper or as cheap
-          // on a shorter path.
+          // on a shorter path. Outside the lane's band: unreachable, as dtw_full() leaves it.
           Scalar best = diag[l], blen = ldiag[l];
           const bool take_up = up[l] < best || (up[l] == best && lup[l] < blen);
           best = take_up ? up[l] : best;
@@ -384,59 +422,59 @@ unsigned dtw_lanes_impl(const Vec3<Scalar>* a, int na, int nb, int band, Scalar 
           const bool take_left = left[l] < best || (left[l] == best && lleft[l] < blen);
           best = take_left ? left[l] : best;
           blen = take_left ? lleft[l] : blen;
-          const Scalar d = dtw_local_cost(ax, ay, az, bj[l], bj[Lanes + l], bj[2 * Lanes + l]) + best;
-          const Scalar v = d < kInf ? d : kInf;  // NaN stored as unreachable, as in dtw_full()
+          const Scalar d = dtw_local_cost(ai[l], ai[Lanes + l], ai[2 * Lanes + l], bj[l], bj[Lanes + l], bj[2 * Lanes + l]) + best;
+          const bool in_band = Scalar(j) >= lo[l] && Scalar(j) <= hi[l];
+          const Scalar v = in_band && d < kInf ? d : kInf;  // NaN stored as unreachable, as in dtw_full()
           o[l] = v;
-          lo[l] = blen + Scalar(1);
+          lo_len[l] = in_band ? blen + Scalar(1) : Scalar(0);
           row_min[l] = v < row_min[l] ? v : row_min[l];
         }
       }
     }
-    unsigned row_over = 0, dead = 0;
     for (int l = 0; l < Lanes; ++l) {
-      row_over |= (row_min[l] > row_bound ? 1u : 0u) << l;
-      dead |= (row_min[l] < kInf ? 0u : 1u) << l;
+      if ((finished | over) >> l & 1u) continue;
+      const int n = ws.n[static_cast<std::size_t>(l)];
+      if (row_min[l] > bound[l]) {  // dtw_full(): abandoned
+        over |= 1u << l;
+        out[l].abandoned = true;
+        continue;
+      }
+      if (!(row_min[l] < kInf)) {  // nothing reachable any more: cost +inf
+        finished |= 1u << l;
+        continue;
+      }
+      if (i == n) {  // the lane's last row: its result
+        finished |= 1u << l;
+        const Scalar total = curr[n * Lanes + l];
+        if (!(total < kInf) || !isfinite(total)) continue;
+        out[l].total_cost = total;
+        out[l].path_length = static_cast<int>(lcurr[n * Lanes + l]);
+        out[l].cost = total / Scalar(out[l].path_length);
+      }
     }
-    over |= row_over;
-    // Nothing left to compute: each lane abandoned or unreachable (cost +inf, as dtw_full()
-    // returns it); the results are then only the abandoned flags.
-    if ((over | dead) == kAll) {
-      for (int l = 0; l < Lanes; ++l) out[l].abandoned = ((over >> l) & 1u) != 0;
-      return over;
-    }
+    if ((finished | over) == kAll) break;
     std::swap(prev, curr);
     std::swap(lprev, lcurr);
-  }
-  // Row na is in prev.
-  for (int l = 0; l < Lanes; ++l) {
-    if ((over >> l) & 1u) {
-      out[l].abandoned = true;
-      continue;
-    }
-    const Scalar total = prev[nb * Lanes + l];
-    if (!(total < kInf) || !isfinite(total)) continue;
-    out[l].total_cost = total;
-    out[l].path_length = static_cast<int>(lprev[nb * Lanes + l]);
-    out[l].cost = total / Scalar(out[l].path_length);
   }
   return over;
 }
 
 }  // namespace detail
 
-/// dtw() of one sequence a[0..na-1] against Lanes sequences of one length nb, given in ws.b
-/// (DtwLanesWorkspace::set_lane), side by side: out[l] is bit for bit dtw_full()'s (and so
-/// dtw()'s) result for lane l with the same band and threshold. The lanes are independent chains
-/// of the same operations, the path-length tie-break done with selects instead of branches:
-/// several chains in flight, packed into the build's SIMD registers (detail::kDtwVectorLanes).
-/// The rows stop when every lane is abandoned: a row's minimum never decreases from one row to
-/// the next (D(i, j) = c + a cost of row i - 1 or of a cell of row i left of j, c >= 0), so a
-/// lane over the bound stays over it. Returns the mask of abandoned lanes.
+/// dtw() of Lanes pairs side by side, each of two sequences of one length with its own band,
+/// given in ws (DtwLanesWorkspace::set_lane): out[l] is bit for bit dtw_full()'s (and so dtw()'s)
+/// result for lane l with the same threshold (a lane without a pair: +inf). The lanes are
+/// independent chains of the same operations, the path-length tie-break done with selects
+/// instead of branches, and the cells outside a lane's band held unreachable as dtw_full() holds
+/// them: several chains in flight, packed into the build's SIMD registers
+/// (detail::kDtwVectorLanes). The rows stop when every lane is done or abandoned; a lane's row
+/// minimum never decreases from one row to the next (D(i, j) = c + a cost of row i - 1 or of a
+/// cell of row i left of j, c >= 0), so an abandoned lane stays abandoned. Returns the mask of
+/// abandoned lanes.
 template <class Scalar, int Capacity, int Lanes>
-unsigned dtw_lanes(const Vec3<Scalar>* a, int na, int nb, int band, Scalar abandon_above,
-                   DtwLanesWorkspace<Scalar, Capacity, Lanes>& ws, DtwResult<Scalar>* out) {
+unsigned dtw_lanes(Scalar abandon_above, DtwLanesWorkspace<Scalar, Capacity, Lanes>& ws, DtwResult<Scalar>* out) {
   constexpr bool kVector = detail::kDtwVectorLanes && (Lanes & (Lanes - 1)) == 0;
-  return detail::dtw_lanes_impl<kVector>(a, na, nb, band, abandon_above, ws, out);
+  return detail::dtw_lanes_impl<kVector>(abandon_above, ws, out);
 }
 
 }  // namespace mfm

@@ -141,8 +141,8 @@ struct MatchParams {
   Scalar min_valid_fraction = Scalar(1);
   int min_points = 10;        ///< fewer profile points: ProfileTooShort
   bool early_abandon = true;  ///< abandon hopeless candidates in search() (never changes the result)
-  /// With cell_aligned: search() runs the DTW of kMatchLanes candidates whose points are all on
-  /// the map at once (dtw.hpp, dtw_lanes(); never changes the result; false: one at a time).
+  /// With cell_aligned: search() runs the DTW of kMatchLanes candidates at once (dtw.hpp,
+  /// dtw_lanes(); never changes the result; false: one at a time).
   bool batched_dtw = true;
   /// Score candidates by whole-cell shifts when the translation step is a whole number of map
   /// cells (the file comment; false: a map lookup per point and candidate, the reference).
@@ -365,12 +365,12 @@ struct MatchWorkspace {
   /// (more than the matcher's allowance), a bit each.
   std::array<std::uint16_t, kPrefilterRowCapacity> pf_invalid{};
   std::array<std::uint64_t, (kPrefilterRowCapacity + 63) / 64> pf_skip{};
-  /// Batched DTW: the differential reference sequences of up to kMatchLanes pending candidates
-  /// (every point on the map) and their candidate indices.
+  /// Batched DTW: the differential observed and reference sequences of up to kMatchLanes pending
+  /// candidates and their candidate indices.
   DtwLanesWorkspace<Scalar, PointCapacity, kMatchLanes> dtw_lanes;
   std::array<int, kMatchLanes> lane_index{};
   int lane_count = 0;
-  int lane_length = 0;  ///< their (common) length
+  int seq_length = 0;  ///< length of obs_seq / ref_seq as the last candidate left them
 };
 
 /// The matcher of one profile against one map. prepare() copies the profile and sets up the
@@ -545,7 +545,10 @@ class MagMatcher {
   void flush_lanes(Workspace& ws, MatchSearchResult<Scalar>& r) const;
   void add_candidate(MatchSearchResult<Scalar>& r, int index, const CandidateScore<Scalar>& c) const;
   void prefilter_row(int iy, Workspace& ws) const;
-  /// The differential profiles of the `used` points whose reference fields are in ws, then DTW.
+  /// The differential profiles of the `used` points whose reference fields are in ws (into
+  /// ws.ref_seq, ws.seq_length, and the DTW band; the observed one returned: the full one, or
+  /// ws.obs_seq of the used points), then DTW.
+  const Vec3* used_sequences(int used, int invalid, Workspace& ws, int* band) const;
   CandidateScore<Scalar> score_used(int used, int invalid, Workspace& ws, Scalar abandon_above) const;
 
   /// Gauss-Newton step delta = JtJ^-1 g (D parameters) by eigen-decomposition; false if JtJ is
@@ -887,25 +890,33 @@ auto MagMatcher<Scalar_, PointCapacity>::score_candidate(int index, Workspace& w
 }
 
 template <class Scalar_, int PointCapacity>
+auto MagMatcher<Scalar_, PointCapacity>::used_sequences(int used, int invalid, Workspace& ws, int* band) const
+    -> const Vec3* {
+  using std::ceil;
+  const Vec3* obs = obs_full_.data();
+  if (invalid > 0) {  // the observed sequence of the points on the map only
+    for (int u = 0; u < used; ++u)
+      ws.obs_points[static_cast<std::size_t>(u)] = m_obs_[static_cast<std::size_t>(ws.used[static_cast<std::size_t>(u)])];
+    differential(params_.differential, ws.obs_points.data(), used, ws.obs_seq.data());
+    obs = ws.obs_seq.data();
+  }
+  ws.seq_length = differential(params_.differential, ws.ref_points.data(), used, ws.ref_seq.data());
+  *band = static_cast<int>(ceil(params_.dtw_band_fraction * Scalar(ws.seq_length)));
+  return obs;
+}
+
+template <class Scalar_, int PointCapacity>
 auto MagMatcher<Scalar_, PointCapacity>::score_used(int used, int invalid, Workspace& ws,
                                                     Scalar abandon_above) const -> CandidateScore<Scalar> {
-  using std::ceil;
   CandidateScore<Scalar> out;
   if (used < match::kMinUsablePoints) {
     out.status = CandidateStatus::LeftMap;
     return out;
   }
-  const Vec3* obs = obs_full_.data();
-  int n_obs = n_obs_full_;
-  if (invalid > 0) {  // the observed sequence of the points on the map only
-    for (int u = 0; u < used; ++u)
-      ws.obs_points[static_cast<std::size_t>(u)] = m_obs_[static_cast<std::size_t>(ws.used[static_cast<std::size_t>(u)])];
-    n_obs = differential(params_.differential, ws.obs_points.data(), used, ws.obs_seq.data());
-    obs = ws.obs_seq.data();
-  }
-  const int n_ref = differential(params_.differential, ws.ref_points.data(), used, ws.ref_seq.data());
-  const int band = static_cast<int>(ceil(params_.dtw_band_fraction * Scalar(n_ref)));
-  const DtwResult<Scalar> d = dtw(obs, n_obs, ws.ref_seq.data(), n_ref, band, ws.dtw, abandon_above);
+  int band = 0;
+  const Vec3* obs = used_sequences(used, invalid, ws, &band);
+  const int n = ws.seq_length;
+  const DtwResult<Scalar> d = dtw(obs, n, ws.ref_seq.data(), n, band, ws.dtw, abandon_above);
   out.status = d.abandoned ? CandidateStatus::Abandoned : CandidateStatus::Scored;
   out.score = d.cost;
   return out;
@@ -933,21 +944,14 @@ void MagMatcher<Scalar_, PointCapacity>::add_candidate(MatchSearchResult<Scalar>
 
 template <class Scalar_, int PointCapacity>
 void MagMatcher<Scalar_, PointCapacity>::flush_lanes(Workspace& ws, MatchSearchResult<Scalar>& r) const {
-  using std::ceil;
   constexpr Scalar kInf = std::numeric_limits<Scalar>::infinity();
   const int m = ws.lane_count;
   ws.lane_count = 0;
   if (m == 0) return;
-  // Every pending candidate has all k_ points on the map: the full observed sequence, and
-  // reference sequences of one length.
-  const int n_ref = ws.lane_length;
-  const int band = static_cast<int>(ceil(params_.dtw_band_fraction * Scalar(n_ref)));
-  const Vec3* obs = obs_full_.data();
-  const int n_obs = n_obs_full_;
   if (m == kMatchLanes) {
     // A full batch at once, against the running second-best before it.
     std::array<DtwResult<Scalar>, kMatchLanes> d;
-    dtw_lanes(obs, n_obs, n_ref, band, params_.early_abandon ? r.second_score : kInf, ws.dtw_lanes, d.data());
+    dtw_lanes(params_.early_abandon ? r.second_score : kInf, ws.dtw_lanes, d.data());
     for (int l = 0; l < m; ++l)
       add_candidate(r, ws.lane_index[static_cast<std::size_t>(l)],
                     {d[static_cast<std::size_t>(l)].abandoned ? CandidateStatus::Abandoned : CandidateStatus::Scored,
@@ -956,9 +960,10 @@ void MagMatcher<Scalar_, PointCapacity>::flush_lanes(Workspace& ws, MatchSearchR
   }
   // A partial batch (the end of the range): one candidate at a time, as without batching.
   for (int l = 0; l < m; ++l) {
-    ws.dtw_lanes.get_lane(l, ws.ref_seq.data(), n_ref);
-    const Scalar t = params_.early_abandon ? r.second_score : kInf;
-    const DtwResult<Scalar> d = dtw(obs, n_obs, ws.ref_seq.data(), n_ref, band, ws.dtw, t);
+    ws.dtw_lanes.get_lane(l, ws.obs_seq.data(), ws.ref_seq.data());
+    const int n = ws.dtw_lanes.n[static_cast<std::size_t>(l)];
+    const DtwResult<Scalar> d = dtw(ws.obs_seq.data(), n, ws.ref_seq.data(), n, ws.dtw_lanes.band[static_cast<std::size_t>(l)],
+                                    ws.dtw, params_.early_abandon ? r.second_score : kInf);
     add_candidate(r, ws.lane_index[static_cast<std::size_t>(l)],
                   {d.abandoned ? CandidateStatus::Abandoned : CandidateStatus::Scored, d.cost});
   }
@@ -1004,12 +1009,12 @@ auto MagMatcher<Scalar_, PointCapacity>::search(int begin, int end, Workspace& w
         ++r.skipped;
         continue;
       }
-      if (batched && invalid == 0 && used >= match::kMinUsablePoints) {
-        // Pending: its reference sequence joins the batch (the abandon order does not change the
+      if (batched && used >= match::kMinUsablePoints) {
+        // Pending: its pair of sequences joins the batch (the abandon order does not change the
         // result: an abandoned candidate is above the second-best at any time of the search).
-        const int n = differential(params_.differential, ws.ref_points.data(), used, ws.ref_seq.data());
-        ws.dtw_lanes.set_lane(ws.lane_count, ws.ref_seq.data(), n);
-        ws.lane_length = n;
+        int band = 0;
+        const Vec3* obs = used_sequences(used, invalid, ws, &band);
+        ws.dtw_lanes.set_lane(ws.lane_count, obs, ws.ref_seq.data(), ws.seq_length, band);
         ws.lane_index[static_cast<std::size_t>(ws.lane_count++)] = i;
         if (ws.lane_count == kMatchLanes) flush_lanes(ws, r);
         continue;

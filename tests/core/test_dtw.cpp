@@ -269,9 +269,10 @@ TYPED_TEST(Dtw, CostPassFirstGivesTheFullKernelsResultBitForBit) {
 }
 
 // The lanes kernel that the matcher runs over several candidates at once: each lane's result is
-// bit for bit dtw_full()'s for that pair alone, on random and small-integer lanes (equal costs,
-// where the path-length tie-break decides) with infinities and NaN, every band, thresholds below,
-// at and above a lane's cost, none, at 8 lanes and at 1, and the batch's early stop.
+// bit for bit dtw_full()'s for that pair alone, lanes of different lengths and bands side by side
+// (and empty lanes), random and small-integer sequences (equal costs, where the path-length
+// tie-break decides) with infinities and NaN, thresholds below, at and above a lane's cost, none,
+// as vectors, as the plain loop, and a single lane.
 template <int Lanes, bool Vector, class T>
 void check_lanes_against_single(std::mt19937& rng, int* abandoned, int* kept, int* mixed, int* ties) {
   std::uniform_int_distribution<int> len(1, kCap), bands(0, 14), small(-2, 2), pick(0, 99);
@@ -279,24 +280,29 @@ void check_lanes_against_single(std::mt19937& rng, int* abandoned, int* kept, in
   mfm::DtwWorkspace<T, kCap> ws;
   auto lanes = std::make_unique<mfm::DtwLanesWorkspace<T, kCap, Lanes>>();
   for (int trial = 0; trial < 300; ++trial) {
-    const int na = len(rng), nb = trial % 5 == 0 ? na : len(rng), band = bands(rng);
     const bool integers = trial % 3 != 0;
+    const bool one_length = trial % 4 == 0;  // as for candidates with every point on the map
+    const int n0 = len(rng);
     const auto make = [&](int n) {
       if (!integers) return random_sequence<T>(n, rng);
       Seq<T> q(static_cast<std::size_t>(n));
       for (auto& v : q) v = mfm::Vec3<T>(T(small(rng)), T(small(rng)), T(0));
       return q;
     };
-    const Seq<T> a = make(na);
-    std::vector<Seq<T>> b;
+    std::vector<Seq<T>> a, b;
+    std::vector<int> band;
     for (int l = 0; l < Lanes; ++l) {
-      b.push_back(make(nb));
-      if (pick(rng) < 5) b.back()[0].x() = std::numeric_limits<T>::infinity();
-      if (pick(rng) < 5) b.back().back().y() = std::numeric_limits<T>::quiet_NaN();
-      lanes->set_lane(l, b.back().data(), nb);
+      const int n = one_length ? n0 : (pick(rng) < 5 ? 0 : len(rng));
+      a.push_back(make(n));
+      b.push_back(make(n));
+      band.push_back(bands(rng));
+      if (n > 0 && pick(rng) < 5) b.back()[0].x() = std::numeric_limits<T>::infinity();
+      if (n > 0 && pick(rng) < 5) a.back().back().y() = std::numeric_limits<T>::quiet_NaN();
+      lanes->set_lane(l, a.back().data(), b.back().data(), n, band.back());
     }
     // A threshold around one lane's cost, so that some lanes abandon and others do not.
-    const auto one = mfm::detail::dtw_full(a.data(), na, b[0].data(), nb, band, ws);
+    const auto one = mfm::detail::dtw_full(a[0].data(), static_cast<int>(a[0].size()), b[0].data(),
+                                           static_cast<int>(b[0].size()), band[0], ws);
     T thr = std::numeric_limits<T>::infinity();
     const int k = pick(rng);
     if (std::isfinite(one.cost) && k < 60) thr = T(frac(rng)) * one.cost;
@@ -304,21 +310,23 @@ void check_lanes_against_single(std::mt19937& rng, int* abandoned, int* kept, in
     else if (k < 75) thr = std::numeric_limits<T>::max();
     else if (k < 80) thr = T(-1);
     std::array<mfm::DtwResult<T>, Lanes> got;
-    const unsigned mask = Vector ? mfm::dtw_lanes(a.data(), na, nb, band, thr, *lanes, got.data())
-                                 : mfm::detail::dtw_lanes_impl<false>(a.data(), na, nb, band, thr, *lanes, got.data());
+    const unsigned mask = Vector ? mfm::dtw_lanes(thr, *lanes, got.data())
+                                 : mfm::detail::dtw_lanes_impl<false>(thr, *lanes, got.data());
     ASSERT_EQ(mask >> Lanes, 0u) << trial;  // no bits beyond the lanes
     int n_abandoned = 0;
     for (int l = 0; l < Lanes; ++l) {
       const auto& g = got[static_cast<std::size_t>(l)];
-      const auto ref = mfm::detail::dtw_full(a.data(), na, b[static_cast<std::size_t>(l)].data(), nb, band, ws, thr);
-      const std::string where = "trial " + std::to_string(trial) + " lane " + std::to_string(l);
+      const std::size_t sl = static_cast<std::size_t>(l);
+      const int n = static_cast<int>(a[sl].size());
+      const auto ref = mfm::detail::dtw_full(a[sl].data(), n, b[sl].data(), n, band[sl], ws, thr);
+      const std::string where = "trial " + std::to_string(trial) + " lane " + std::to_string(l) + " n " + std::to_string(n);
       ASSERT_EQ(std::memcmp(&g.cost, &ref.cost, sizeof(T)), 0) << where << ": " << g.cost << " vs " << ref.cost;
       ASSERT_EQ(std::memcmp(&g.total_cost, &ref.total_cost, sizeof(T)), 0) << where;
       ASSERT_EQ(g.path_length, ref.path_length) << where;
       ASSERT_EQ(g.abandoned, ref.abandoned) << where;
       ASSERT_EQ(((mask >> l) & 1u) != 0, ref.abandoned) << where;
       n_abandoned += ref.abandoned;
-      *ties += integers && std::isfinite(ref.cost) && ref.path_length != std::max(na, nb);
+      *ties += integers && std::isfinite(ref.cost) && ref.path_length != n;
     }
     *abandoned += n_abandoned;
     *kept += Lanes - n_abandoned;
