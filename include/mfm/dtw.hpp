@@ -276,25 +276,37 @@ namespace detail {
 #if (defined(__clang__) && __clang_major__ >= 12) || (!defined(__clang__) && defined(__GNUC__) && __GNUC__ >= 8)
 #define MFM_DTW_VECTOR_LANES 1
 inline constexpr bool kDtwVectorLanes = true;
-/// One vector register of Scalars: 32 bytes where the build has AVX, else 16 (SSE2, NEON),
-/// never wider than the lanes.
-template <class Scalar, int Lanes>
-struct DtwPack {
+/// The build's vector register [bytes]: 32 where it has AVX, else 16 (SSE2, NEON).
 #ifdef __AVX__
-  static constexpr int kBytes = 32;
+inline constexpr int kDtwPackBytes = 32;
 #else
-  static constexpr int kBytes = 16;
+inline constexpr int kDtwPackBytes = 16;
 #endif
-  static constexpr int kWidth = std::min<int>(Lanes, kBytes / static_cast<int>(sizeof(Scalar)));
+/// One vector of Bytes bytes of Scalars, never wider than the lanes.
+template <class Scalar, int Lanes, int Bytes>
+struct DtwPack {
+  static constexpr int kWidth = std::min<int>(Lanes, Bytes / static_cast<int>(sizeof(Scalar)));
   typedef Scalar V __attribute__((vector_size(sizeof(Scalar) * kWidth)));
 };
 #else
 inline constexpr bool kDtwVectorLanes = false;
+inline constexpr int kDtwPackBytes = 16;
 #endif
 
-/// dtw_lanes() with the lanes as vectors (Vector, if kDtwVectorLanes) or as a loop.
-template <bool Vector, class Scalar, int Capacity, int Lanes>
-unsigned dtw_lanes_impl(Scalar abandon_above, DtwLanesWorkspace<Scalar, Capacity, Lanes>& ws, DtwResult<Scalar>* out) {
+/// On x86-64 builds without AVX2 (the distributions' default), dtw_lanes() runs an AVX2 copy of
+/// the kernel where the CPU has it (chosen at run time): the same operations on 32-byte vectors
+/// with one-instruction selects; no FMA, so every lane rounds as the scalar kernels do.
+#if defined(MFM_DTW_VECTOR_LANES) && defined(__x86_64__) && !defined(__AVX2__)
+#define MFM_DTW_AVX2_DISPATCH 1
+inline bool dtw_cpu_has_avx2() { return __builtin_cpu_supports("avx2"); }
+#endif
+
+/// dtw_lanes() with the lanes as vectors of PackBytes (Vector, if kDtwVectorLanes) or as a loop.
+template <bool Vector, int PackBytes = kDtwPackBytes, class Scalar, int Capacity, int Lanes>
+#if defined(__GNUC__)
+__attribute__((always_inline))  // into the AVX2 copy below, compiled for its target
+#endif
+inline unsigned dtw_lanes_impl(Scalar abandon_above, DtwLanesWorkspace<Scalar, Capacity, Lanes>& ws, DtwResult<Scalar>* out) {
   using std::isfinite;
   static_assert(!Vector || kDtwVectorLanes, "no vector extensions in this build");
   static_assert(!Vector || (Lanes & (Lanes - 1)) == 0, "vector lanes: a power of two");
@@ -351,7 +363,7 @@ unsigned dtw_lanes_impl(Scalar abandon_above, DtwLanesWorkspace<Scalar, Capacity
 #ifdef MFM_DTW_VECTOR_LANES
       // The loop below, the lanes as P vectors of the target's width; left and its length stay
       // in registers.
-      using Pack = DtwPack<Scalar, Lanes>;
+      using Pack = DtwPack<Scalar, Lanes, PackBytes>;
       using V = typename Pack::V;
       constexpr int W = Pack::kWidth, P = Lanes / W;
       V inf, one, zero;
@@ -459,6 +471,14 @@ unsigned dtw_lanes_impl(Scalar abandon_above, DtwLanesWorkspace<Scalar, Capacity
   return over;
 }
 
+#ifdef MFM_DTW_AVX2_DISPATCH
+template <class Scalar, int Capacity, int Lanes>
+__attribute__((target("avx2"))) unsigned dtw_lanes_avx2(Scalar abandon_above, DtwLanesWorkspace<Scalar, Capacity, Lanes>& ws,
+                                                        DtwResult<Scalar>* out) {
+  return dtw_lanes_impl<true, 32>(abandon_above, ws, out);
+}
+#endif
+
 }  // namespace detail
 
 /// dtw() of Lanes pairs side by side, each of two sequences of one length with its own band,
@@ -467,13 +487,17 @@ unsigned dtw_lanes_impl(Scalar abandon_above, DtwLanesWorkspace<Scalar, Capacity
 /// independent chains of the same operations, the path-length tie-break done with selects
 /// instead of branches, and the cells outside a lane's band held unreachable as dtw_full() holds
 /// them: several chains in flight, packed into the build's SIMD registers
-/// (detail::kDtwVectorLanes). The rows stop when every lane is done or abandoned; a lane's row
+/// (detail::kDtwVectorLanes; AVX2 chosen at run time where the build has less,
+/// MFM_DTW_AVX2_DISPATCH). The rows stop when every lane is done or abandoned; a lane's row
 /// minimum never decreases from one row to the next (D(i, j) = c + a cost of row i - 1 or of a
 /// cell of row i left of j, c >= 0), so an abandoned lane stays abandoned. Returns the mask of
 /// abandoned lanes.
 template <class Scalar, int Capacity, int Lanes>
 unsigned dtw_lanes(Scalar abandon_above, DtwLanesWorkspace<Scalar, Capacity, Lanes>& ws, DtwResult<Scalar>* out) {
   constexpr bool kVector = detail::kDtwVectorLanes && (Lanes & (Lanes - 1)) == 0;
+#ifdef MFM_DTW_AVX2_DISPATCH
+  if (kVector && detail::dtw_cpu_has_avx2()) return detail::dtw_lanes_avx2(abandon_above, ws, out);
+#endif
   return detail::dtw_lanes_impl<kVector>(abandon_above, ws, out);
 }
 

@@ -13,6 +13,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 #include <memory>
@@ -273,7 +274,9 @@ TYPED_TEST(Dtw, CostPassFirstGivesTheFullKernelsResultBitForBit) {
 // (and empty lanes), random and small-integer sequences (equal costs, where the path-length
 // tie-break decides) with infinities and NaN, thresholds below, at and above a lane's cost, none,
 // as vectors, as the plain loop, and a single lane.
-template <int Lanes, bool Vector, class T>
+enum class LanesPath { AsBuilt, Loop, Sse2Width };
+
+template <int Lanes, LanesPath Path, class T>
 void check_lanes_against_single(std::mt19937& rng, int* abandoned, int* kept, int* mixed, int* ties) {
   std::uniform_int_distribution<int> len(1, kCap), bands(0, 14), small(-2, 2), pick(0, 99);
   std::uniform_real_distribution<double> frac(0.0, 1.5);
@@ -310,8 +313,10 @@ void check_lanes_against_single(std::mt19937& rng, int* abandoned, int* kept, in
     else if (k < 75) thr = std::numeric_limits<T>::max();
     else if (k < 80) thr = T(-1);
     std::array<mfm::DtwResult<T>, Lanes> got;
-    const unsigned mask = Vector ? mfm::dtw_lanes(thr, *lanes, got.data())
-                                 : mfm::detail::dtw_lanes_impl<false>(thr, *lanes, got.data());
+    unsigned mask = 0;
+    if constexpr (Path == LanesPath::AsBuilt) mask = mfm::dtw_lanes(thr, *lanes, got.data());
+    if constexpr (Path == LanesPath::Loop) mask = mfm::detail::dtw_lanes_impl<false>(thr, *lanes, got.data());
+    if constexpr (Path == LanesPath::Sse2Width) mask = mfm::detail::dtw_lanes_impl<true, 16>(thr, *lanes, got.data());
     ASSERT_EQ(mask >> Lanes, 0u) << trial;  // no bits beyond the lanes
     int n_abandoned = 0;
     for (int l = 0; l < Lanes; ++l) {
@@ -338,12 +343,17 @@ TYPED_TEST(Dtw, LanesGiveEachPairsOwnResultBitForBit) {
   using T = TypeParam;
   std::mt19937 rng(21);
   int abandoned = 0, kept = 0, mixed = 0, ties = 0;
-  // dtw_lanes() as built (vector lanes where the compiler has them), the plain loop over the
-  // lanes, and a single lane.
+  // dtw_lanes() as built (vector lanes where the compiler has them, AVX2 where the CPU has it),
+  // the plain loop over the lanes, 16-byte vectors, and a single lane.
   EXPECT_TRUE(mfm::detail::kDtwVectorLanes) << "GCC builds the vector lanes";
-  check_lanes_against_single<8, true, T>(rng, &abandoned, &kept, &mixed, &ties);
-  check_lanes_against_single<8, false, T>(rng, &abandoned, &kept, &mixed, &ties);
-  check_lanes_against_single<1, true, T>(rng, &abandoned, &kept, &mixed, &ties);
+  check_lanes_against_single<8, LanesPath::AsBuilt, T>(rng, &abandoned, &kept, &mixed, &ties);
+  check_lanes_against_single<8, LanesPath::Loop, T>(rng, &abandoned, &kept, &mixed, &ties);
+  check_lanes_against_single<8, LanesPath::Sse2Width, T>(rng, &abandoned, &kept, &mixed, &ties);
+  check_lanes_against_single<1, LanesPath::AsBuilt, T>(rng, &abandoned, &kept, &mixed, &ties);
+#ifdef MFM_DTW_AVX2_DISPATCH
+  // The AVX2 copy is what dtw_lanes() ran above where the CPU has it; say which.
+  std::printf("dtw_lanes ran %s\n", mfm::detail::dtw_cpu_has_avx2() ? "the AVX2 copy" : "the build's vectors");
+#endif
   EXPECT_GT(abandoned, 200);
   EXPECT_GT(kept, 200);
   EXPECT_GT(mixed, 30);  // batches where the lanes disagree
