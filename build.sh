@@ -132,7 +132,9 @@ case "$cmd" in
     ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 run_tests build-asan ;;
   bench)
     deps; configure_and_build build
-    for b in build/bench/mfm_bench_*; do "$b" --benchmark_counters_tabular=true; done ;;
+    for b in build/bench/mfm_bench_io build/bench/mfm_bench_matching; do "$b" --benchmark_counters_tabular=true; done
+    say "the replay of recorded searches: DUMP_SEARCHES=1 tools/regress_trajectories.sh build/apps build/regress/replay," \
+        "then build/bench/mfm_bench_replay build/regress/replay/searches/ipin_*.json (docs/results.md, 2/6)" ;;
   import-ipin)
     deps; configure_and_build build
     logs=("$DATA_DIR"/ipin2023_track3/logs/*.txt.gz)

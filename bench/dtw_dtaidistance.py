@@ -11,6 +11,8 @@ times dtaidistance (`dtw_ndim.distance_matrix_fast`, C, one call per search's bl
 window band + 1 so that the same cells |i - j| <= band are computed), then runs the bench's
 BM_DtwPairs (mfm's dtw_full and dtw_lanes on the same pairs) and prints both per cell.
 
+Needs dtaidistance from PyPI (`python3 -m pip install dtaidistance`; measured with 2.5.1).
+
 dtaidistance computes the accumulated cost only (sqrt of D(n, n)); mfm's kernels also carry the
 path lengths and their tie-break (the normalised score). Each pair's D(n, n) is checked to agree.
 """

@@ -214,7 +214,8 @@ struct MatchSearchResult {
   int evaluated = 0;  ///< candidates on the valid map (scored or abandoned)
   int skipped = 0;    ///< candidates that left the valid map
   /// Of the evaluated, those abandoned early. Informative only: unlike every other field it
-  /// depends on how the range was split (the threshold is each piece's running second-best).
+  /// depends on how the range was split and batched (the threshold is each piece's running
+  /// second-best, taken once per batch of DTW lanes).
   int abandoned = 0;
 };
 
