@@ -27,7 +27,6 @@
 #include <algorithm>
 #include <array>
 #include <cstddef>
-#include <cstring>
 #include <cmath>
 #include <limits>
 #include <utility>
@@ -287,6 +286,8 @@ template <class Scalar, int Lanes, int Bytes>
 struct DtwPack {
   static constexpr int kWidth = std::min<int>(Lanes, Bytes / static_cast<int>(sizeof(Scalar)));
   typedef Scalar V __attribute__((vector_size(sizeof(Scalar) * kWidth)));
+  /// The same for loads and stores at any Scalar's address.
+  typedef Scalar VU __attribute__((vector_size(sizeof(Scalar) * kWidth), aligned(alignof(Scalar)), may_alias));
 };
 #else
 inline constexpr bool kDtwVectorLanes = false;
@@ -361,58 +362,64 @@ inline unsigned dtw_lanes_impl(Scalar abandon_above, DtwLanesWorkspace<Scalar, C
     const Scalar* ai = a_lanes + 3 * (i - 1) * Lanes;
     if constexpr (Vector) {
 #ifdef MFM_DTW_VECTOR_LANES
-      // The loop below, the lanes as P vectors of the target's width; left and its length stay
-      // in registers.
+      // The loop below, the lanes as P vectors of the target's width; left, the previous up
+      // (the next diagonal) and their lengths stay in registers. Loads and stores through an
+      // unaligned, aliasing vector type (the rows are Scalar arrays); macros, not functions: a
+      // function returning a 32-byte vector has an ABI that depends on the target (-Wpsabi).
       using Pack = DtwPack<Scalar, Lanes, PackBytes>;
       using V = typename Pack::V;
+      using VU = typename Pack::VU;
       constexpr int W = Pack::kWidth, P = Lanes / W;
-      V inf, one, zero;
+#define MFM_DTW_LOAD(x) (V(*reinterpret_cast<const VU*>(x)))
+#define MFM_DTW_STORE(x, v) (*reinterpret_cast<VU*>(x) = (v))
+      V inf, one, zero, jv;
       for (int t = 0; t < W; ++t) {
         inf[t] = kInf;
         one[t] = Scalar(1);
         zero[t] = Scalar(0);
+        jv[t] = Scalar(j_lo);
       }
-      V ax[P], ay[P], az[P], vlo[P], vhi[P], left[P], lleft[P], rmin[P];
+      V ax[P], ay[P], az[P], vlo[P], vhi[P], left[P], lleft[P], diag[P], ldiag[P], rmin[P];
       for (int q = 0; q < P; ++q) {
-        std::memcpy(&ax[q], ai + q * W, sizeof(V));
-        std::memcpy(&ay[q], ai + Lanes + q * W, sizeof(V));
-        std::memcpy(&az[q], ai + 2 * Lanes + q * W, sizeof(V));
-        std::memcpy(&vlo[q], lo + q * W, sizeof(V));
-        std::memcpy(&vhi[q], hi + q * W, sizeof(V));
-        std::memcpy(&left[q], curr + (j_lo - 1) * Lanes + q * W, sizeof(V));
-        std::memcpy(&lleft[q], lcurr + (j_lo - 1) * Lanes + q * W, sizeof(V));
+        ax[q] = MFM_DTW_LOAD(ai + q * W);
+        ay[q] = MFM_DTW_LOAD(ai + Lanes + q * W);
+        az[q] = MFM_DTW_LOAD(ai + 2 * Lanes + q * W);
+        vlo[q] = MFM_DTW_LOAD(lo + q * W);
+        vhi[q] = MFM_DTW_LOAD(hi + q * W);
+        left[q] = MFM_DTW_LOAD(curr + (j_lo - 1) * Lanes + q * W);
+        lleft[q] = MFM_DTW_LOAD(lcurr + (j_lo - 1) * Lanes + q * W);
+        diag[q] = MFM_DTW_LOAD(prev + (j_lo - 1) * Lanes + q * W);
+        ldiag[q] = MFM_DTW_LOAD(lprev + (j_lo - 1) * Lanes + q * W);
         rmin[q] = inf;
       }
       for (int j = j_lo; j <= j_hi; ++j) {
         const Scalar* bj = b_lanes + 3 * (j - 1) * Lanes;
-        V jv;
-        for (int t = 0; t < W; ++t) jv[t] = Scalar(j);
         for (int q = 0; q < P; ++q) {
-          V up, diag, lup, ldiag, bx, by, bz;
-          std::memcpy(&up, prev + j * Lanes + q * W, sizeof(V));
-          std::memcpy(&diag, prev + (j - 1) * Lanes + q * W, sizeof(V));
-          std::memcpy(&lup, lprev + j * Lanes + q * W, sizeof(V));
-          std::memcpy(&ldiag, lprev + (j - 1) * Lanes + q * W, sizeof(V));
-          std::memcpy(&bx, bj + q * W, sizeof(V));
-          std::memcpy(&by, bj + Lanes + q * W, sizeof(V));
-          std::memcpy(&bz, bj + 2 * Lanes + q * W, sizeof(V));
-          V best = diag, blen = ldiag;
+          const V up = MFM_DTW_LOAD(prev + j * Lanes + q * W), lup = MFM_DTW_LOAD(lprev + j * Lanes + q * W);
+          V best = diag[q], blen = ldiag[q];
           const auto take_up = (up < best) | ((up == best) & (lup < blen));
           best = take_up ? up : best;
           blen = take_up ? lup : blen;
           const auto take_left = (left[q] < best) | ((left[q] == best) & (lleft[q] < blen));
           best = take_left ? left[q] : best;
           blen = take_left ? lleft[q] : blen;
-          const V dx = ax[q] - bx, dy = ay[q] - by, dz = az[q] - bz;  // dtw_local_cost(), lane by lane
+          // dtw_local_cost(), lane by lane
+          const V dx = ax[q] - MFM_DTW_LOAD(bj + q * W), dy = ay[q] - MFM_DTW_LOAD(bj + Lanes + q * W),
+                  dz = az[q] - MFM_DTW_LOAD(bj + 2 * Lanes + q * W);
           const V d = (dx * dx + dy * dy + dz * dz) + best;
           const auto in_band = (jv >= vlo[q]) & (jv <= vhi[q]);
-          left[q] = in_band ? (d < inf ? d : inf) : inf;
+          left[q] = in_band ? (d < inf ? d : inf) : inf;  // NaN stored as unreachable, as in dtw_full()
           lleft[q] = in_band ? blen + one : zero;
-          std::memcpy(curr + j * Lanes + q * W, &left[q], sizeof(V));
-          std::memcpy(lcurr + j * Lanes + q * W, &lleft[q], sizeof(V));
+          MFM_DTW_STORE(curr + j * Lanes + q * W, left[q]);
+          MFM_DTW_STORE(lcurr + j * Lanes + q * W, lleft[q]);
           rmin[q] = left[q] < rmin[q] ? left[q] : rmin[q];
+          diag[q] = up;
+          ldiag[q] = lup;
         }
+        jv = jv + one;  // exact: small integers
       }
+#undef MFM_DTW_LOAD
+#undef MFM_DTW_STORE
       for (int q = 0; q < P; ++q)
         for (int t = 0; t < W; ++t) row_min[q * W + t] = rmin[q][t];
 #endif

@@ -257,7 +257,7 @@ class RingQueue {
 };
 
 /// The positioner. ProfileCapacity: profile points the matcher holds (64: 13 m in 0.3 m bins is
-/// 44); MaxWorkers: workspaces for the candidate search (the executor's workers beyond it idle).
+/// 44); MaxWorkers: workspaces for the candidate search, so its pieces at most (search_executor.hpp).
 template <class Scalar_, int ProfileCapacity = 64, std::size_t MaxWorkers = 8>
 class Locator {
  public:

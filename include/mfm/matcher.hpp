@@ -366,6 +366,7 @@ struct MatchWorkspace {
   /// (more than the matcher's allowance), a bit each.
   std::array<std::uint16_t, kPrefilterRowCapacity> pf_invalid{};
   std::array<std::uint64_t, (kPrefilterRowCapacity + 63) / 64> pf_skip{};
+  std::array<std::uint64_t, (kPrefilterRowCapacity + 63) / 64> pf_clean{};  ///< every point on the map
   /// Batched DTW: the differential observed and reference sequences of up to kMatchLanes pending
   /// candidates and their candidate indices.
   DtwLanesWorkspace<Scalar, PointCapacity, kMatchLanes> dtw_lanes;
@@ -541,7 +542,8 @@ class MagMatcher {
   /// score_aligned()'s first half: the reference fields of the points of translation (ix, iy) on
   /// the map into ws.ref_points (their profile indices into ws.used); false if more than
   /// max_invalid_ points leave it.
-  bool gather_aligned(int ix, int iy, Workspace& ws, int* used, int* invalid) const;
+  /// With all_valid (the prefilter found every point on the map) the per-point test is skipped.
+  bool gather_aligned(int ix, int iy, Workspace& ws, int* used, int* invalid, bool all_valid = false) const;
   /// Batched DTW: the pending candidates' DTW at once (a full batch) or one by one, into r.
   void flush_lanes(Workspace& ws, MatchSearchResult<Scalar>& r) const;
   void add_candidate(MatchSearchResult<Scalar>& r, int index, const CandidateScore<Scalar>& c) const;
@@ -726,7 +728,7 @@ auto MagMatcher<Scalar_, PointCapacity>::score_aligned(int ix, int iy, Workspace
 
 template <class Scalar_, int PointCapacity>
 bool MagMatcher<Scalar_, PointCapacity>::gather_aligned(int ix, int iy, Workspace& ws, int* used_out,
-                                                        int* invalid_out) const {
+                                                        int* invalid_out, bool all_valid) const {
   const GridGeometry<Scalar>& g = map_.geometry();
   const std::uint8_t* valid = map_.valid_data();
   const Scalar* field = map_.field_data();
@@ -738,8 +740,9 @@ bool MagMatcher<Scalar_, PointCapacity>::gather_aligned(int ix, int iy, Workspac
     const std::int32_t cx = ws.al_cell_x[sj] + sx, cy = ws.al_cell_y[sj] + sy;
     const int hx = ws.al_corners[sj] & 1, hy = ws.al_corners[sj] >> 1;
     const std::ptrdiff_t b = static_cast<std::ptrdiff_t>(cy) * nx + cx;
-    const bool ok = cx >= 0 && cx + hx < g.nx && cy >= 0 && cy + hy < g.ny && valid[b] != 0 &&
-                    (!hx || valid[b + 1] != 0) && (!hy || valid[b + nx] != 0) && (!(hx & hy) || valid[b + nx + 1] != 0);
+    const bool ok = all_valid || (cx >= 0 && cx + hx < g.nx && cy >= 0 && cy + hy < g.ny && valid[b] != 0 &&
+                                  (!hx || valid[b + 1] != 0) && (!hy || valid[b + nx] != 0) &&
+                                  (!(hx & hy) || valid[b + nx + 1] != 0));
     if (!ok) {
       if (++invalid > max_invalid_) return false;
       continue;
@@ -773,9 +776,25 @@ void MagMatcher<Scalar_, PointCapacity>::prefilter_row(int iy, Workspace& ws) co
     constexpr int kB = detail::bits_for_count(PointCapacity);
     const int wpr = grid_corner_words_per_row(g.nx);
     const std::uint64_t* planes = map_.corner_bits();
+    const auto over = [&](const std::uint64_t* c) {  // count > max_invalid_, bit-sliced
+      std::uint64_t gt = 0, eq = ~std::uint64_t(0);
+      for (int b = kB - 1; b >= 0; --b) {
+        if ((max_invalid_ >> b) & 1) {
+          eq &= c[b];
+        } else {
+          gt |= eq & c[b];
+          eq &= ~c[b];
+        }
+      }
+      return gt;
+    };
     for (int q = 0; q < chunks; ++q) {
+      // The chunk's translations: all of them over the allowance ends it (counts only grow).
+      const int in_chunk = std::min(64, n - 64 * q);
+      const std::uint64_t all = in_chunk == 64 ? ~std::uint64_t(0) : (std::uint64_t(1) << in_chunk) - 1;
       std::uint64_t c[kB] = {};
-      for (int j = 0; j < k_; ++j) {
+      bool done = false;
+      for (int j = 0; j < k_ && !done; ++j) {
         const std::size_t sj = static_cast<std::size_t>(j);
         const std::int64_t cy = std::int64_t(ws.al_cell_y[sj]) + iy;
         std::uint64_t x = ~std::uint64_t(0);  // a row off the grid: every translation invalid here
@@ -788,17 +807,12 @@ void MagMatcher<Scalar_, PointCapacity>::prefilter_row(int iy, Workspace& ws) co
           c[b] ^= x;
           x = carry;
         }
+        if (j >= max_invalid_ && (j - max_invalid_) % 4 == 0) done = (over(c) & all) == all;
       }
-      std::uint64_t gt = 0, eq = ~std::uint64_t(0);
-      for (int b = kB - 1; b >= 0; --b) {
-        if ((max_invalid_ >> b) & 1) {
-          eq &= c[b];
-        } else {
-          gt |= eq & c[b];
-          eq &= ~c[b];
-        }
-      }
-      skip[q] = gt;
+      skip[q] = done ? ~std::uint64_t(0) : over(c);
+      std::uint64_t any = 0;
+      for (int b = 0; b < kB; ++b) any |= c[b];
+      ws.pf_clean[static_cast<std::size_t>(q)] = done ? 0 : ~any;
     }
     return;
   }
@@ -839,8 +853,13 @@ void MagMatcher<Scalar_, PointCapacity>::prefilter_row(int iy, Workspace& ws) co
   }
   for (int q = 0; q < chunks; ++q) {
     std::uint64_t word = 0;
-    for (int t = 0; t < 64 && 64 * q + t < n; ++t) word |= std::uint64_t(count[64 * q + t] > max_invalid_) << t;
+    std::uint64_t clean = 0;
+    for (int t = 0; t < 64 && 64 * q + t < n; ++t) {
+      word |= std::uint64_t(count[64 * q + t] > max_invalid_) << t;
+      clean |= std::uint64_t(count[64 * q + t] == 0) << t;
+    }
     skip[q] = word;
+    ws.pf_clean[static_cast<std::size_t>(q)] = clean;
   }
 }
 
@@ -1006,7 +1025,8 @@ auto MagMatcher<Scalar_, PointCapacity>::search(int begin, int end, Workspace& w
         }
       }
       int used = 0, invalid = 0;
-      if (!gather_aligned(ix, iy, ws, &used, &invalid)) {
+      const bool all_valid = prefilter && ((ws.pf_clean[static_cast<std::size_t>(ix >> 6)] >> (ix & 63)) & 1u) != 0;
+      if (!gather_aligned(ix, iy, ws, &used, &invalid, all_valid)) {
         ++r.skipped;
         continue;
       }

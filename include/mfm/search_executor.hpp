@@ -4,9 +4,10 @@
 /// threads: a caller that has them passes an executor (the library's mfm::match::ThreadPool,
 /// made once and kept), and without one the search runs on the calling thread (SerialExecutor).
 ///
-/// The candidates are cut into contiguous ranges, one per worker, each scored with its own
-/// workspace, and merged in range order with merge_search_results() (matcher.hpp): the best and
-/// second-best candidate and their scores do not depend on the number of workers.
+/// The candidates are cut into contiguous ranges (up to kPiecesPerWorker per worker, one workspace
+/// each), scored by the workers as they come free, and merged in range order with
+/// merge_search_results() (matcher.hpp): the best and second-best candidate and their scores do
+/// not depend on the number of workers or pieces.
 ///
 /// Core header: no allocation, exceptions, I/O or threads.
 
@@ -38,11 +39,13 @@ class SerialExecutor final : public SearchExecutor {
   }
 };
 
-/// Below this many candidates per worker, another worker costs more than it saves.
+/// Below this many candidates per piece, another piece costs more than it saves.
 inline constexpr int kMinCandidatesPerWorker = 256;
+/// Pieces of the candidate range per worker (at most one per workspace).
+inline constexpr int kPiecesPerWorker = 4;
 
 /// The candidate search of a prepared matcher on `executor` (nullptr: the calling thread), with
-/// one workspace per worker from `workspaces` (at most MaxWorkers workers). Returns the merged
+/// one workspace per piece from `workspaces` (at most MaxWorkers pieces). Returns the merged
 /// result, independent of the number of workers.
 template <class Scalar, int PointCapacity, std::size_t MaxWorkers>
 MatchSearchResult<Scalar> search_candidates(const MagMatcher<Scalar, PointCapacity>& matcher,
@@ -51,7 +54,11 @@ MatchSearchResult<Scalar> search_candidates(const MagMatcher<Scalar, PointCapaci
   static_assert(MaxWorkers >= 1, "at least one workspace");
   const int count = matcher.candidate_count();
   const int available = executor ? std::max(1, executor->workers()) : 1;
-  const int t = std::max(1, std::min({available, static_cast<int>(MaxWorkers), count / kMinCandidatesPerWorker}));
+  if (available == 1) return matcher.search(0, count, workspaces[0]);
+  // Up to kPiecesPerWorker pieces per worker (each with its own workspace), taken by the workers
+  // as they come free: the windows' on-map candidates cluster in some rotations, and equal halves
+  // of the index range leave one worker idle while the other scores them.
+  const int t = std::max(1, std::min({available * kPiecesPerWorker, static_cast<int>(MaxWorkers), count / kMinCandidatesPerWorker}));
   if (t == 1) return matcher.search(0, count, workspaces[0]);
   struct Job {
     const MagMatcher<Scalar, PointCapacity>* matcher;
