@@ -337,7 +337,7 @@ inline std::uint64_t row_bits(const std::uint64_t* row, int words, std::int64_t 
 /// without it.
 inline constexpr int kPrefilterRowCapacity = 512;
 
-/// Candidates whose DTW abandon test search() runs side by side (MatchParams::batched_dtw).
+/// Candidates whose DTW search() runs side by side (MatchParams::batched_dtw, dtw_lanes()).
 inline constexpr int kMatchLanes = 8;
 
 /// Scratch storage of one scoring thread.
@@ -569,7 +569,6 @@ class MagMatcher {
   std::array<Mat3, PointCapacity> C_n_b_{};  ///< (C_b_n,j)^T
   std::array<Vec3, PointCapacity> m_obs_{};  ///< observed body-frame field [uT]
   std::array<Vec3, PointCapacity> obs_full_{};  ///< differential observed sequence, all points
-  int n_obs_full_ = 0;
   int max_invalid_ = 0;  ///< points a candidate may lose to invalid cells
   double t_last_s_ = 0.0;
   Scalar translation_halfwidth_m_ = Scalar(0);
@@ -628,7 +627,7 @@ auto MagMatcher<Scalar_, PointCapacity>::prepare(const GridMapView<Scalar>& map,
   }
   t_last_s_ = points[count - 1].t_mid_s;
   k_ = k;
-  n_obs_full_ = differential(params_.differential, m_obs_.data(), k_, obs_full_.data());
+  differential(params_.differential, m_obs_.data(), k_, obs_full_.data());
   max_invalid_ = k_ - static_cast<int>(ceil(params_.min_valid_fraction * Scalar(k_) - Scalar(1e-6)));
   if (max_invalid_ < 0) max_invalid_ = 0;
   if (max_invalid_ > k_ - match::kMinUsablePoints) max_invalid_ = std::max(0, k_ - match::kMinUsablePoints);

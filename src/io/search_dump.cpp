@@ -2,6 +2,7 @@
 
 #include <nlohmann/json.hpp>
 #include <string>
+#include <type_traits>
 
 #include "mfm/io/error.hpp"
 #include "mfm/io/text_file.hpp"
@@ -14,64 +15,44 @@ using json = nlohmann::json;
 constexpr const char* kFormat = "mfm-search-dump";
 constexpr int kVersion = 1;
 
-json params_json(const MatchParams<double>& p) {
-  return {{"k_sigma", p.k_sigma},
-          {"min_halfwidth_m", p.min_halfwidth_m},
-          {"max_halfwidth_m", p.max_halfwidth_m},
-          {"translation_step_m", p.translation_step_m},
-          {"min_rotation_halfwidth_rad", p.min_rotation_halfwidth_rad},
-          {"max_rotation_halfwidth_rad", p.max_rotation_halfwidth_rad},
-          {"rotation_step_rad", p.rotation_step_rad},
-          {"dtw_band_fraction", p.dtw_band_fraction},
-          {"differential", static_cast<int>(p.differential)},
-          {"min_valid_fraction", p.min_valid_fraction},
-          {"min_points", p.min_points},
-          {"early_abandon", p.early_abandon},
-          {"batched_dtw", p.batched_dtw},
-          {"cell_aligned", p.cell_aligned},
-          {"prefilter", p.prefilter},
-          {"gn_max_iterations", p.gn_max_iterations},
-          {"refine_scale", p.refine_scale},
-          {"max_scale_change", p.max_scale_change},
-          {"gn_step_tol_m", p.gn_step_tol_m},
-          {"gn_step_tol_rad", p.gn_step_tol_rad},
-          {"sigma0_floor_uT", p.sigma0_floor_uT},
-          {"min_information", p.min_information},
-          {"unobservable_variance", p.unobservable_variance}};
+/// Every MatchParams field but `differential` (an enum, handled apart), by name: the one list
+/// the writer and the reader share. f(name, field) for each.
+template <class Params, class F>
+void for_each_param(Params& p, F&& f) {
+  f("k_sigma", p.k_sigma);
+  f("min_halfwidth_m", p.min_halfwidth_m);
+  f("max_halfwidth_m", p.max_halfwidth_m);
+  f("translation_step_m", p.translation_step_m);
+  f("min_rotation_halfwidth_rad", p.min_rotation_halfwidth_rad);
+  f("max_rotation_halfwidth_rad", p.max_rotation_halfwidth_rad);
+  f("rotation_step_rad", p.rotation_step_rad);
+  f("dtw_band_fraction", p.dtw_band_fraction);
+  f("min_valid_fraction", p.min_valid_fraction);
+  f("min_points", p.min_points);
+  f("early_abandon", p.early_abandon);
+  f("batched_dtw", p.batched_dtw);
+  f("cell_aligned", p.cell_aligned);
+  f("prefilter", p.prefilter);
+  f("gn_max_iterations", p.gn_max_iterations);
+  f("refine_scale", p.refine_scale);
+  f("max_scale_change", p.max_scale_change);
+  f("gn_step_tol_m", p.gn_step_tol_m);
+  f("gn_step_tol_rad", p.gn_step_tol_rad);
+  f("sigma0_floor_uT", p.sigma0_floor_uT);
+  f("min_information", p.min_information);
+  f("unobservable_variance", p.unobservable_variance);
 }
 
-template <class T>
-void get(const json& j, const char* key, T* out) {
-  *out = j.at(key).get<T>();
+json params_json(const MatchParams<double>& p) {
+  json j = {{"differential", static_cast<int>(p.differential)}};
+  for_each_param(p, [&](const char* name, const auto& v) { j[name] = v; });
+  return j;
 }
 
 MatchParams<double> params_from(const json& j) {
   MatchParams<double> p;
-  get(j, "k_sigma", &p.k_sigma);
-  get(j, "min_halfwidth_m", &p.min_halfwidth_m);
-  get(j, "max_halfwidth_m", &p.max_halfwidth_m);
-  get(j, "translation_step_m", &p.translation_step_m);
-  get(j, "min_rotation_halfwidth_rad", &p.min_rotation_halfwidth_rad);
-  get(j, "max_rotation_halfwidth_rad", &p.max_rotation_halfwidth_rad);
-  get(j, "rotation_step_rad", &p.rotation_step_rad);
-  get(j, "dtw_band_fraction", &p.dtw_band_fraction);
-  int differential = 0;
-  get(j, "differential", &differential);
-  p.differential = static_cast<MagDifferentialMode>(differential);
-  get(j, "min_valid_fraction", &p.min_valid_fraction);
-  get(j, "min_points", &p.min_points);
-  get(j, "early_abandon", &p.early_abandon);
-  get(j, "batched_dtw", &p.batched_dtw);
-  get(j, "cell_aligned", &p.cell_aligned);
-  get(j, "prefilter", &p.prefilter);
-  get(j, "gn_max_iterations", &p.gn_max_iterations);
-  get(j, "refine_scale", &p.refine_scale);
-  get(j, "max_scale_change", &p.max_scale_change);
-  get(j, "gn_step_tol_m", &p.gn_step_tol_m);
-  get(j, "gn_step_tol_rad", &p.gn_step_tol_rad);
-  get(j, "sigma0_floor_uT", &p.sigma0_floor_uT);
-  get(j, "min_information", &p.min_information);
-  get(j, "unobservable_variance", &p.unobservable_variance);
+  p.differential = static_cast<MagDifferentialMode>(j.at("differential").get<int>());
+  for_each_param(p, [&](const char* name, auto& v) { v = j.at(name).get<std::decay_t<decltype(v)>>(); });
   return p;
 }
 
