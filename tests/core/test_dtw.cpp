@@ -220,6 +220,17 @@ TYPED_TEST(Dtw, EarlyAbandonIsExactWhenNotAbandonedAndSafeWhenAbandoned) {
   EXPECT_FALSE(run(a, b, 3, std::numeric_limits<T>::quiet_NaN()).abandoned);
 }
 
+// An abandon threshold for a pair of this cost, by k in 0..99: below the cost (60 %), at it
+// (10 %), the largest finite value (5 %), negative (5 %), none (+inf, the rest).
+template <class T>
+T pick_threshold(T cost, int k, std::uniform_real_distribution<double>& frac, std::mt19937& rng) {
+  if (std::isfinite(cost) && k < 60) return T(frac(rng)) * cost;
+  if (std::isfinite(cost) && k < 70) return cost;
+  if (k < 75) return std::numeric_limits<T>::max();
+  if (k < 80) return T(-1);
+  return std::numeric_limits<T>::infinity();
+}
+
 // dtw() runs the costs alone first and the full kernel only on pairs that survive the abandon
 // test: bit for bit the result of the single full pass (detail::dtw_full) on random sequences, on
 // small-integer sequences where equal costs and the path-length tie-break are frequent, with
@@ -247,12 +258,7 @@ TYPED_TEST(Dtw, CostPassFirstGivesTheFullKernelsResultBitForBit) {
     mfm::DtwWorkspace<T, kCap> ws;
     const int na = static_cast<int>(a.size()), nb = static_cast<int>(b.size());
     const auto full = mfm::detail::dtw_full(a.data(), na, b.data(), nb, band, ws);
-    T thr = std::numeric_limits<T>::infinity();
-    const int k = pick(rng);
-    if (std::isfinite(full.cost) && k < 60) thr = T(frac(rng)) * full.cost;
-    else if (std::isfinite(full.cost) && k < 70) thr = full.cost;
-    else if (k < 75) thr = std::numeric_limits<T>::max();
-    else if (k < 80) thr = T(-1);
+    const T thr = pick_threshold(full.cost, pick(rng), frac, rng);
     const auto ref = mfm::detail::dtw_full(a.data(), na, b.data(), nb, band, ws, thr);
     const auto got = run(a, b, band, thr);
     ASSERT_EQ(std::memcmp(&got.cost, &ref.cost, sizeof(T)), 0) << trial << ": " << got.cost << " vs " << ref.cost;
@@ -306,12 +312,7 @@ void check_lanes_against_single(std::mt19937& rng, int* abandoned, int* kept, in
     // A threshold around one lane's cost, so that some lanes abandon and others do not.
     const auto one = mfm::detail::dtw_full(a[0].data(), static_cast<int>(a[0].size()), b[0].data(),
                                            static_cast<int>(b[0].size()), band[0], ws);
-    T thr = std::numeric_limits<T>::infinity();
-    const int k = pick(rng);
-    if (std::isfinite(one.cost) && k < 60) thr = T(frac(rng)) * one.cost;
-    else if (std::isfinite(one.cost) && k < 70) thr = one.cost;
-    else if (k < 75) thr = std::numeric_limits<T>::max();
-    else if (k < 80) thr = T(-1);
+    const T thr = pick_threshold(one.cost, pick(rng), frac, rng);
     std::array<mfm::DtwResult<T>, Lanes> got;
     unsigned mask = 0;
     if constexpr (Path == LanesPath::AsBuilt) mask = mfm::dtw_lanes(thr, *lanes, got.data());
