@@ -218,21 +218,56 @@ ErrorMat<Scalar> eskf_Phi(const ErrorMat<Scalar>& F, Scalar dt) {
   return ErrorMat<Scalar>::Identity() + F * dt;
 }
 
+namespace detail {
+/// eskf_Q with Phi and G as SparseRows.
+template <class Scalar>
+ErrorMat<Scalar> eskf_Q_sparse(const SparseRows<Scalar, eskf::kDim, eskf::kDim>& Phi,
+                               const SparseRows<Scalar, eskf::kDim, eskf::kNoiseDim>& G,
+                               const Eigen::Matrix<Scalar, eskf::kNoiseDim, 1>& qc_diagonal, Scalar dt) {
+  // G Qc, then (G Qc) G^T over G's places, term by term as mul(G Qc, G^T) sums it.
+  NoiseJacobian<Scalar> GQc = NoiseJacobian<Scalar>::Zero();
+  for (int i = 0; i < eskf::kDim; ++i)
+    for (int t = 0; t < G.count[i]; ++t) GQc(i, G.col[i][t]) = G.value[i][t] * qc_diagonal[G.col[i][t]];
+  const ErrorMat<Scalar> GQG = G.times_transpose_of(GQc);
+  ErrorMat<Scalar> Q = (Phi.times_transpose_of(Phi.times(GQG)) + GQG) * (dt * Scalar(0.5));
+  return ((Q + Q.transpose()) * Scalar(0.5)).eval();
+}
+
+/// Places that eskf_F's transition and eskf_G can fill (a superset of their nonzeros for any
+/// attitude, specific force and noise), found once from the functions themselves at values with
+/// no zeros.
+template <class Scalar>
+const SparseRows<Scalar, eskf::kDim, eskf::kDim>& eskf_Phi_pattern() {
+  static const SparseRows<Scalar, eskf::kDim, eskf::kDim> pattern = [] {
+    EskfNoise<Scalar> noise;
+    noise.gyro_bias_tau_s = noise.accel_bias_tau_s = Scalar(2);
+    const ErrorMat<Scalar> F = eskf_F(Mat3<Scalar>(Mat3<Scalar>::Constant(Scalar(1))), Vec3<Scalar>(Vec3<Scalar>::Constant(Scalar(1))), noise);
+    return SparseRows<Scalar, eskf::kDim, eskf::kDim>(eskf_Phi(F, Scalar(1)));
+  }();
+  return pattern;
+}
+template <class Scalar>
+const SparseRows<Scalar, eskf::kDim, eskf::kNoiseDim>& eskf_G_pattern() {
+  static const SparseRows<Scalar, eskf::kDim, eskf::kNoiseDim> pattern(eskf_G(Mat3<Scalar>(Mat3<Scalar>::Constant(Scalar(1)))));
+  return pattern;
+}
+}  // namespace detail
+
 /// Discrete process noise over dt by the trapezoidal rule:
-/// Q = (Phi G Qc G^T Phi^T + G Qc G^T) dt / 2.
+/// Q = (Phi G Qc G^T Phi^T + G Qc G^T) dt / 2. Phi and G are mostly zeros: their products skip the
+/// zeros (SparseRows), the same bits as the dense products.
 template <class Scalar>
 ErrorMat<Scalar> eskf_Q(const ErrorMat<Scalar>& Phi, const NoiseJacobian<Scalar>& G,
                         const Eigen::Matrix<Scalar, eskf::kNoiseDim, 1>& qc_diagonal, Scalar dt) {
-  const NoiseJacobian<Scalar> GQc = G * qc_diagonal.asDiagonal();
-  const ErrorMat<Scalar> GQG = mul(GQc, G.transpose());
-  ErrorMat<Scalar> Q = (mul(mul(Phi, GQG), Phi.transpose()) + GQG) * (dt * Scalar(0.5));
-  return ((Q + Q.transpose()) * Scalar(0.5)).eval();
+  return detail::eskf_Q_sparse(SparseRows<Scalar, eskf::kDim, eskf::kDim>(Phi),
+                               SparseRows<Scalar, eskf::kDim, eskf::kNoiseDim>(G), qc_diagonal, dt);
 }
 
 /// Prediction over one IMU interval dt [s] (raw samples at both epochs, body frame): propagates the
 /// nominal state (eskf_nominal_step), dx <- Phi dx and P <- Phi P Phi^T + Q (symmetrised), with
 /// Phi and G taken at the attitude of the start of the interval and the mean specific force.
-/// If Phi_out is not null it receives Phi. Returns InvalidInput (nothing changed) for dt <= 0 or
+/// Products with Phi skip its zeros (the same bits as dense; about 46 of its 256 entries are
+/// nonzero). If Phi_out is not null it receives Phi. Returns InvalidInput (nothing changed) for dt <= 0 or
 /// non-finite samples.
 template <class Scalar>
 EskfStatus eskf_predict(Eskf<Scalar>& f, const Vec3<Scalar>& w0_meas, const Vec3<Scalar>& f0_meas,
@@ -246,9 +281,11 @@ EskfStatus eskf_predict(Eskf<Scalar>& f, const Vec3<Scalar>& w0_meas, const Vec3
   Vec3<Scalar> f_n;
   eskf_nominal_step(f.nominal, w0_meas, f0_meas, w1_meas, f1_meas, dt, noise, &f_n);
   const ErrorMat<Scalar> Phi = eskf_Phi(eskf_F(C0, f_n, noise), dt);
-  const ErrorMat<Scalar> Q = eskf_Q(Phi, eskf_G(C0), eskf_Qc_diagonal(noise), dt);
-  f.dx = mul(Phi, f.dx);
-  const ErrorMat<Scalar> P = mul(mul(Phi, f.P), Phi.transpose()) + Q;
+  const SparseRows<Scalar, eskf::kDim, eskf::kDim> Phi_s(detail::eskf_Phi_pattern<Scalar>(), Phi);
+  const SparseRows<Scalar, eskf::kDim, eskf::kNoiseDim> G_s(detail::eskf_G_pattern<Scalar>(), eskf_G(C0));
+  const ErrorMat<Scalar> Q = detail::eskf_Q_sparse(Phi_s, G_s, eskf_Qc_diagonal(noise), dt);
+  f.dx = Phi_s.times(f.dx);
+  const ErrorMat<Scalar> P = Phi_s.times_transpose_of(Phi_s.times(f.P)) + Q;
   f.P = (P + P.transpose()) * Scalar(0.5);
   if (Phi_out != nullptr) *Phi_out = Phi;
   return EskfStatus::Ok;

@@ -30,6 +30,96 @@ Eigen::Matrix<typename A::Scalar, A::RowsAtCompileTime, B::ColsAtCompileTime> mu
   return a.lazyProduct(b);
 }
 
+/// A matrix that is mostly zeros (the filter's transition Phi = I + F dt and noise input G), kept as
+/// the nonzero entries of each row, found once at construction, to multiply with. Its products sum
+/// only those entries, in the order of mul (k ascending, the first term a product, then one add per
+/// term). Skipping a term 0 * b(k, j) leaves the sum's value unchanged, so for finite operands the
+/// products are mul's bit for bit (up to the sign of an exact zero), with the work proportional to
+/// the nonzeros instead of the size.
+template <class Scalar, int R, int K>
+struct SparseRows {
+  static_assert(R != Eigen::Dynamic && K != Eigen::Dynamic, "fixed sizes only");
+  int count[R];
+  int col[R][K];
+  Scalar value[R][K];
+
+  explicit SparseRows(const Eigen::Matrix<Scalar, R, K>& a) {
+    for (int i = 0; i < R; ++i) {  // without branches: every entry is written, zeros overwritten
+      int n = 0;
+      for (int k = 0; k < K; ++k) {
+        col[i][n] = k;
+        value[i][n] = a(i, k);
+        n += a(i, k) != Scalar(0);
+      }
+      count[i] = n;
+    }
+  }
+
+  /// Entries of a at the places of `pattern`, which must hold every nonzero of a (more is fine: a
+  /// zero term leaves the sums as they are). For matrices of a fixed structure, such as the
+  /// transition, the pattern is found once and each new matrix only gathers its values.
+  SparseRows(const SparseRows& pattern, const Eigen::Matrix<Scalar, R, K>& a) {
+    for (int i = 0; i < R; ++i) {
+      count[i] = pattern.count[i];
+      for (int t = 0; t < count[i]; ++t) {
+        col[i][t] = pattern.col[i][t];
+        value[i][t] = a(i, col[i][t]);
+      }
+    }
+  }
+
+  /// a b. Rows of b are read whole, from a row-major copy, so each row of the result is a few
+  /// vector multiply-adds.
+  template <class B>
+  Eigen::Matrix<Scalar, R, B::ColsAtCompileTime> times(const Eigen::MatrixBase<B>& b) const {
+    constexpr int C = B::ColsAtCompileTime;
+    static_assert(C != Eigen::Dynamic && int(B::RowsAtCompileTime) == K, "a b needs b with K fixed rows");
+    constexpr int kRowMajor = C == 1 ? Eigen::ColMajor : Eigen::RowMajor;
+    const Eigen::Matrix<Scalar, K, C, kRowMajor> br = b;
+    Eigen::Matrix<Scalar, R, C, kRowMajor> res;
+    for (int i = 0; i < R; ++i) {
+      if (count[i] == 0) {
+        res.row(i).setZero();
+        continue;
+      }
+      res.row(i) = br.row(col[i][0]) * value[i][0];
+      for (int t = 1; t < count[i]; ++t) res.row(i) += br.row(col[i][t]) * value[i][t];
+    }
+    return res;
+  }
+
+  /// m a^T, one column of the result at a time over row j's nonzeros.
+  template <class M>
+  Eigen::Matrix<Scalar, M::RowsAtCompileTime, R> times_transpose_of(const Eigen::MatrixBase<M>& m) const {
+    static_assert(M::RowsAtCompileTime != Eigen::Dynamic && int(M::ColsAtCompileTime) == K,
+                  "m a^T needs m with K fixed columns");
+    Eigen::Matrix<Scalar, M::RowsAtCompileTime, R> res;
+    for (int j = 0; j < R; ++j) {
+      if (count[j] == 0) {
+        res.col(j).setZero();
+        continue;
+      }
+      res.col(j) = m.col(col[j][0]) * value[j][0];
+      for (int t = 1; t < count[j]; ++t) res.col(j) += m.col(col[j][t]) * value[j][t];
+    }
+    return res;
+  }
+};
+
+/// a b with a mostly zeros: mul(a, b) bit for bit (see SparseRows; build one to reuse a).
+template <class A, class B>
+auto mul_sparse_lhs(const Eigen::MatrixBase<A>& a, const Eigen::MatrixBase<B>& b) {
+  using Scalar = typename A::Scalar;
+  return SparseRows<Scalar, A::RowsAtCompileTime, A::ColsAtCompileTime>(a).times(b);
+}
+
+/// m a^T with a mostly zeros: mul(m, a.transpose()) bit for bit (see SparseRows).
+template <class M, class A>
+auto mul_sparse_rhs_transpose(const Eigen::MatrixBase<M>& m, const Eigen::MatrixBase<A>& a) {
+  using Scalar = typename A::Scalar;
+  return SparseRows<Scalar, A::RowsAtCompileTime, A::ColsAtCompileTime>(a).times_transpose_of(m);
+}
+
 /// Mathematical and physical constants, as templates so that float code stays float.
 template <class Scalar> inline constexpr Scalar kPi = Scalar(3.141592653589793238462643383279502884L);
 template <class Scalar> inline constexpr Scalar kDegToRad = kPi<Scalar> / Scalar(180);

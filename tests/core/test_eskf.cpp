@@ -181,6 +181,39 @@ TYPED_TEST(Eskf, ProcessNoiseIsSymmetricAndHasTheContinuousDensities) {
   EXPECT_EQ(Phi.row(ek::kScale), (Vec16<T>::Unit(ek::kScale).transpose()));
 }
 
+// The prediction sums only the transition's and noise input's possible nonzeros (SparseRows over
+// patterns found once): P and dx are those of the dense products, bit for bit, at a tilted attitude
+// with Gauss-Markov biases and at the level identity attitude (many exact zeros in C_b_n).
+TYPED_TEST(Eskf, PredictIsTheDenseProductBitForBit) {
+  using T = TypeParam;
+  for (const bool level : {false, true}) {
+    PhiCase<T> c(T(0.01));
+    if (level) {
+      c.x.ins.C_b_n.setIdentity();
+      c.noise = mfm::EskfNoise<T>();
+    }
+    c.noise.scale_rw_per_sqrts = T(1e-3);
+    mfm::Eskf<T> f;
+    f.nominal = c.x;
+    for (int i = 0; i < 16; ++i) {
+      f.dx[i] = T(1e-3 * std::sin(1.1 * i));
+      for (int j = 0; j <= i; ++j) f.P(i, j) = f.P(j, i) = T(i == j ? 1e-2 * (1 + i) : 1e-4 * std::cos(0.7 * i + j));
+    }
+    const mfm::Eskf<T> before = f;
+    Mat16<T> Phi;
+    ASSERT_EQ(mfm::eskf_predict(f, c.w0, c.f0, c.w1, c.f1, c.dt, c.noise, &Phi), EskfStatus::Ok);
+    const mfm::Mat3<T> C0 = before.nominal.ins.C_b_n;
+    const mfm::NoiseJacobian<T> GQc = mfm::eskf_G(C0) * mfm::eskf_Qc_diagonal(c.noise).asDiagonal();
+    const Mat16<T> GQG = mfm::mul(GQc, mfm::eskf_G(C0).transpose());
+    Mat16<T> Q = (mfm::mul(mfm::mul(Phi, GQG), Phi.transpose()) + GQG) * (c.dt * T(0.5));
+    Q = ((Q + Q.transpose()) * T(0.5)).eval();
+    const Mat16<T> P = mfm::mul(mfm::mul(Phi, before.P), Phi.transpose()) + Q;
+    EXPECT_EQ(f.P, ((P + P.transpose()) * T(0.5)).eval()) << "level " << level;
+    EXPECT_EQ(f.dx, mfm::mul(Phi, before.dx)) << "level " << level;
+    EXPECT_EQ(mfm::eskf_Q(Phi, mfm::eskf_G(C0), mfm::eskf_Qc_diagonal(c.noise), c.dt), Q);
+  }
+}
+
 TYPED_TEST(Eskf, PredictRejectsBadInputAndLeavesTheFilterUnchanged) {
   using T = TypeParam;
   mfm::Eskf<T> f;

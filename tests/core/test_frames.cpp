@@ -80,6 +80,36 @@ TYPED_TEST(Frames, MulIsTheMatrixProductAndSafeInPlace) {
   EXPECT_EQ(P, mfm::mul(B, A));
 }
 
+// mul_sparse_lhs and mul_sparse_rhs_transpose skip a's zeros: mul's bits exactly (the ESKF's
+// prediction relies on it to keep its results), for a with empty rows, one-entry rows and full rows.
+TYPED_TEST(Frames, SparseProductsAreMulBitForBit) {
+  using T = TypeParam;
+  using M16 = Eigen::Matrix<T, 16, 16>;
+  using M16x13 = Eigen::Matrix<T, 16, 13>;
+  M16 S, B;
+  M16x13 G, D;
+  for (int i = 0; i < 16; ++i) {
+    for (int j = 0; j < 16; ++j) {
+      const bool zero = (i == 4) || ((i * 7 + j * 3) % 5 != 0 && i != 9 && i != j);
+      S(i, j) = zero ? T(0) : T(std::sin(0.61 * i - 0.17 * j) * std::pow(10.0, (i + j) % 7 - 3));
+      B(i, j) = T(std::cos(0.91 * i - 0.23 * j) * std::pow(10.0, (3 * i + j) % 9 - 4));
+    }
+    for (int j = 0; j < 13; ++j) {
+      G(i, j) = (i == 2 || (i + j) % 4 != 0) ? T(0) : T(0.3 * (j - 6) + 0.01 * i);
+      D(i, j) = T(std::sin(1.7 * i + 0.29 * j));
+    }
+  }
+  EXPECT_EQ(mfm::mul_sparse_lhs(S, B), mfm::mul(S, B));
+  EXPECT_EQ(mfm::mul_sparse_rhs_transpose(B, S), mfm::mul(B, S.transpose()));
+  EXPECT_EQ(mfm::mul_sparse_rhs_transpose(mfm::mul_sparse_lhs(S, B), S), mfm::mul(mfm::mul(S, B), S.transpose()));
+  EXPECT_EQ(mfm::mul_sparse_rhs_transpose(D, G), mfm::mul(D, G.transpose()));
+  EXPECT_EQ(mfm::mul_sparse_lhs(G, D.transpose()), mfm::mul(G, D.transpose()));
+  const Eigen::Matrix<T, 16, 1> v = B.col(3);
+  EXPECT_EQ(mfm::mul_sparse_lhs(S, v), mfm::mul(S, v));
+  EXPECT_TRUE(mfm::mul_sparse_lhs(S, B).row(4).isZero(0));  // the empty row
+  EXPECT_NE(mfm::mul_sparse_lhs(S, B), mfm::mul(B, S));      // and it is a product, not a copy
+}
+
 TYPED_TEST(Frames, WrapPi) {
   using T = TypeParam;
   const T pi = mfm::kPi<T>;
