@@ -166,8 +166,9 @@ int main(int argc, char** argv) {
   cli.add_option("--heading-sigma", heading_sigma_deg, "Standard deviation of a heading given in --init [deg]")
       ->capture_default_str();
   cli.add_option("--heading-source", heading_source,
-                 "Without a heading in --init: auto (orientation stream, else magnetometer), orientation, magnetometer")
-      ->check(CLI::IsMember({"auto", "orientation", "magnetometer"}))
+                 "Without a heading in --init: auto (orientation stream, else magnetometer), orientation, magnetometer, "
+                 "none (unknown: for --hypotheses)")
+      ->check(CLI::IsMember({"auto", "orientation", "magnetometer", "none"}))
       ->capture_default_str();
   cli.add_option("--heading-prior-sigma", prior_sigma_deg, "Standard deviation of the phone's own heading [deg]")
       ->capture_default_str();
@@ -182,6 +183,23 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   cli.add_option("--step-model", step_model, "Step-length model L = A + B f: A,B [m, m/Hz] (default 0.20,0.25)");
+  cli.add_option("--hypotheses", mo.bank.hypotheses,
+                 "Start headings tried at once (a bank of hypotheses weighted by the field, docs/matching.md); "
+                 "1: the single hypothesis of the paper")
+      ->check(CLI::Range(1, mfm::match::RunBank::kMaxHypotheses))
+      ->capture_default_str();
+  cli.add_option("--evidence-dof", mo.bank.evidence_dof_per_m,
+                 "Hypotheses: independent profile samples per metre of walking in their weights (docs/matching.md)")
+      ->check(CLI::Range(1e-3, 100.0))
+      ->capture_default_str();
+  cli.add_option("--miss-ratio", mo.bank.miss_cost_ratio,
+                 "Hypotheses: a match off the map counts as this times the round's best cost")
+      ->check(CLI::Range(1.0, 1e6))
+      ->capture_default_str();
+  cli.add_option("--prune", mo.bank.prune_log_weight,
+                 "Hypotheses: drop those this far below the best in log weight")
+      ->check(CLI::Range(1e-3, 1e3))
+      ->capture_default_str();
   cli.add_option("--rate", rate_hz, "Output rate [Hz]")->check(CLI::PositiveNumber)->capture_default_str();
   cli.add_flag("--force", force, "Replace the output file if it exists");
 
@@ -219,6 +237,7 @@ int main(int argc, char** argv) {
     o.declination_rad = declination_deg * mfm::kDegToRad<double>;
     o.heading_source = heading_source == "orientation"    ? mfm::pdr::HeadingSource::Orientation
                        : heading_source == "magnetometer" ? mfm::pdr::HeadingSource::Magnetometer
+                       : heading_source == "none"         ? mfm::pdr::HeadingSource::None
                                                           : mfm::pdr::HeadingSource::Auto;
     mo.locator.output_rate_hz = rate_hz;
     mfm::io::check_can_write(out, force);
@@ -273,6 +292,20 @@ int main(int argc, char** argv) {
                    mode.c_str(), m.attempts, m.fixes, m.reseats, m.pending, m.rejected_gate, m.rejected_edge,
                    m.no_valid_candidate, m.widened, m.not_observable, m.profile_too_short, m.other_failures,
                    m.candidates, m.search_s, run_s, span, run_s > 0 ? span / run_s : 0.0);
+    }
+    if (res.hypotheses > 1) {
+      // Where the bank converged: time and walking since the start.
+      double walked = 0;
+      const double tc = res.converged_at_s;
+      for (std::size_t i = 1; i < track.epochs.size() && track.epochs[i].t_s <= tc; ++i)
+        walked += (track.epochs[i].p_n_m - track.epochs[i - 1].p_n_m).head<2>().norm();
+      const auto& last = track.epochs.back();
+      if (std::isfinite(tc))
+        std::fprintf(stderr, "mfm_locate: %d hypotheses: converged at %.2f s after %.1f m; at the end %d live, %d clusters\n",
+                     res.hypotheses, tc, walked, last.hypotheses, last.clusters);
+      else
+        std::fprintf(stderr, "mfm_locate: %d hypotheses: not converged; at the end %d live, %d clusters\n", res.hypotheses,
+                     last.hypotheses, last.clusters);
     }
   });
 }

@@ -205,6 +205,13 @@ struct LocatorEpoch {
   MatchState match = MatchState::None;
   Scalar match_score = std::numeric_limits<Scalar>::quiet_NaN();  ///< of the latest match (DTW cost) [uT^2]
   Vec2<Scalar> offset_xy_m = Vec2<Scalar>::Zero();  ///< Mfm: the match offset added to the PDR's position
+  // A HypothesisBank's (hypothesis_bank.hpp) state; a single Locator leaves them as they are.
+  int hypotheses = 0;              ///< live hypotheses (0: a single Locator)
+  int clusters = 0;                ///< groups of them within the bank's cluster radius
+  int hypothesis = -1;             ///< the index of the best, whose pose this is
+  Scalar best_weight = Scalar(1);  ///< its share of the weight
+  Scalar ess = Scalar(1);          ///< effective number of hypotheses, 1 / sum of squared weights
+  bool converged = false;          ///< the best holds the bank's share and the rest lie near it
 };
 
 /// Counts of what the matching did.

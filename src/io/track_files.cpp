@@ -85,7 +85,11 @@ void write_track_csv(const std::vector<LocatorEpoch<double>>& epochs, const std:
   out << std::setprecision(10);
   out << "t_s,x_m,y_m,";
   if (origin) out << "lat_deg,lon_deg,";
-  out << "heading_deg,heading_sigma_deg,sigma_m,step_scale,mode,motion,match,match_score\n";
+  out << "heading_deg,heading_sigma_deg,sigma_m,step_scale,mode,motion,match,match_score";
+  // A bank of hypotheses adds its state (a single Locator's files keep their columns).
+  const bool bank = std::any_of(epochs.begin(), epochs.end(), [](const auto& e) { return e.hypotheses > 0; });
+  if (bank) out << ",hypotheses,clusters,converged";
+  out << '\n';
   std::optional<GeographicLib::LocalCartesian> enu;
   if (origin) enu.emplace(origin->lat_deg, origin->lon_deg, origin->height_m);
   for (const auto& e : epochs) {
@@ -99,6 +103,7 @@ void write_track_csv(const std::vector<LocatorEpoch<double>>& epochs, const std:
         << ',' << e.sigma_m << ',' << e.step_scale << ',' << mode_name << ',' << motion_name(e.motion) << ','
         << match_state_name(e.match) << ',';
     if (std::isfinite(e.match_score)) out << e.match_score;
+    if (bank) out << ',' << e.hypotheses << ',' << e.clusters << ',' << (e.converged ? 1 : 0);
     out << '\n';
   }
   write_file_atomic(path, out.str());

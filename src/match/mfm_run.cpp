@@ -41,6 +41,56 @@ LocateMode parse_locate_mode(const std::string& name) {
   throw std::invalid_argument("unknown mode '" + name + "' (known: " + known + ")");
 }
 
+namespace {
+
+/// The recording's streams merged in time order into `loc` (a RunLocator or a RunBank), as a phone
+/// delivers them (at equal times: magnetometer, accelerometer, gyroscope, so that an epoch finds
+/// the magnetometer samples up to its time); epochs and events collected.
+template <class Loc, class Event>
+void push_recording(const io::Recording& rec, Loc& loc, std::vector<LocatorEpoch<double>>* epochs,
+                    std::vector<Event>* events) {
+  const auto& acc = rec.acc_mps2;
+  const auto& gyro = rec.gyro_radps;
+  const auto& mag = rec.mag_uT;
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  std::size_t ia = 0, ig = 0, im = 0;
+  LocatorEpoch<double> epoch;
+  Event event;
+  while (ia < acc.size() || ig < gyro.size()) {
+    const double ta = ia < acc.size() ? acc[ia].t_s : kInf;
+    const double tg = ig < gyro.size() ? gyro[ig].t_s : kInf;
+    const double tm = im < mag.size() ? mag[im].t_s : kInf;
+    if (tm <= ta && tm <= tg) {
+      loc.push_mag(tm, mag[im].v);
+      ++im;
+      continue;
+    }
+    if (ta <= tg) {
+      loc.push_acc(ta, acc[ia].v);
+      ++ia;
+    } else {
+      loc.push_gyro(tg, gyro[ig].v);
+      ++ig;
+    }
+    while (loc.pop_epoch(&epoch)) epochs->push_back(epoch);
+    while (loc.pop_event(&event)) events->push_back(event);
+  }
+}
+
+void finish_run(const RunLocator& locator, const LocatorStart<double>& start, MfmRunResult* res) {
+  if (!locator.aligned()) throw std::invalid_argument("the phone never aligned (no near-still period and too little data)");
+  if (!locator.started()) throw std::invalid_argument("no IMU epoch at or after the start time");
+  pdr::PdrTrack& track = res->track;
+  track.counters = locator.pdr().counters();
+  track.sync = locator.sync_counters();
+  track.aligned_at_s = locator.aligned_at_s();
+  track.start_time_s = locator.start_time_s();
+  track.start_heading_rad = start.heading_rad;
+  res->counters = locator.counters();
+}
+
+}  // namespace
+
 MfmRunResult run_mfm(const io::Recording& rec, const map::MagneticMap* map, const MfmRunOptions& o) {
   const LocatorParams<double>& p = o.locator;
   if (const char* why = p.invalid_reason()) throw std::invalid_argument(std::string("matching: ") + why);
@@ -58,6 +108,24 @@ MfmRunResult run_mfm(const io::Recording& rec, const map::MagneticMap* map, cons
   std::unique_ptr<ThreadPool> pool;
   if (matching && o.threads != 1) pool = std::make_unique<ThreadPool>(o.threads);
   const GridMapView<double> view = matching ? map->view() : GridMapView<double>();
+
+  if (o.bank.hypotheses > 1) {
+    if (!matching) throw std::invalid_argument("hypotheses: several need a matching mode");
+    if (o.record_searches) throw std::invalid_argument("hypotheses: searches are recorded with one hypothesis only");
+    auto bank = std::make_unique<RunBank>(p, o.bank, view, start, pool.get());
+    if (!bank->is_valid()) throw std::invalid_argument(std::string("hypotheses: ") + bank->invalid_reason());
+    bank->set_clock(&steady_now_s);
+    std::vector<BankEvent<double>> events;
+    push_recording(rec, *bank, &track.epochs, &events);
+    res.hypotheses = o.bank.hypotheses;
+    res.converged_at_s = bank->converged_at_s();
+    const int best = bank->best_index();
+    for (const auto& e : events)
+      if (e.hypothesis == best) res.events.push_back(e.event);
+    finish_run(bank->best(), start, &res);
+    return res;
+  }
+
   auto locator = std::make_unique<RunLocator>(p, view, start, pool.get());
   if (!locator->is_valid()) throw std::invalid_argument(std::string("matching: ") + locator->invalid_reason());
   locator->set_clock(&steady_now_s);
@@ -73,43 +141,8 @@ MfmRunResult run_mfm(const io::Recording& rec, const map::MagneticMap* map, cons
           static_cast<std::vector<io::RecordedSearch>*>(context)->push_back(std::move(s));
         },
         &res.searches);
-
-  // The streams merged in time order, as a phone delivers them (at equal times: magnetometer,
-  // accelerometer, gyroscope, so that an epoch finds the magnetometer samples up to its time).
-  const auto& acc = rec.acc_mps2;
-  const auto& gyro = rec.gyro_radps;
-  const auto& mag = rec.mag_uT;
-  constexpr double kInf = std::numeric_limits<double>::infinity();
-  std::size_t ia = 0, ig = 0, im = 0;
-  LocatorEpoch<double> epoch;
-  MatchEvent event;
-  while (ia < acc.size() || ig < gyro.size()) {
-    const double ta = ia < acc.size() ? acc[ia].t_s : kInf;
-    const double tg = ig < gyro.size() ? gyro[ig].t_s : kInf;
-    const double tm = im < mag.size() ? mag[im].t_s : kInf;
-    if (tm <= ta && tm <= tg) {
-      locator->push_mag(tm, mag[im].v);
-      ++im;
-      continue;
-    }
-    if (ta <= tg) {
-      locator->push_acc(ta, acc[ia].v);
-      ++ia;
-    } else {
-      locator->push_gyro(tg, gyro[ig].v);
-      ++ig;
-    }
-    while (locator->pop_epoch(&epoch)) track.epochs.push_back(epoch);
-    while (locator->pop_event(&event)) res.events.push_back(event);
-  }
-  if (!locator->aligned()) throw std::invalid_argument("the phone never aligned (no near-still period and too little data)");
-  if (!locator->started()) throw std::invalid_argument("no IMU epoch at or after the start time");
-  track.counters = locator->pdr().counters();
-  track.sync = locator->sync_counters();
-  track.aligned_at_s = locator->aligned_at_s();
-  track.start_time_s = locator->start_time_s();
-  track.start_heading_rad = start.heading_rad;
-  res.counters = locator->counters();
+  push_recording(rec, *locator, &track.epochs, &res.events);
+  finish_run(*locator, start, &res);
   return res;
 }
 

@@ -91,6 +91,13 @@ LocatorStart<double> locator_start(const io::Recording& rec, const PdrParams<dou
     *source = "caller";
     return start;
   }
+  if (o.heading_source == HeadingSource::None) {
+    start.heading_rad = 0.0;
+    start.heading_sigma_rad = kPi<double>;
+    start.heading_at_alignment = false;
+    *source = "none";
+    return start;
+  }
   // The phone's own heading: the PDR up to the start, as the Locator runs it (the magnetometer
   // up to each epoch feeds the rest gyro bias before the epoch), with the heading history of the
   // last heading_prior_window_s.

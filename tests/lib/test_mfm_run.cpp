@@ -12,7 +12,10 @@
 #include <utility>
 #include <vector>
 
+#include "mfm/eval/trajectory_eval.hpp"
 #include "mfm/frames.hpp"
+#include "mfm/io/getsensordata.hpp"
+#include "mfm/map/build_map.hpp"
 #include "mfm/map/magnetic_map.hpp"
 #include "mfm/io/error.hpp"
 #include "mfm/io/search_dump.hpp"
@@ -392,6 +395,68 @@ TEST(MfmRun, BadInputIsRefused) {
   EXPECT_THROW(match::run_mfm(c.rec, map::MagneticMap(), o), std::invalid_argument);  // no cells
   c.rec.mag_uT.clear();
   EXPECT_THROW(match::run_mfm(c.rec, c.map, o), std::invalid_argument);
+}
+
+}  // namespace
+
+namespace {
+
+// Real data (floor 0, route 02): repetition 01 located from its first landmark's position with no
+// heading at all, on the map of repetitions 02-03 of the route. The single hypothesis cannot know
+// where the walk goes; the bank of twelve start headings (hypothesis_bank.hpp) converges and stays
+// within a few metres at the landmarks, far under the PDR's error with the phone's own heading.
+TEST(MfmRun, RealWalkWithoutAHeadingIsFoundByTheBank) {
+  MFM_REQUIRE_DATA(data, "ipin2023_track3/logs");
+  io::GetSensorDataOptions opt;
+  opt.origin = {49.46115181, 11.11114911, 0.0};
+  const auto log = [&](int rep) {
+    return io::import_getsensordata(data / ("IPIN2023_T3_TrainingTrial02_repetition0" + std::to_string(rep) + ".txt.gz"),
+                                    opt);
+  };
+  map::BuildMapOptions bo;
+  bo.poses.source = map::PoseSource::kLandmarks;
+  bo.bias = map::BiasMode::kZero;
+  const map::MagneticMap m = map::build_map({{"r02", log(2)}, {"r03", log(3)}}, bo);
+  const io::Recording rec = log(1);
+  ASSERT_GE(rec.landmarks.size(), 8u);
+
+  match::MfmRunOptions o;
+  o.threads = 1;
+  o.start.start_time_s = rec.landmarks.front().t_s;
+  o.start.start_xy_m = rec.landmarks.front().p_n_m;
+  o.start.start_sigma_m = 1.0;
+  o.locator.match.min_valid_fraction = 0.5;
+  const auto rms_at_landmarks = [&](const match::MfmRunResult& r) {
+    io::Trajectory traj;
+    for (const auto& e : r.track.epochs) {
+      traj.t_s.push_back(e.t_s);
+      traj.p_n_m.push_back(e.p_n_m.head<2>());
+    }
+    double s = 0;
+    int n = 0;
+    for (const auto& l : rec.landmarks) {
+      Eigen::Vector2d p;
+      if (!eval::position_at(traj, l.t_s, &p)) continue;
+      s += (p - l.p_n_m).squaredNorm();
+      ++n;
+    }
+    EXPECT_GE(n, 8);
+    return std::sqrt(s / n);
+  };
+  o.locator.mode = LocateMode::kPdr;
+  const double pdr = rms_at_landmarks(match::run_mfm(rec, m, o));  // the phone's heading, 20 deg prior
+
+  o.locator.mode = LocateMode::kAmfmPdr;
+  o.start.heading_source = pdr::HeadingSource::None;
+  o.bank.hypotheses = 12;
+  const match::MfmRunResult bank = match::run_mfm(rec, m, o);
+  EXPECT_EQ(bank.track.heading_source, "none");
+  EXPECT_EQ(bank.hypotheses, 12);
+  ASSERT_TRUE(std::isfinite(bank.converged_at_s));
+  EXPECT_TRUE(bank.track.epochs.back().converged);
+  const double found = rms_at_landmarks(bank);
+  EXPECT_LT(found, 3.0);  // 2.4 m
+  EXPECT_LT(found, 0.5 * pdr) << "PDR " << pdr;  // the PDR: 17.9 m
 }
 
 }  // namespace

@@ -13,11 +13,13 @@
 #include <Eigen/Core>
 #include <cstddef>
 #include <filesystem>
+#include <limits>
 #include <string>
 #include <vector>
 
 #include "mfm/io/recording.hpp"
 #include "mfm/io/search_dump.hpp"
+#include "mfm/hypothesis_bank.hpp"
 #include "mfm/locator.hpp"
 #include "mfm/map/magnetic_map.hpp"
 #include "mfm/pdr/pdr_run.hpp"
@@ -37,11 +39,22 @@ inline constexpr int kProfileCapacity = 64;
 /// The Locator the library runs (double, 64 profile points, up to 8 search workers).
 using RunLocator = Locator<double, kProfileCapacity, 8>;
 using MatchEvent = LocatorEvent<double>;
+/// The bank of hypotheses the library runs (RunLocator's hypotheses, up to 24).
+using RunBank = HypothesisBank<double, kProfileCapacity, 8, 24>;
 using MfmCounters = LocatorCounters;
+
+inline HypothesisBankParams<double> single_hypothesis() {
+  HypothesisBankParams<double> b;
+  b.hypotheses = 1;
+  return b;
+}
 
 struct MfmRunOptions {
   LocatorParams<double> locator;  ///< the PDR, the mode, the matching and its policy, the output rate
   pdr::StartOptions start;        ///< where, when and with which heading the walk starts
+  /// bank.hypotheses > 1: the walk runs through a HypothesisBank (several start headings, weighted
+  /// by the field); 1: one Locator, the paper's single hypothesis.
+  HypothesisBankParams<double> bank = single_hypothesis();
   int threads = 0;                ///< candidate-search threads; 0: the machine's
   bool record_searches = false;   ///< keep every search's input in MfmRunResult::searches
 };
@@ -49,7 +62,9 @@ struct MfmRunOptions {
 struct MfmRunResult {
   pdr::PdrTrack track;
   MfmCounters counters;
-  std::vector<MatchEvent> events;
+  std::vector<MatchEvent> events;  ///< with a bank: those of the hypothesis that is best at the end
+  int hypotheses = 1;               ///< hypotheses made at the start
+  double converged_at_s = std::numeric_limits<double>::quiet_NaN();  ///< bank: when it first converged
   std::vector<io::RecordedSearch> searches;  ///< with MfmRunOptions::record_searches
 };
 

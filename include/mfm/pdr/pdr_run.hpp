@@ -21,7 +21,8 @@ namespace mfm::pdr {
 enum class HeadingSource {
   Auto,          ///< the phone's orientation estimate if recorded, else its magnetometer
   Orientation,   ///< the phone's orientation estimate (Android rotation vector) at the start time
-  Magnetometer   ///< the magnetometer with the filter's tilt at the start time (bias as recorded)
+  Magnetometer,  ///< the magnetometer with the filter's tilt at the start time (bias as recorded)
+  None           ///< no heading: unknown (sigma pi), for a start that finds it (HypothesisBank)
 };
 
 /// Where, when and with which heading a walk starts (the library's side of LocatorStart: the
@@ -67,7 +68,7 @@ struct PdrTrack {
 /// The start of a Locator over `rec` from `options`: when no heading is given, the phone's own
 /// heading at the start time (its orientation estimate or magnetometer, averaged over
 /// heading_prior_window_s against the PDR's heading), found by running the PDR up to the start.
-/// Sets `source` ("caller", "orientation" or "magnetometer"). Throws std::invalid_argument as
+/// Sets `source` ("caller", "orientation", "magnetometer" or "none"). Throws std::invalid_argument as
 /// run_pdr().
 LocatorStart<double> locator_start(const io::Recording& rec, const PdrParams<double>& params, const StartOptions& options,
                                    std::string* source);

@@ -1,0 +1,176 @@
+// The bank of start hypotheses (hypothesis_bank.hpp) on the core Locator's simulated walk
+// (locator_test_walk.hpp: two laps of a circle on the synthetic field): from the right position
+// with no heading at all, and with a compass 40 deg off, it converges onto the truth and stays
+// there; its sigma covers the spread while it has not converged; bad parameters are refused.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <memory>
+#include <vector>
+
+#include "core/locator_test_walk.hpp"
+#include "core/scalars.hpp"
+#include "mfm/hypothesis_bank.hpp"
+
+namespace {
+
+using locator_test::Sample;
+using locator_test::SimWalk;
+
+template <class T>
+class HypothesisBank : public ::testing::Test {};
+using Scalars = mfm_test::Scalars;
+TYPED_TEST_SUITE(HypothesisBank, Scalars);
+
+template <class T>
+using Bank = mfm::HypothesisBank<T>;
+
+template <class T>
+mfm::LocatorParams<T> amfm_params() {
+  mfm::LocatorParams<T> p;
+  p.mode = mfm::LocateMode::kAmfmPdr;
+  return p;
+}
+
+/// The start: true position (1 m sigma) at 9 s, heading `heading_rad` with `sigma_rad`.
+template <class T>
+mfm::LocatorStart<T> start_at(const SimWalk& w, double heading_rad, double sigma_rad) {
+  mfm::LocatorStart<T> s;
+  s.t_s = 9.0;
+  s.p_xy_m = w.start_xy_m().cast<T>();
+  s.sigma_m = T(1);
+  s.heading_rad = T(heading_rad);
+  s.heading_sigma_rad = T(sigma_rad);
+  s.heading_at_alignment = false;
+  return s;
+}
+
+struct BankRun {
+  std::vector<double> t, err, sigma;
+  std::vector<int> hypotheses;
+  std::vector<bool> converged;
+  long events = 0;
+};
+
+template <class B>
+BankRun run(B& bank, const SimWalk& w, const std::vector<Sample>& samples) {
+  BankRun o;
+  typename B::Epoch e;
+  typename B::Event ev;
+  for (const Sample& s : samples) {
+    const mfm::Vec3<typename B::Scalar> v = s.v.cast<typename B::Scalar>();
+    switch (s.kind) {
+      case Sample::kAcc: bank.push_acc(s.t_s, v); break;
+      case Sample::kGyro: bank.push_gyro(s.t_s, v); break;
+      case Sample::kMag: bank.push_mag(s.t_s, v); break;
+    }
+    while (bank.pop_epoch(&e)) {
+      Eigen::Vector2d truth;
+      double yaw = 0;
+      w.truth(e.t_s, &truth, &yaw);
+      o.t.push_back(e.t_s);
+      o.err.push_back((e.p_n_m.template head<2>().template cast<double>() - truth).norm());
+      o.sigma.push_back(double(e.sigma_m));
+      o.hypotheses.push_back(e.hypotheses);
+      o.converged.push_back(e.converged);
+    }
+    while (bank.pop_event(&ev)) {
+      EXPECT_GE(ev.hypothesis, 0);
+      ++o.events;
+    }
+  }
+  return o;
+}
+
+double rms_from(const BankRun& o, double t0) {
+  double s = 0;
+  int n = 0;
+  for (std::size_t i = 0; i < o.t.size(); ++i)
+    if (o.t[i] >= t0) {
+      s += o.err[i] * o.err[i];
+      ++n;
+    }
+  return n > 0 ? std::sqrt(s / n) : INFINITY;
+}
+
+void expect_converges_onto_the_truth(const BankRun& o, double converged_at_s, int made) {
+  ASSERT_GT(o.t.size(), 800u);
+  EXPECT_EQ(o.hypotheses.front(), made);  // every hypothesis is alive at the start
+  ASSERT_TRUE(std::isfinite(converged_at_s));
+  EXPECT_LT(converged_at_s, 60.0);  // within the first lap (43 s of walking)
+  // From convergence on it stays there: the second lap within the paper's metre.
+  EXPECT_LT(rms_from(o, 55.0), 1.0);
+  EXPECT_TRUE(o.converged.back());
+  EXPECT_LE(o.hypotheses.back(), 2);
+  // While the hypotheses disagree, sigma covers the error (the spread is in it).
+  for (std::size_t i = 0; i < o.t.size(); ++i)
+    if (o.t[i] < converged_at_s && o.t[i] > 10.0) {
+      EXPECT_LT(o.err[i], 3.0 * o.sigma[i] + 1.0) << o.t[i];
+    }
+}
+
+// Position known, heading not at all: twelve headings, the field picks the right one.
+TYPED_TEST(HypothesisBank, ConvergesFromAnUnknownHeading) {
+  using T = TypeParam;
+  const SimWalk w;
+  const TestMap<T> map;
+  mfm::HypothesisBankParams<T> bp;
+  bp.hypotheses = 12;
+  auto bank = std::make_unique<Bank<T>>(amfm_params<T>(), bp, map.view(),
+                                        start_at<T>(w, w.start_heading_rad() + 100 * kDeg, kPiD));
+  ASSERT_TRUE(bank->is_valid()) << bank->invalid_reason();
+  EXPECT_EQ(bank->live_count(), 12);
+  const BankRun o = run(*bank, w, w.samples());
+  EXPECT_GT(o.events, 12 * 5);
+  EXPECT_GT(bank->rounds(), 5);
+  expect_converges_onto_the_truth(o, bank->converged_at_s(), 12);
+  // The winner's heading is the walk's (the device's y axis along the walk: heading = yaw).
+  T psi = 0;
+  ASSERT_TRUE(bank->best().pdr().heading_rad(&psi));
+  Eigen::Vector2d p_end;
+  double yaw_end = 0;
+  w.truth(o.t.back(), &p_end, &yaw_end);
+  EXPECT_LT(std::abs(mfm::wrap_pi(double(psi) - yaw_end)), 10 * kDeg);
+}
+
+// A compass 40 deg off with a 20 deg sigma: the prior keeps the five headings within 60 deg of it
+// (those further are below the prune threshold), and the one 30 deg from it wins.
+TYPED_TEST(HypothesisBank, ConvergesFromACompassFortyDegreesOff) {
+  using T = TypeParam;
+  const SimWalk w;
+  const TestMap<T> map;
+  mfm::HypothesisBankParams<T> bp;
+  auto bank = std::make_unique<Bank<T>>(amfm_params<T>(), bp, map.view(),
+                                        start_at<T>(w, w.start_heading_rad() - 40 * kDeg, 20 * kDeg));
+  ASSERT_TRUE(bank->is_valid()) << bank->invalid_reason();
+  EXPECT_EQ(bank->live_count(), 5);
+  const BankRun o = run(*bank, w, w.samples());
+  expect_converges_onto_the_truth(o, bank->converged_at_s(), 5);
+}
+
+TYPED_TEST(HypothesisBank, RefusesBadParameters) {
+  using T = TypeParam;
+  const SimWalk w;
+  const TestMap<T> map;
+  const auto start = start_at<T>(w, 0.0, kPiD);
+  mfm::HypothesisBankParams<T> bp;
+  const auto valid = [&](const mfm::LocatorParams<T>& p, const mfm::HypothesisBankParams<T>& b) {
+    return std::make_unique<Bank<T>>(p, b, map.view(), start)->is_valid();  // large: on the heap
+  };
+  bp.hypotheses = Bank<T>::kMaxHypotheses + 1;
+  EXPECT_FALSE(valid(amfm_params<T>(), bp));
+  bp.hypotheses = 0;
+  EXPECT_FALSE(valid(amfm_params<T>(), bp));
+  bp = mfm::HypothesisBankParams<T>();
+  bp.evidence_dof_per_m = T(0);
+  EXPECT_FALSE(valid(amfm_params<T>(), bp));
+  EXPECT_TRUE(valid(amfm_params<T>(), mfm::HypothesisBankParams<T>()));
+  mfm::LocatorParams<T> pdr;
+  pdr.mode = mfm::LocateMode::kPdr;
+  const auto b = std::make_unique<Bank<T>>(pdr, mfm::HypothesisBankParams<T>(), map.view(), start);
+  ASSERT_FALSE(b->is_valid());
+  EXPECT_STREQ(b->invalid_reason(), "the bank needs a matching mode");
+}
+
+}  // namespace

@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# Locates the 36 IPIN walks as three folds (each repetition on the per-floor maps of the other two,
+# from its first landmark's position and time, --min-valid 0.5) with extra mfm_locate options, and
+# scores them at the landmarks: RMS per walk, per fold and pooled (mfm_eval traj). REG is an output
+# folder of tools/regress_trajectories.sh (its imported walks and maps are reused); runs go to
+# REG/folds/NAME/. Two walks run at a time, one search thread each.
+#
+#   tools/locate_folds.sh BIN_DIR REG NAME [MFM_LOCATE_OPTIONS...]
+#   e.g. tools/locate_folds.sh build/apps build/regress/x bank12 --hypotheses 12 --heading-source none
+set -euo pipefail
+BIN=$(cd "$1" && pwd); REG=$2; NAME=$3; shift 3
+OUT=$REG/folds/$NAME
+mkdir -p "$OUT"
+jobs=()
+for t in 01 02 03 04 05 21 22 23 24 25 26 27; do for loc in 01 02 03; do jobs+=("$t $loc"); done; done
+export BIN REG OUT EXTRA="$*"
+one() {  # route repetition
+  local t=$1 loc=$2 f=2 rec=$REG/ipin/T$1_r$2 t0 x y
+  [ "${t:0:1}" = 0 ] && f=0
+  read -r t0 x y < <(awk -F, 'NR==2{print $1, $2, $3}' "$rec/landmarks.csv")
+  # shellcheck disable=SC2086
+  "$BIN/mfm_locate" "$rec" --mode amfm-pdr --map "$REG/maps/f${f}_loc${loc}.json" --init "$x,$y" --init-time "$t0" \
+    --min-valid 0.5 --threads 1 --force --out "$OUT/T${t}_r${loc}.csv" $EXTRA 2> "$OUT/T${t}_r${loc}.log" >/dev/null
+}
+export -f one
+printf '%s\n' "${jobs[@]}" | xargs -P 2 -L 1 bash -c 'one "$@"' _
+for loc in 01 02 03; do
+  args=()
+  for t in 01 02 03 04 05 21 22 23 24 25 26 27; do args+=(--rec "$REG/ipin/T${t}_r${loc}" --traj "$OUT/T${t}_r${loc}.csv"); done
+  echo "== fold rep $loc"
+  "$BIN/mfm_eval" traj "${args[@]}" | tail -n +2
+done | tee "$OUT/score.txt"
+args=()
+for t in 01 02 03 04 05 21 22 23 24 25 26 27; do for loc in 01 02 03; do args+=(--rec "$REG/ipin/T${t}_r${loc}" --traj "$OUT/T${t}_r${loc}.csv"); done; done
+echo "== all 36" | tee -a "$OUT/score.txt"
+"$BIN/mfm_eval" traj "${args[@]}" | tail -2 | tee -a "$OUT/score.txt"
