@@ -196,6 +196,14 @@ int main(int argc, char** argv) {
                  "Hypotheses: a match off the map counts as this times the round's best cost")
       ->check(CLI::Range(1.0, 1e6))
       ->capture_default_str();
+  cli.add_option("--first-match", mo.bank.first_match_m,
+                 "Hypotheses: they match from this much profile on [m] (0: only the full 13 m)")
+      ->check(CLI::Range(0.0, 100.0))
+      ->capture_default_str();
+  cli.add_option("--lost-after", mo.bank.lost_after,
+                 "Hypotheses: unused matches in a row after which the converged walk is re-spread (0: never)")
+      ->check(CLI::Range(0, 1000))
+      ->capture_default_str();
   cli.add_option("--prune", mo.bank.prune_log_weight,
                  "Hypotheses: drop those this far below the best in log weight")
       ->check(CLI::Range(1e-3, 1e3))
@@ -301,8 +309,9 @@ int main(int argc, char** argv) {
         walked += (track.epochs[i].p_n_m - track.epochs[i - 1].p_n_m).head<2>().norm();
       const auto& last = track.epochs.back();
       if (std::isfinite(tc))
-        std::fprintf(stderr, "mfm_locate: %d hypotheses: converged at %.2f s after %.1f m; at the end %d live, %d clusters\n",
-                     res.hypotheses, tc, walked, last.hypotheses, last.clusters);
+        std::fprintf(stderr, "mfm_locate: %d hypotheses: converged at %.2f s after %.1f m; %d re-spreads; at the end %d live, "
+                     "%d clusters\n",
+                     res.hypotheses, tc, walked, res.respreads, last.hypotheses, last.clusters);
       else
         std::fprintf(stderr, "mfm_locate: %d hypotheses: not converged; at the end %d live, %d clusters\n", res.hypotheses,
                      last.hypotheses, last.clusters);

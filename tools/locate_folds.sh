@@ -3,7 +3,8 @@
 # from its first landmark's position and time, --min-valid 0.5) with extra mfm_locate options, and
 # scores them at the landmarks: RMS per walk, per fold and pooled (mfm_eval traj). REG is an output
 # folder of tools/regress_trajectories.sh (its imported walks and maps are reused); runs go to
-# REG/folds/NAME/. Two walks run at a time, one search thread each.
+# REG/folds/NAME/. Two walks run at a time, one search thread each. INIT_DX / INIT_DY (env, metres)
+# displace the start position given to mfm_locate from the landmark (the scoring is unchanged).
 #
 #   tools/locate_folds.sh BIN_DIR REG NAME [MFM_LOCATE_OPTIONS...]
 #   e.g. tools/locate_folds.sh build/apps build/regress/x bank12 --hypotheses 12 --heading-source none
@@ -13,11 +14,11 @@ OUT=$REG/folds/$NAME
 mkdir -p "$OUT"
 jobs=()
 for t in 01 02 03 04 05 21 22 23 24 25 26 27; do for loc in 01 02 03; do jobs+=("$t $loc"); done; done
-export BIN REG OUT EXTRA="$*"
+export BIN REG OUT EXTRA="$*" INIT_DX=${INIT_DX:-0} INIT_DY=${INIT_DY:-0}
 one() {  # route repetition
   local t=$1 loc=$2 f=2 rec=$REG/ipin/T$1_r$2 t0 x y
   [ "${t:0:1}" = 0 ] && f=0
-  read -r t0 x y < <(awk -F, 'NR==2{print $1, $2, $3}' "$rec/landmarks.csv")
+  read -r t0 x y < <(awk -F, -v dx="$INIT_DX" -v dy="$INIT_DY" 'NR==2{printf "%s %.3f %.3f\n", $1, $2 + dx, $3 + dy}' "$rec/landmarks.csv")
   # shellcheck disable=SC2086
   "$BIN/mfm_locate" "$rec" --mode amfm-pdr --map "$REG/maps/f${f}_loc${loc}.json" --init "$x,$y" --init-time "$t0" \
     --min-valid 0.5 --threads 1 --force --out "$OUT/T${t}_r${loc}.csv" $EXTRA 2> "$OUT/T${t}_r${loc}.log" >/dev/null

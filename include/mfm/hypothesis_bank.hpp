@@ -52,6 +52,14 @@ struct HypothesisBankParams {
   Scalar merge_heading_rad = Scalar(20) * kDegToRad<Scalar>;
   Scalar converged_weight = Scalar(0.9);      ///< the best's share of the weight to converge
   Scalar cluster_radius_m = Scalar(3);        ///< hypotheses within this of another form one cluster
+  /// With no compass (heading sigma >= pi), the hypotheses match from this much profile on
+  /// (LocatorParams::first_match_m) [m]; 0: only a full profile.
+  Scalar first_match_m = Scalar(6);
+  /// Lost: the converged best hypothesis has this many attempts in a row not used as fixes
+  /// (refused by the gate or at the window's edge, off the map); 0: never.
+  int lost_after = 4;
+  Scalar respread_radius_m = Scalar(4);      ///< first re-spread radius; it doubles while lost
+  Scalar max_respread_radius_m = Scalar(32);
 
   const char* invalid_reason() const {
     if (!(hypotheses >= 1)) return "hypotheses must be >= 1";
@@ -61,6 +69,10 @@ struct HypothesisBankParams {
     if (!(merge_distance_m >= Scalar(0)) || !(merge_heading_rad >= Scalar(0))) return "merge limits must be >= 0";
     if (!(converged_weight > Scalar(0) && converged_weight <= Scalar(1))) return "converged_weight must be in (0, 1]";
     if (!(cluster_radius_m > Scalar(0)) || !std::isfinite(cluster_radius_m)) return "cluster_radius_m must be > 0";
+    if (!(first_match_m >= Scalar(0)) || !std::isfinite(first_match_m)) return "first_match_m must be >= 0";
+    if (lost_after < 0 || !(respread_radius_m > Scalar(0)) || !(max_respread_radius_m >= respread_radius_m) ||
+        !std::isfinite(max_respread_radius_m))
+      return "lost_after must be >= 0, 0 < respread_radius_m <= max_respread_radius_m";
     return nullptr;
   }
 };
@@ -99,6 +111,9 @@ class HypothesisBank {
     if (!invalid_reason_ && params.mode == LocateMode::kPdr) invalid_reason_ = "the bank needs a matching mode";
     if (invalid_reason_) return;
     nu_ = bank.evidence_dof_per_m * params.match_interval_m;
+    respread_radius_ = bank.respread_radius_m;
+    LocatorParams<Scalar> hypothesis_params = params;
+    if (!(start.heading_sigma_rad < kPi<Scalar>)) hypothesis_params.first_match_m = bank.first_match_m;
     const int n = bank.hypotheses;
     const Scalar spacing = Scalar(2) * kPi<Scalar> / Scalar(n);
     const bool prior = start.heading_sigma_rad < kPi<Scalar>;
@@ -111,7 +126,7 @@ class HypothesisBank {
       s.heading_rad = wrap_pi(start.heading_rad + offset);
       s.heading_sigma_rad = std::min(Scalar(0.5) * spacing, start.heading_sigma_rad);
       s.heading_at_alignment = false;
-      slot_[static_cast<std::size_t>(k)].emplace(params, map, s, executor);
+      slot_[static_cast<std::size_t>(k)].emplace(hypothesis_params, map, s, executor);
       Slot& h = info_[static_cast<std::size_t>(k)];
       h.live = true;
       h.log_weight = lw;
@@ -166,6 +181,8 @@ class HypothesisBank {
     return n;
   }
   int rounds() const { return rounds_; }
+  /// Times the lost best was re-spread.
+  int respreads() const { return respreads_; }
   /// Time of the first epoch at which the bank had converged (NaN: not yet).
   double converged_at_s() const { return converged_at_s_; }
 
@@ -175,7 +192,46 @@ class HypothesisBank {
     Scalar log_weight = Scalar(0);
     int attempts = 0;                                   ///< in the current round
     Scalar cost = std::numeric_limits<Scalar>::quiet_NaN();  ///< latest Ok best cost in the round
+    int unused_run = 0;                                 ///< attempts in a row not used as fixes
   };
+
+  /// Lost and found: when the converged best has lost_after unused attempts in a row, copies of
+  /// it are spread around it (4 positions at the radius and its own, each at -30, 0, +30 deg),
+  /// all of its weight; the radius doubles at each re-spread until a round converges again.
+  void maybe_respread() {
+    if (bp_.lost_after <= 0 || !converged_) return;
+    const int b = best_index();
+    Slot& sb = info_[static_cast<std::size_t>(b)];
+    if (sb.unused_run < bp_.lost_after) return;
+    Hypothesis& best = *slot_[static_cast<std::size_t>(b)];
+    const LocatorEpoch<Scalar> pose = best.pose();
+    if (!std::isfinite(pose.heading_rad)) return;
+    const Scalar r = respread_radius_;
+    const Vec2 p0 = pose.p_n_m.template head<2>();
+    const Vec2 offsets[5] = {Vec2::Zero(), Vec2(r, 0), Vec2(-r, 0), Vec2(0, r), Vec2(0, -r)};
+    const Scalar turns[3] = {Scalar(0), Scalar(30) * kDegToRad<Scalar>, Scalar(-30) * kDegToRad<Scalar>};
+    for (const Vec2& d : offsets)
+      for (const Scalar dpsi : turns) {
+        if (d.isZero() && dpsi == Scalar(0)) continue;  // the best itself
+        int k = -1;
+        for (int i = 0; i < MaxHypotheses && k < 0; ++i)
+          if (!info_[static_cast<std::size_t>(i)].live) k = i;
+        if (k < 0) break;
+        slot_[static_cast<std::size_t>(k)].reset();
+        slot_[static_cast<std::size_t>(k)].emplace(best);
+        slot_[static_cast<std::size_t>(k)]->reseed(p0 + d, Scalar(0.5) * r, wrap_pi(pose.heading_rad + dpsi),
+                                                   Scalar(15) * kDegToRad<Scalar>);
+        Slot& s = info_[static_cast<std::size_t>(k)];
+        s = Slot();
+        s.live = true;
+        s.log_weight = sb.log_weight;
+        count_ = std::max(count_, k + 1);
+      }
+    sb.unused_run = 0;
+    converged_ = false;
+    ++respreads_;
+    respread_radius_ = std::min(Scalar(2) * respread_radius_, bp_.max_respread_radius_m);
+  }
 
   template <class F>
   void for_each_live(F&& f) {
@@ -209,11 +265,15 @@ class HypothesisBank {
         const bool ok = ev.match.status == MatchStatus::Ok && std::isfinite(ev.match.best_score) &&
                         ev.match.best_score > Scalar(0);
         s.cost = ok ? ev.match.best_score : std::numeric_limits<Scalar>::quiet_NaN();
+        s.unused_run = ev.accepted ? 0 : s.unused_run + 1;
         events_.push_back(Event{ev, k});
         attempted = true;
       }
     });
-    if (attempted) maybe_close_round();
+    if (attempted) {
+      maybe_close_round();
+      maybe_respread();
+    }
     // Epochs: one from each live hypothesis per output time.
     for (;;) {
       std::array<LocatorEpoch<Scalar>, MaxHypotheses> e;
@@ -356,6 +416,8 @@ class HypothesisBank {
     out.best_weight = w[static_cast<std::size_t>(b)];
     out.ess = Scalar(1) / sum_sq;
     out.converged = rounds_ > 0 && out.best_weight >= bp_.converged_weight && clustered;
+    if (out.converged && !converged_) respread_radius_ = out.hypotheses == 1 ? bp_.respread_radius_m : respread_radius_;
+    converged_ = out.converged;
     out.hypothesis = b;
     if (out.converged && !std::isfinite(converged_at_s_)) converged_at_s_ = out.t_s;
     return out;
@@ -367,6 +429,9 @@ class HypothesisBank {
   Scalar nu_ = Scalar(1);
   int count_ = 0;
   int rounds_ = 0;
+  int respreads_ = 0;
+  bool converged_ = false;
+  Scalar respread_radius_ = Scalar(1);
   double converged_at_s_ = std::numeric_limits<double>::quiet_NaN();
   std::array<std::optional<Hypothesis>, MaxHypotheses> slot_;
   std::array<Slot, MaxHypotheses> info_;

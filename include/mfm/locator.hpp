@@ -85,6 +85,10 @@ struct LocatorParams {
   MagProfileParams<Scalar> profile;  ///< length 13 m (the paper's), bins of 0.3 m
   MatchParams<Scalar> match;
   Scalar match_interval_m = Scalar(2);  ///< walking between matching attempts [m]
+  /// > 0: the first attempts come once the profile covers this much walking [m], before it is
+  /// full (a HypothesisBank's hypotheses, which weigh many short matches); 0: only a full profile
+  /// is matched (the paper's).
+  Scalar first_match_m = Scalar(0);
   Scalar fixed_sigma_m = Scalar(1);     ///< MfmPdr: the fixed MFM position noise [m]
   Scalar min_sigma_m = Scalar(0.1);     ///< AmfmPdr: floor of the adaptive noise per axis [m]
   /// AmfmPdr: factor on the Eqs. 23-26 sigma (Eq. 23 takes the profile's residuals as
@@ -119,6 +123,7 @@ struct LocatorParams {
       return "confirm_matches must be >= 1, reseat_after and widen_after >= 0, the chain tolerances > 0, "
              "widen_factor >= 1";
     if (!(output_rate_hz > 0) || !isfinite(output_rate_hz)) return "output rate must be positive";
+    if (!(first_match_m >= 0) || !isfinite(first_match_m)) return "first_match_m must be >= 0";
     return nullptr;
   }
   bool is_valid() const { return invalid_reason() == nullptr; }
@@ -334,6 +339,23 @@ class Locator {
   /// A sample with a non-finite time, or a time before the previous one, is refused
   /// (NotFinite / NotIncreasing); non-finite field values are refused by the profile (counted there).
   SamplePush push_mag(double t_s, const Vec3& m_b_uT);
+
+  /// Moves the walk onto another hypothesis of where it is: horizontal position p_xy [m] with
+  /// sigma_m, device heading [rad] with heading_sigma_rad, uncorrelated with the rest, and the
+  /// matching starts over as before its first fix (no chain, no misses); the profile, kept in the
+  /// PDR's odometry frame, stays. For a HypothesisBank's re-spread. False (nothing changed) before
+  /// the start or while the heading is undefined.
+  bool reseed(const Vec2& p_xy_m, Scalar sigma_m, Scalar heading_rad, Scalar heading_sigma_rad) {
+    Scalar psi = Scalar(0);
+    if (!started_ || !pdr_.heading_rad(&psi)) return false;
+    pdr_.set_position_xy(p_xy_m, sigma_m);
+    pdr_.set_heading(heading_rad, heading_sigma_rad);
+    have_fix_ = false;
+    misses_ = 0;
+    chain_length_ = 0;
+    offset_xy_m_ = Vec2::Zero();
+    return true;
+  }
 
   /// The latest epoch's pose (before the start: not meaningful; see started()).
   Epoch pose() const { return snapshot(last_t_s_, last_motion_, note_); }
@@ -594,7 +616,9 @@ void Locator<Scalar_, ProfileCapacity, MaxWorkers>::match_epoch(double t) {
     if (mag_rest_ > 0) --mag_rest_;
     if (m.t_s >= t - kMagPairing_s) (void)profile_.push(m.t_s, p_odo, C_b_odo, m.m_b_uT);  // refusals counted there
   }
-  if (profile_.full() && profile_.walked_length_m() - last_attempt_walked_m_ >= p_.match_interval_m) {
+  const bool long_enough =
+      profile_.full() || (p_.first_match_m > Scalar(0) && profile_.window_length_m() >= p_.first_match_m);
+  if (long_enough && profile_.walked_length_m() - last_attempt_walked_m_ >= p_.match_interval_m) {
     last_attempt_walked_m_ = profile_.walked_length_m();
     attempt(t, p_now, p_odo);
   } else {

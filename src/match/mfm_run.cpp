@@ -119,6 +119,7 @@ MfmRunResult run_mfm(const io::Recording& rec, const map::MagneticMap* map, cons
     push_recording(rec, *bank, &track.epochs, &events);
     res.hypotheses = o.bank.hypotheses;
     res.converged_at_s = bank->converged_at_s();
+    res.respreads = bank->respreads();
     const int best = bank->best_index();
     for (const auto& e : events)
       if (e.hypothesis == best) res.events.push_back(e.event);

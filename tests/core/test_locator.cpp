@@ -169,6 +169,54 @@ TYPED_TEST(Locator, RefusesBadParametersAndAnEmptyMap) {
   EXPECT_EQ(pdr_only->push_mag(1.0, mfm::Vec3<T>::Zero()), mfm::SamplePush::NotIncreasing);
 }
 
+// reseed() moves a started walk onto another pose (the HypothesisBank's re-spread): before the
+// start it refuses; after, the position and heading are the given ones with the given sigmas, and
+// the matching carries on from there (a walk reseeded 4 m and 30 deg off comes back onto the truth).
+TYPED_TEST(Locator, ReseedMovesTheWalkAndTheMatchingBringsItBack) {
+  using T = TypeParam;
+  const SimWalk w;
+  const auto samples = w.samples();
+  const TestMap<T> map;
+  auto loc = std::make_unique<Loc<T>>(params<T>(mfm::LocateMode::kAmfmPdr), map.view(), start_of<T>(w));
+  EXPECT_FALSE(loc->reseed(mfm::Vec2<T>::Zero(), T(1), T(0), T(0.1)));  // not started
+  RunOutput o;
+  std::size_t i = 0;
+  typename Loc<T>::Epoch e;
+  typename Loc<T>::Event ev;
+  for (; i < samples.size() && samples[i].t_s < 40.0; ++i) {
+    push(*loc, samples[i]);
+    while (loc->pop_epoch(&e)) {
+    }
+    while (loc->pop_event(&ev)) {
+    }
+  }
+  ASSERT_TRUE(loc->started());
+  const auto before = loc->pose();
+  const mfm::Vec2<T> moved = before.p_n_m.template head<2>() + mfm::Vec2<T>(T(4), T(0));
+  const T turned = mfm::wrap_pi(before.heading_rad + T(30 * kDeg));
+  ASSERT_TRUE(loc->reseed(moved, T(2), turned, T(15 * kDeg)));
+  const auto after = loc->pose();
+  EXPECT_NEAR((after.p_n_m.template head<2>() - moved).norm(), 0.0, 1e-4);
+  EXPECT_NEAR(double(mfm::wrap_pi(after.heading_rad - turned)), 0.0, 1e-4);
+  EXPECT_NEAR(double(after.sigma_m), 2.0, 0.05);
+  EXPECT_NEAR(double(after.heading_sigma_rad), 15 * kDeg, 0.5 * kDeg);
+  for (; i < samples.size(); ++i) {
+    push(*loc, samples[i]);
+    while (loc->pop_epoch(&e)) {
+      Eigen::Vector2d truth;
+      double yaw = 0;
+      w.truth(e.t_s, &truth, &yaw);
+      o.t.push_back(e.t_s);
+      o.err.push_back((e.p_n_m.template head<2>().template cast<double>() - truth).norm());
+    }
+    while (loc->pop_event(&ev)) {
+    }
+  }
+  ASSERT_GT(o.err.size(), 400u);
+  EXPECT_GT(o.err.front(), 3.0);                 // it was moved
+  EXPECT_LT(rms(o.err, o.err.size() / 2), 1.0);  // and found its way back
+}
+
 // After the warm-up (the first matching attempts), pushing samples, matching included, makes no
 // heap allocation at all (the process's operator new is counted).
 TYPED_TEST(Locator, PerSamplePathAllocatesNothing) {

@@ -64,6 +64,7 @@ struct MfmRunResult {
   MfmCounters counters;
   std::vector<MatchEvent> events;  ///< with a bank: those of the hypothesis that is best at the end
   int hypotheses = 1;               ///< hypotheses made at the start
+  int respreads = 0;                ///< bank: times the lost best was re-spread
   double converged_at_s = std::numeric_limits<double>::quiet_NaN();  ///< bank: when it first converged
   std::vector<io::RecordedSearch> searches;  ///< with MfmRunOptions::record_searches
 };
