@@ -23,6 +23,13 @@
 /// other). The bank has converged when the best holds `converged_weight` of the weight and every
 /// hypothesis of more than 1 % lies within `cluster_radius_m` of it.
 ///
+/// Lost and found: when the converged best has `lost_after` attempts in a row not used as fixes
+/// (refused by the gate or at the window's edge, off the map), copies of it are spread around it
+/// (Locator::reseed: four positions at the re-spread radius and its own, each at -30, 0, +30 deg)
+/// with its weight; the radius starts at `respread_radius_m` and doubles at each re-spread up to
+/// `max_respread_radius_m` until the bank has converged to one hypothesis again.
+/// With no compass the hypotheses match from `first_match_m` of profile on, before it is full.
+///
 /// Output: the best hypothesis's epoch (attitude, heading, scale, match state) at the weighted
 /// mean position of the hypotheses, its covariance widened by their weighted spread (so sigma
 /// covers them), the number of hypotheses and clusters, and whether it has converged. Events are those of every hypothesis, tagged with its index.
@@ -195,9 +202,7 @@ class HypothesisBank {
     int unused_run = 0;                                 ///< attempts in a row not used as fixes
   };
 
-  /// Lost and found: when the converged best has lost_after unused attempts in a row, copies of
-  /// it are spread around it (4 positions at the radius and its own, each at -30, 0, +30 deg),
-  /// all of its weight; the radius doubles at each re-spread until a round converges again.
+  /// Lost and found (see the file comment).
   void maybe_respread() {
     if (bp_.lost_after <= 0 || !converged_) return;
     const int b = best_index();

@@ -92,4 +92,15 @@ struct SimWalk {
   }
 };
 
+/// Pushes one sample into `loc` (a Locator or a HypothesisBank), as its stream's push.
+template <class L>
+void push(L& loc, const Sample& s) {
+  const mfm::Vec3<typename L::Scalar> v = s.v.cast<typename L::Scalar>();
+  switch (s.kind) {
+    case Sample::kAcc: loc.push_acc(s.t_s, v); break;
+    case Sample::kGyro: loc.push_gyro(s.t_s, v); break;
+    case Sample::kMag: loc.push_mag(s.t_s, v); break;
+  }
+}
+
 }  // namespace locator_test

@@ -59,12 +59,7 @@ BankRun run(B& bank, const SimWalk& w, const std::vector<Sample>& samples) {
   typename B::Epoch e;
   typename B::Event ev;
   for (const Sample& s : samples) {
-    const mfm::Vec3<typename B::Scalar> v = s.v.cast<typename B::Scalar>();
-    switch (s.kind) {
-      case Sample::kAcc: bank.push_acc(s.t_s, v); break;
-      case Sample::kGyro: bank.push_gyro(s.t_s, v); break;
-      case Sample::kMag: bank.push_mag(s.t_s, v); break;
-    }
+    locator_test::push(bank, s);
     while (bank.pop_epoch(&e)) {
       Eigen::Vector2d truth;
       double yaw = 0;
