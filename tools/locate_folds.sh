@@ -18,7 +18,7 @@ export BIN REG OUT EXTRA="$*" INIT_DX=${INIT_DX:-0} INIT_DY=${INIT_DY:-0}
 one() {  # route repetition
   local t=$1 loc=$2 f=2 rec=$REG/ipin/T$1_r$2 t0 x y
   [ "${t:0:1}" = 0 ] && f=0
-  read -r t0 x y < <(awk -F, -v dx="$INIT_DX" -v dy="$INIT_DY" 'NR==2{printf "%s %.3f %.3f\n", $1, $2 + dx, $3 + dy}' "$rec/landmarks.csv")
+  read -r t0 x y < <(awk -F, -v dx="$INIT_DX" -v dy="$INIT_DY" 'NR==2{printf "%s %.17g %.17g\n", $1, $2 + dx, $3 + dy}' "$rec/landmarks.csv")
   # shellcheck disable=SC2086
   "$BIN/mfm_locate" "$rec" --mode amfm-pdr --map "$REG/maps/f${f}_loc${loc}.json" --init "$x,$y" --init-time "$t0" \
     --min-valid 0.5 --threads 1 --force --out "$OUT/T${t}_r${loc}.csv" $EXTRA 2> "$OUT/T${t}_r${loc}.log" >/dev/null

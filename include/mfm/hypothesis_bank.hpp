@@ -281,16 +281,15 @@ class HypothesisBank {
     }
     // Epochs: one from each live hypothesis per output time.
     for (;;) {
-      std::array<LocatorEpoch<Scalar>, MaxHypotheses> e;
       bool any = false, all = true;
       for_each_live([&](Hypothesis& h, int k) {
-        if (h.pop_epoch(&e[static_cast<std::size_t>(k)]))
+        if (h.pop_epoch(&epoch_scratch_[static_cast<std::size_t>(k)]))
           any = true;
         else
           all = false;
       });
       if (!any) break;
-      if (all) epochs_.push_back(combine(e));
+      if (all) epochs_.push_back(combine(epoch_scratch_));
     }
   }
 
@@ -440,6 +439,7 @@ class HypothesisBank {
   double converged_at_s_ = std::numeric_limits<double>::quiet_NaN();
   std::array<std::optional<Hypothesis>, MaxHypotheses> slot_;
   std::array<Slot, MaxHypotheses> info_;
+  std::array<LocatorEpoch<Scalar>, MaxHypotheses> epoch_scratch_;  ///< one output time's epochs
   RingQueue<Event, kEventCapacity> events_;
   RingQueue<Epoch, kEpochCapacity> epochs_;
 };

@@ -106,20 +106,6 @@ struct SparseRows {
   }
 };
 
-/// a b with a mostly zeros: mul(a, b) bit for bit (see SparseRows; build one to reuse a).
-template <class A, class B>
-auto mul_sparse_lhs(const Eigen::MatrixBase<A>& a, const Eigen::MatrixBase<B>& b) {
-  using Scalar = typename A::Scalar;
-  return SparseRows<Scalar, A::RowsAtCompileTime, A::ColsAtCompileTime>(a).times(b);
-}
-
-/// m a^T with a mostly zeros: mul(m, a.transpose()) bit for bit (see SparseRows).
-template <class M, class A>
-auto mul_sparse_rhs_transpose(const Eigen::MatrixBase<M>& m, const Eigen::MatrixBase<A>& a) {
-  using Scalar = typename A::Scalar;
-  return SparseRows<Scalar, A::RowsAtCompileTime, A::ColsAtCompileTime>(a).times_transpose_of(m);
-}
-
 /// Mathematical and physical constants, as templates so that float code stays float.
 template <class Scalar> inline constexpr Scalar kPi = Scalar(3.141592653589793238462643383279502884L);
 template <class Scalar> inline constexpr Scalar kDegToRad = kPi<Scalar> / Scalar(180);

@@ -91,6 +91,22 @@ long long as_integer(const json& v, long long lo, long long hi, const std::strin
   return x;
 }
 
+// Element i of the array at `path`: the number (integer) checked as as_number (as_integer), its
+// field name spelled out only for an error (a map has 3 x 10^5 values or more).
+double number_at(const json& v, const std::string& path, std::size_t i, const std::string& file) {
+  if (v.is_number()) {
+    const double d = v.get<double>();
+    if (std::isfinite(d)) return d;
+  }
+  return as_number(v, at_index(path, i), file);
+}
+
+int count_at(const json& v, const std::string& path, std::size_t i, const std::string& file) {
+  if (v.is_number_unsigned() && v.get<std::uint64_t>() <= static_cast<std::uint64_t>(INT_MAX))
+    return static_cast<int>(v.get<std::uint64_t>());
+  return static_cast<int>(as_integer(v, 0, INT_MAX, at_index(path, i), file));
+}
+
 std::string string_member(const json& obj, const char* key, const std::string& path, const std::string& file) {
   const json& v = member(obj, key, path, file);
   if (!v.is_string()) fail(file, join(path, key), "expected a string");
@@ -410,14 +426,6 @@ MagneticMap parse_map(const std::string& text, const std::string& file) {
                                                     join("layers", kLayerField[kUp])};
   const std::string count_path = join("layers", kLayerCount), spread_path = join("layers", kLayerSpread);
 
-  // The fields' paths are spelled out only for an error: a map has 3 x 10^5 values or more.
-  const auto number_at = [&file](const json& v, const std::string& path, std::size_t i) {
-    if (v.is_number_float()) {
-      const double d = v.get<double>();
-      if (std::isfinite(d)) return d;
-    }
-    return as_number(v, at_index(path, i), file);
-  };
   for (std::size_t i = 0; i < cells; ++i) {
     // A cell is valid if its east component has a value; the other components must agree.
     const bool valid = !(*field[kEast])[i].is_null();
@@ -428,12 +436,9 @@ MagneticMap parse_map(const std::string& text, const std::string& file) {
         fail(file, at_index(field_path[k], i),
              valid ? "null in a valid cell (" + at_index(field_path[kEast], i) + " has a value)"
                    : "value in an invalid cell (" + at_index(field_path[kEast], i) + " is null)");
-      if (valid) B[k] = number_at(v, field_path[k], i);
+      if (valid) B[k] = number_at(v, field_path[k], i, file);
     }
-    const json& c = count[i];
-    const int n = c.is_number_unsigned() && c.get<std::uint64_t>() <= static_cast<std::uint64_t>(INT_MAX)
-                      ? static_cast<int>(c.get<std::uint64_t>())
-                      : static_cast<int>(as_integer(c, 0, INT_MAX, at_index(count_path, i), file));
+    const int n = count_at(count[i], count_path, i, file);
     if (!valid && n != 0) fail(file, at_index(count_path, i), "nonzero sample count in an invalid cell");
     const json& s = spread[i];
     double spread_uT = 0;
@@ -441,7 +446,7 @@ MagneticMap parse_map(const std::string& text, const std::string& file) {
       if (!s.is_null()) fail(file, at_index(spread_path, i), "expected null (the cell has no samples)");
     } else {
       if (s.is_null()) fail(file, at_index(spread_path, i), "missing (null) in a cell with samples");
-      spread_uT = number_at(s, spread_path, i);
+      spread_uT = number_at(s, spread_path, i, file);
       if (spread_uT < 0) fail(file, at_index(spread_path, i), "spread must be >= 0");
     }
     const int ix = static_cast<int>(i % static_cast<std::size_t>(g.nx));

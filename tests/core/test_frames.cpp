@@ -80,7 +80,7 @@ TYPED_TEST(Frames, MulIsTheMatrixProductAndSafeInPlace) {
   EXPECT_EQ(P, mfm::mul(B, A));
 }
 
-// mul_sparse_lhs and mul_sparse_rhs_transpose skip a's zeros: mul's bits exactly (the ESKF's
+// SparseRows' products skip a's zeros: mul's bits exactly (the ESKF's
 // prediction relies on it to keep its results), for a with empty rows, one-entry rows and full rows.
 TYPED_TEST(Frames, SparseProductsAreMulBitForBit) {
   using T = TypeParam;
@@ -99,15 +99,17 @@ TYPED_TEST(Frames, SparseProductsAreMulBitForBit) {
       D(i, j) = T(std::sin(1.7 * i + 0.29 * j));
     }
   }
-  EXPECT_EQ(mfm::mul_sparse_lhs(S, B), mfm::mul(S, B));
-  EXPECT_EQ(mfm::mul_sparse_rhs_transpose(B, S), mfm::mul(B, S.transpose()));
-  EXPECT_EQ(mfm::mul_sparse_rhs_transpose(mfm::mul_sparse_lhs(S, B), S), mfm::mul(mfm::mul(S, B), S.transpose()));
-  EXPECT_EQ(mfm::mul_sparse_rhs_transpose(D, G), mfm::mul(D, G.transpose()));
-  EXPECT_EQ(mfm::mul_sparse_lhs(G, D.transpose()), mfm::mul(G, D.transpose()));
+  const mfm::SparseRows<T, 16, 16> s(S);
+  const mfm::SparseRows<T, 16, 13> g(G);
+  EXPECT_EQ(s.times(B), mfm::mul(S, B));
+  EXPECT_EQ(s.times_transpose_of(B), mfm::mul(B, S.transpose()));
+  EXPECT_EQ(s.times_transpose_of(s.times(B)), mfm::mul(mfm::mul(S, B), S.transpose()));
+  EXPECT_EQ(g.times_transpose_of(D), mfm::mul(D, G.transpose()));
+  EXPECT_EQ(g.times(D.transpose()), mfm::mul(G, D.transpose()));
   const Eigen::Matrix<T, 16, 1> v = B.col(3);
-  EXPECT_EQ(mfm::mul_sparse_lhs(S, v), mfm::mul(S, v));
-  EXPECT_TRUE(mfm::mul_sparse_lhs(S, B).row(4).isZero(0));  // the empty row
-  EXPECT_NE(mfm::mul_sparse_lhs(S, B), mfm::mul(B, S));      // and it is a product, not a copy
+  EXPECT_EQ(s.times(v), mfm::mul(S, v));
+  EXPECT_TRUE(s.times(B).row(4).isZero(0));  // the empty row
+  EXPECT_NE(s.times(B), mfm::mul(B, S));      // and it is a product, not a copy
 }
 
 TYPED_TEST(Frames, WrapPi) {
