@@ -160,7 +160,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   cli.add_option("--init", init,
                  "Start X,Y[,HEADING]: position [m, x east, y north] and optionally the walking heading [deg, "
-                 "compass: clockwise from north]. Default 0,0 and the heading from the phone");
+                 "compass: clockwise from north]. Without it: the matching modes search the whole map (a bank of hypotheses "
+                 "seeded by the field, docs/matching.md), the pdr mode starts at 0,0; the heading from the phone");
   cli.add_option("--init-time", init_time, "Time [s] at which --init holds (default: as soon as the phone is aligned)");
   cli.add_option("--init-sigma", init_sigma, "Standard deviation of the start position [m]")->capture_default_str();
   cli.add_option("--heading-sigma", heading_sigma_deg, "Standard deviation of a heading given in --init [deg]")
@@ -196,6 +197,14 @@ int main(int argc, char** argv) {
                  "Hypotheses: a match off the map counts as this times the round's best cost")
       ->check(CLI::Range(1.0, 1e6))
       ->capture_default_str();
+  cli.add_option("--seed-profile", mo.bank.seed_profile_m,
+                 "Start sigma >= 2 m or no --init: the first profile searched over the start's area once it is this long "
+                 "[m] (0: the full 13 m)")
+      ->check(CLI::Range(0.0, 100.0))
+      ->capture_default_str();
+  cli.add_option("--seeds", mo.bank.seeds, "... and its best distinct places kept as hypotheses at most")
+      ->check(CLI::Range(1, mfm::match::RunBank::kMaxHypotheses))
+      ->capture_default_str();
   cli.add_option("--first-match", mo.bank.first_match_m,
                  "Hypotheses: they match from this much profile on [m] (0: only the full 13 m)")
       ->check(CLI::Range(0.0, 100.0))
@@ -229,6 +238,8 @@ int main(int argc, char** argv) {
       if (v.size() != 2 && v.size() != 3) throw std::runtime_error("--init: give X,Y or X,Y,HEADING");
       o.start_xy_m = Eigen::Vector2d(v[0], v[1]);
       if (v.size() == 3) o.start_heading_rad = mfm::compass_from_enu_yaw(v[2] * mfm::kDegToRad<double>);
+    } else if (mo.locator.mode != mfm::match::LocateMode::kPdr) {
+      o.position_known = false;
     }
     if (!step_model.empty()) {
       const auto v = parse_numbers(step_model, "--step-model");
@@ -301,12 +312,19 @@ int main(int argc, char** argv) {
                    m.no_valid_candidate, m.widened, m.not_observable, m.profile_too_short, m.other_failures,
                    m.candidates, m.search_s, run_s, span, run_s > 0 ? span / run_s : 0.0);
     }
-    if (res.hypotheses > 1) {
+    if (res.hypotheses > 1 || std::isfinite(res.seeded_at_s) || !o.position_known) {
       // Where the bank converged: time and walking since the start.
-      double walked = 0;
       const double tc = res.converged_at_s;
-      for (std::size_t i = 1; i < track.epochs.size() && track.epochs[i].t_s <= tc; ++i)
-        walked += (track.epochs[i].p_n_m - track.epochs[i - 1].p_n_m).head<2>().norm();
+      double walked = 0;
+      for (const auto& e : track.epochs)
+        if (e.t_s <= tc) walked = e.walked_m;
+      if (std::isfinite(res.seeded_at_s))
+        std::fprintf(stderr, "mfm_locate: seeded %d hypotheses at %.2f s from a search of %ld tiles (%ld candidates) "
+                     "within %.1f m of the start\n",
+                     res.seeds, res.seeded_at_s, res.seed_tiles, res.seed_candidates,
+                     mo.locator.match.k_sigma * res.start_sigma_m);
+      else if (res.start_sigma_m >= mo.bank.seed_above_sigma_m)
+        std::fprintf(stderr, "mfm_locate: not seeded: the walk never filled a profile with enough of it on the map\n");
       const auto& last = track.epochs.back();
       if (std::isfinite(tc))
         std::fprintf(stderr, "mfm_locate: %d hypotheses: converged at %.2f s after %.1f m; %d re-spreads; at the end %d live, "

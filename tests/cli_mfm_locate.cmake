@@ -101,3 +101,21 @@ run(2 ${LOCATE} ${rec} --out ${WORK}/x.csv --map ${WORK}/scen/truth_map.json --w
 if(EXISTS ${WORK}/x.csv)
   message(FATAL_ERROR "partial output after an error")
 endif()
+
+# No --init in a matching mode: anywhere on the map (a bank seeded by a search of the first
+# profile); without a heading either, the rows before the seeds have none (empty columns).
+run(0 ${LOCATE} ${rec} --out ${WORK}/anywhere.csv --map ${WORK}/scen/truth_map.json --init-time 4
+    --heading-source none --threads 2)
+if(NOT err MATCHES "seeded [0-9]+ hypotheses at [0-9.]+ s from a search of [0-9]+ tiles")
+  message(FATAL_ERROR "no seeding summary: ${err}")
+endif()
+file(STRINGS ${WORK}/anywhere.csv lines)
+list(GET lines 0 header)
+if(NOT header MATCHES ",match_score,hypotheses,clusters,converged$")
+  message(FATAL_ERROR "the bank's columns are missing: ${header}")
+endif()
+list(GET lines 1 first)
+if(NOT first MATCHES "^4[.0-9]*,[-0-9.e]+,[-0-9.e]+,([-0-9.e]+,[-0-9.e]+,)?,,[0-9.e]+,")
+  message(FATAL_ERROR "the first epoch (before the seeds) has a heading: ${first}")
+endif()
+run(0 ${EVAL} traj --rec ${rec} --traj ${WORK}/anywhere.csv)

@@ -4,7 +4,8 @@
 # scores them at the landmarks: RMS per walk, per fold and pooled (mfm_eval traj). REG is an output
 # folder of tools/regress_trajectories.sh (its imported walks and maps are reused); runs go to
 # REG/folds/NAME/. Two walks run at a time, one search thread each. INIT_DX / INIT_DY (env, metres)
-# displace the start position given to mfm_locate from the landmark (the scoring is unchanged).
+# displace the start position given to mfm_locate from the landmark (the scoring is unchanged);
+# NO_INIT=1 gives no position at all (only the first landmark's time: the whole-floor start).
 #
 #   tools/locate_folds.sh BIN_DIR REG NAME [MFM_LOCATE_OPTIONS...]
 #   e.g. tools/locate_folds.sh build/apps build/regress/x bank12 --hypotheses 12 --heading-source none
@@ -14,13 +15,15 @@ OUT=$REG/folds/$NAME
 mkdir -p "$OUT"
 jobs=()
 for t in 01 02 03 04 05 21 22 23 24 25 26 27; do for loc in 01 02 03; do jobs+=("$t $loc"); done; done
-export BIN REG OUT EXTRA="$*" INIT_DX=${INIT_DX:-0} INIT_DY=${INIT_DY:-0}
+export BIN REG OUT EXTRA="$*" INIT_DX=${INIT_DX:-0} INIT_DY=${INIT_DY:-0} NO_INIT=${NO_INIT:-0}
 one() {  # route repetition
   local t=$1 loc=$2 f=2 rec=$REG/ipin/T$1_r$2 t0 x y
   [ "${t:0:1}" = 0 ] && f=0
   read -r t0 x y < <(awk -F, -v dx="$INIT_DX" -v dy="$INIT_DY" 'NR==2{printf "%s %.17g %.17g\n", $1, $2 + dx, $3 + dy}' "$rec/landmarks.csv")
+  local init=(--init "$x,$y")
+  [ "$NO_INIT" = 1 ] && init=()
   # shellcheck disable=SC2086
-  "$BIN/mfm_locate" "$rec" --mode amfm-pdr --map "$REG/maps/f${f}_loc${loc}.json" --init "$x,$y" --init-time "$t0" \
+  "$BIN/mfm_locate" "$rec" --mode amfm-pdr --map "$REG/maps/f${f}_loc${loc}.json" "${init[@]}" --init-time "$t0" \
     --min-valid 0.5 --threads 1 --force --out "$OUT/T${t}_r${loc}.csv" $EXTRA 2> "$OUT/T${t}_r${loc}.log" >/dev/null
 }
 export -f one

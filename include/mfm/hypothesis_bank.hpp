@@ -30,6 +30,24 @@
 /// `max_respread_radius_m` until the bank has converged to one hypothesis again.
 /// With no compass the hypotheses match from `first_match_m` of profile on, before it is full.
 ///
+/// Position seeding (a start whose position sigma is at least `seed_above_sigma_m`: displaced,
+/// or anywhere on the map). A scout (one Locator that builds its profile and never matches; with
+/// no compass it walks on heading 0 with a compass's sigma, so its PDR runs as with a heading)
+/// walks until its profile covers `seed_profile_m`. That profile, which begins at the start, is
+/// then searched over the start's area: its first point within k_sigma of the start position,
+/// turned over k_sigma of the compass (or the whole circle without one), in tiles of
+/// +-kSeedTileHalfSteps translation steps and +-kSeedTileHalfRad, each a matcher window of its
+/// own (matcher.hpp: the same candidates, DTW and early abandon). A tile's best is a minimum of
+/// the cost unless it lies on the tile's border (then it is the slope of one in the next tile);
+/// the interior bests are weighted -(nu/2) log(cost) (nu for the profile's length) plus the
+/// start's and the compass's Gaussian priors, and kept distinct (two alike within seed_nms_m and
+/// seed_nms_rad are one, the heavier). The `seeds` heaviest, within prune_log_weight of the
+/// best, become the hypotheses: copies of the scout, Locator::reseed at the seed's current
+/// position and heading with seed_sigma_m and seed_heading_sigma_rad, weighted as found. From
+/// there the rounds, pruning, merging and lost-and-found above. Until the seeds exist the output
+/// is the scout's pose with a compass, else the start position with the walk's displacement in
+/// its sigma and no heading (the mean of the start carried along the walk in every heading).
+///
 /// Output: the best hypothesis's epoch (attitude, heading, scale, match state) at the weighted
 /// mean position of the hypotheses, its covariance widened by their weighted spread (so sigma
 /// covers them), the number of hypotheses and clusters, and whether it has converged. Events are those of every hypothesis, tagged with its index.
@@ -39,6 +57,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <limits>
@@ -67,6 +86,17 @@ struct HypothesisBankParams {
   int lost_after = 4;
   Scalar respread_radius_m = Scalar(4);      ///< first re-spread radius; it doubles while lost
   Scalar max_respread_radius_m = Scalar(32);
+  /// Position seeding (see the file comment): a start whose position sigma is at least this is
+  /// seeded by a search of the first full profile over the prior [m].
+  Scalar seed_above_sigma_m = Scalar(2);
+  int seeds = 24;                                        ///< seeds at most (and at most MaxHypotheses)
+  Scalar seed_nms_m = Scalar(3);                         ///< two seeds closer than this ...
+  Scalar seed_nms_rad = Scalar(25) * kDegToRad<Scalar>;  ///< ... and turned less than this are one
+  Scalar seed_sigma_m = Scalar(1);                       ///< a seed's position sigma [m]
+  Scalar seed_heading_sigma_rad = Scalar(5) * kDegToRad<Scalar>;  ///< and heading sigma
+  /// The scout's profile is searched once it covers this much walking [m] (0: a full profile);
+  /// the seeds then match from this much on (LocatorParams::first_match_m).
+  Scalar seed_profile_m = Scalar(8);
 
   const char* invalid_reason() const {
     if (!(hypotheses >= 1)) return "hypotheses must be >= 1";
@@ -80,6 +110,10 @@ struct HypothesisBankParams {
     if (lost_after < 0 || !(respread_radius_m > Scalar(0)) || !(max_respread_radius_m >= respread_radius_m) ||
         !std::isfinite(max_respread_radius_m))
       return "lost_after must be >= 0, 0 < respread_radius_m <= max_respread_radius_m";
+    if (!(seed_above_sigma_m > Scalar(0)) || seeds < 1 || !(seed_nms_m >= Scalar(0)) || !(seed_nms_rad >= Scalar(0)) ||
+        !(seed_sigma_m > Scalar(0)) || !(seed_heading_sigma_rad > Scalar(0)) || !std::isfinite(seed_sigma_m) ||
+        !std::isfinite(seed_heading_sigma_rad) || !(seed_profile_m >= Scalar(0)) || !std::isfinite(seed_profile_m))
+      return "seed_above_sigma_m, seeds, seed_sigma_m and seed_heading_sigma_rad must be > 0, the seed limits >= 0";
     return nullptr;
   }
 };
@@ -99,6 +133,7 @@ class HypothesisBank {
   using Vec2 = mfm::Vec2<Scalar>;
   using Vec3 = mfm::Vec3<Scalar>;
   using Mat2 = Eigen::Matrix<Scalar, 2, 2>;
+  using Mat3 = mfm::Mat3<Scalar>;
   using Epoch = LocatorEpoch<Scalar>;
   using Event = BankEvent<Scalar>;
   static constexpr int kMaxHypotheses = MaxHypotheses;
@@ -112,13 +147,35 @@ class HypothesisBank {
   /// prior's), applied at the start time; those the prior puts below prune_log_weight are not made.
   HypothesisBank(const LocatorParams<Scalar>& params, const HypothesisBankParams<Scalar>& bank,
                  const GridMapView<Scalar>& map, const LocatorStart<Scalar>& start, SearchExecutor* executor = nullptr)
-      : bp_(bank), map_(map) {
+      : bp_(bank), map_(map), start_(start), executor_(executor) {
     invalid_reason_ = bank.invalid_reason();
     if (!invalid_reason_ && bank.hypotheses > MaxHypotheses) invalid_reason_ = "more hypotheses than the bank holds";
     if (!invalid_reason_ && params.mode == LocateMode::kPdr) invalid_reason_ = "the bank needs a matching mode";
+    if (!invalid_reason_ && !std::isfinite(start.sigma_m)) invalid_reason_ = "the start's sigma must be finite";
     if (invalid_reason_) return;
     nu_ = bank.evidence_dof_per_m * params.match_interval_m;
     respread_radius_ = bank.respread_radius_m;
+    match_params_ = params.match;
+    if (start.sigma_m >= bank.seed_above_sigma_m) {
+      // A scout builds the first profile; its search over the prior seeds the bank.
+      seeding_ = scouting_ = true;
+      // Without a compass the scout walks on some heading of moderate sigma: the search turns its
+      // profile over the whole circle, and the PDR runs as it does with a heading (an unknown one
+      // of sigma pi linearises its updates about an arbitrary heading and bends the odometry).
+      LocatorStart<Scalar> scout_start = start;
+      if (!(start.heading_sigma_rad < kPi<Scalar>)) {
+        scout_start.heading_sigma_rad = kScoutHeadingSigmaRad;
+        scout_start.heading_at_alignment = false;
+      }
+      LocatorParams<Scalar> scout_params = params;
+      scout_params.first_match_m = bank.seed_profile_m;
+      slot_[0].emplace(scout_params, map, scout_start, executor);
+      slot_[0]->set_attempts(false);
+      info_[0].live = true;
+      count_ = 1;
+      if (!slot_[0]->is_valid()) invalid_reason_ = slot_[0]->invalid_reason();
+      return;
+    }
     LocatorParams<Scalar> hypothesis_params = params;
     if (!(start.heading_sigma_rad < kPi<Scalar>)) hypothesis_params.first_match_m = bank.first_match_m;
     const int n = bank.hypotheses;
@@ -192,6 +249,14 @@ class HypothesisBank {
   int respreads() const { return respreads_; }
   /// Time of the first epoch at which the bank had converged (NaN: not yet).
   double converged_at_s() const { return converged_at_s_; }
+  /// Position seeding: whether the scout still builds its profile, when the seeds were made
+  /// (NaN: not (yet)), how many, and the search's tiles and candidates.
+  bool seeding() const { return seeding_; }
+  bool scouting() const { return scouting_; }
+  double seeded_at_s() const { return seeded_at_s_; }
+  int seeds_made() const { return seeds_made_; }
+  long seed_tiles() const { return seed_tiles_; }
+  long seed_candidates() const { return seed_candidates_; }
 
  private:
   struct Slot {
@@ -201,6 +266,159 @@ class HypothesisBank {
     Scalar cost = std::numeric_limits<Scalar>::quiet_NaN();  ///< latest Ok best cost in the round
     int unused_run = 0;                                 ///< attempts in a row not used as fixes
   };
+
+  /// A tile's best candidate as a seed: its current position and heading, and its log weight
+  /// (evidence and prior, up to a constant).
+  struct SeedCandidate {
+    Vec2 p_xy_m = Vec2::Zero();
+    Scalar heading_rad = Scalar(0);
+    Scalar log_weight = Scalar(0);
+  };
+  static constexpr Scalar kScoutHeadingSigmaRad = Scalar(20) * kDegToRad<Scalar>;  ///< a compass's (20 deg)
+  static constexpr int kSeedKeep = 64;           ///< distinct candidates kept during the search
+  static constexpr int kSeedTileHalfSteps = 3;   ///< a tile's translation half-width in steps
+  static constexpr Scalar kSeedTileHalfRad = Scalar(5) * kDegToRad<Scalar>;  ///< and rotation half-width
+
+  /// Keeps `c` among the distinct candidates: dropped if a kept one alike (seed_nms_*) is heavier,
+  /// else it replaces the lighter alike ones; the lightest goes when the list is full.
+  void offer_seed(const SeedCandidate& c) {
+    int n = 0;
+    for (int i = 0; i < seed_count_; ++i) {
+      const SeedCandidate& k = seed_list_[static_cast<std::size_t>(i)];
+      const bool alike = (k.p_xy_m - c.p_xy_m).norm() <= bp_.seed_nms_m &&
+                         std::abs(wrap_pi(k.heading_rad - c.heading_rad)) <= bp_.seed_nms_rad;
+      if (alike && k.log_weight >= c.log_weight) return;
+      if (!alike) seed_list_[static_cast<std::size_t>(n++)] = k;
+    }
+    seed_count_ = n;
+    if (seed_count_ == kSeedKeep) {
+      int lightest = 0;
+      for (int i = 1; i < seed_count_; ++i)
+        if (seed_list_[static_cast<std::size_t>(i)].log_weight < seed_list_[static_cast<std::size_t>(lightest)].log_weight)
+          lightest = i;
+      if (seed_list_[static_cast<std::size_t>(lightest)].log_weight >= c.log_weight) return;
+      seed_list_[static_cast<std::size_t>(lightest)] = c;
+      return;
+    }
+    seed_list_[static_cast<std::size_t>(seed_count_++)] = c;
+  }
+
+  /// The scout's profile (it begins at the start) searched over the start's area in tiles (each
+  /// a matcher window of its own, so each yields its own best: the search's distinct minima)
+  /// into seed_list_, heaviest first; returns false if the scout has no heading or too short a
+  /// profile.
+  bool seed_search(const Hypothesis& source) {
+    Scalar psi = Scalar(0);
+    if (!source.pdr().heading_rad(&psi)) return false;
+    Vec2 p_anchor;
+    const int n = source.anchored_profile(seed_points_, &p_anchor);
+    if (n < match_params_.min_points) return false;
+    const Vec2 r0 = seed_points_[0].p_xy_m;
+    MatchParams<Scalar> mp = match_params_;
+    const Scalar half_t = Scalar(kSeedTileHalfSteps) * mp.translation_step_m;
+    const Scalar nr = std::floor(kSeedTileHalfRad / mp.rotation_step_rad + Scalar(1e-4));
+    const Scalar half_r = nr * mp.rotation_step_rad;
+    mp.min_halfwidth_m = mp.max_halfwidth_m = half_t;
+    mp.min_rotation_halfwidth_rad = mp.max_rotation_halfwidth_rad = half_r;
+    const Scalar pitch_t = Scalar(2 * kSeedTileHalfSteps + 1) * mp.translation_step_m;
+    const Scalar pitch_r = (Scalar(2) * nr + Scalar(1)) * mp.rotation_step_rad;
+    // Rotations: k_sigma of the compass, else the whole circle.
+    const Scalar sigma_h = start_.heading_sigma_rad;
+    const bool compass = sigma_h < kPi<Scalar>;
+    int sectors_lo = 0, sectors_hi = 0;
+    Scalar sector_step = pitch_r;
+    if (compass) {
+      sectors_hi = static_cast<int>(std::ceil(std::max(Scalar(0), mp.k_sigma * sigma_h - half_r) / pitch_r));
+      sectors_lo = -sectors_hi;
+    } else {
+      const int sectors = static_cast<int>(std::ceil(Scalar(2) * kPi<Scalar> / pitch_r));
+      sector_step = Scalar(2) * kPi<Scalar> / Scalar(sectors);
+      sectors_hi = sectors - 1;
+    }
+    // Translations: the first point (the walk's start) within k_sigma of the start, on the map.
+    const Scalar radius = mp.k_sigma * start_.sigma_m;
+    const int nt = static_cast<int>(std::ceil(radius / pitch_t));
+    const GridGeometry<Scalar>& g = map_.geometry();
+    const Scalar x_lo = g.x0_m - half_t, x_hi = g.x0_m + Scalar(g.nx - 1) * g.cell_m + half_t;
+    const Scalar y_lo = g.y0_m - half_t, y_hi = g.y0_m + Scalar(g.ny - 1) * g.cell_m + half_t;
+    const Scalar nu_seed = bp_.evidence_dof_per_m * source.profile().window_length_m();
+    seed_count_ = 0;
+    for (int s = sectors_lo; s <= sectors_hi; ++s) {
+      const Scalar theta = Scalar(s) * sector_step;
+      const Mat3 R3 = rotation_about_up<Scalar>(theta);
+      const Mat2 R2 = R3.template topLeftCorner<2, 2>();
+      for (int iy = -nt; iy <= nt; ++iy)
+        for (int ix = -nt; ix <= nt; ++ix) {
+          const Vec2 tile_first = start_.p_xy_m + Vec2(Scalar(ix), Scalar(iy)) * pitch_t;
+          if (tile_first.x() < x_lo || tile_first.x() > x_hi || tile_first.y() < y_lo || tile_first.y() > y_hi) continue;
+          if ((tile_first - start_.p_xy_m).norm() > radius + half_t * Scalar(1.4143)) continue;
+          for (int j = 0; j < n; ++j) {
+            MagProfilePoint<Scalar>& q = tile_points_[static_cast<std::size_t>(j)];
+            q = seed_points_[static_cast<std::size_t>(j)];
+            q.p_xy_m = R2 * (q.p_xy_m - r0) + tile_first;
+            q.C_b_n = R3 * q.C_b_n;
+          }
+          if (seed_matcher_.prepare(map_, tile_points_.data(), n, Mat2::Identity(), Scalar(0), mp) != MatchStatus::Ok)
+            continue;
+          ++seed_tiles_;
+          const MatchSearchResult<Scalar> r = search_candidates(seed_matcher_, executor_, seed_ws_);
+          seed_candidates_ += r.evaluated;
+          if (r.best_index < 0 || !std::isfinite(r.best_score) || !(r.best_score > Scalar(0))) continue;
+          // A best on the tile's border is a slope of a minimum in the next tile, not a minimum.
+          const auto xi = seed_matcher_.candidate_xi(r.best_index);
+          if (seed_matcher_.on_translation_edge(r.best_index) ||
+              std::abs(xi[match::kDtheta]) >= half_r - Scalar(0.5) * mp.rotation_step_rad)
+            continue;
+          SeedCandidate c;
+          c.p_xy_m = seed_matcher_.transformed_position_xy_m(xi, Vec2(R2 * (p_anchor - r0) + tile_first));
+          c.heading_rad = wrap_pi(psi + theta + xi[match::kDtheta]);
+          const Vec2 first_point = seed_matcher_.candidate_position_xy_m(xi, 0);
+          const Scalar dr = start_.sigma_m > Scalar(0) ? (first_point - start_.p_xy_m).norm() / start_.sigma_m : Scalar(0);
+          const Scalar dh = compass ? wrap_pi(theta + xi[match::kDtheta]) / sigma_h : Scalar(0);
+          c.log_weight = Scalar(-0.5) * nu_seed * std::log(r.best_score) - Scalar(0.5) * (dr * dr + dh * dh);
+          offer_seed(c);
+        }
+    }
+    std::sort(seed_list_.begin(), seed_list_.begin() + seed_count_,
+              [](const SeedCandidate& a, const SeedCandidate& b) { return a.log_weight > b.log_weight; });
+    return true;
+  }
+
+  /// The heaviest seeds (at most bp_.seeds, within prune_log_weight of the best) become the
+  /// bank: copies of the scout (slot 0) moved there, the scout itself last. Returns the seeds made.
+  int make_seeds() {
+    const int k_max = std::min({bp_.seeds, MaxHypotheses, seed_count_});
+    int made = 0;
+    for (int i = k_max - 1; i >= 0; --i) {
+      const SeedCandidate& c = seed_list_[static_cast<std::size_t>(i)];
+      const Scalar lw = c.log_weight - seed_list_[0].log_weight;
+      if (lw < -bp_.prune_log_weight) continue;
+      const int k = i == 0 ? 0 : MaxHypotheses - i;  // slot 0 (the scout) last
+      if (k != 0) {
+        slot_[static_cast<std::size_t>(k)].reset();
+        slot_[static_cast<std::size_t>(k)].emplace(*slot_[0]);
+      }
+      Hypothesis& h = *slot_[static_cast<std::size_t>(k)];
+      h.set_attempts(true);
+      h.reseed(c.p_xy_m, bp_.seed_sigma_m, c.heading_rad, bp_.seed_heading_sigma_rad);
+      Slot& sl = info_[static_cast<std::size_t>(k)];
+      sl = Slot();
+      sl.live = true;
+      sl.log_weight = lw;
+      count_ = std::max(count_, k + 1);
+      ++made;
+    }
+    return made;
+  }
+
+  /// The first seeding, from the scout (see the file comment).
+  void seed_from_scout(double t_s) {
+    if (!seed_search(*slot_[0])) return;
+    if (seed_count_ == 0) return;  // nothing on the map: the scout scouts on
+    scouting_ = false;
+    seeded_at_s_ = t_s;
+    seeds_made_ = make_seeds();
+  }
 
   /// Lost and found (see the file comment).
   void maybe_respread() {
@@ -261,6 +479,10 @@ class HypothesisBank {
   /// Events (attempts: the rounds' evidence) and epochs (in lockstep: every hypothesis has the
   /// same samples, so the same epochs).
   void collect() {
+    if (scouting_ && slot_[0]->started() &&
+        (slot_[0]->profile().full() ||
+         (bp_.seed_profile_m > Scalar(0) && slot_[0]->profile().window_length_m() >= bp_.seed_profile_m)))
+      seed_from_scout(slot_[0]->pose().t_s);
     bool attempted = false;
     for_each_live([&](Hypothesis& h, int k) {
       LocatorEvent<Scalar> ev;
@@ -360,6 +582,7 @@ class HypothesisBank {
   Epoch combine(const std::array<LocatorEpoch<Scalar>, MaxHypotheses>& e) {
     const int b = best_index();
     Epoch out = e[static_cast<std::size_t>(b)];
+    if (scouting_) return scout_epoch(out);
     const Scalar top = info_[static_cast<std::size_t>(b)].log_weight;
     std::array<Scalar, MaxHypotheses> w{};
     Scalar sum = Scalar(0);
@@ -427,8 +650,30 @@ class HypothesisBank {
     return out;
   }
 
+  /// While the scout builds its profile: with a compass its pose; without, the start position
+  /// (the mean of the start moved along the walk in every heading), its sigma widened by the
+  /// walk's displacement, and no heading.
+  Epoch scout_epoch(Epoch out) const {
+    out.hypotheses = 0;
+    out.clusters = 0;
+    out.hypothesis = -1;
+    out.converged = false;
+    if (start_.heading_sigma_rad < kPi<Scalar>) return out;
+    const Vec2 d = out.p_n_m.template head<2>() - start_.p_xy_m;  // the scout's walk so far
+    out.p_n_m.template head<2>() = start_.p_xy_m;
+    out.P_xy_m2 += Mat2::Identity() * d.squaredNorm();
+    const Eigen::SelfAdjointEigenSolver<Mat2> es(out.P_xy_m2, Eigen::EigenvaluesOnly);
+    out.sigma_m = std::sqrt(std::max(es.eigenvalues()[1], Scalar(0)));
+    out.heading_rad = std::numeric_limits<Scalar>::quiet_NaN();
+    out.heading_sigma_rad = std::numeric_limits<Scalar>::quiet_NaN();
+    return out;
+  }
+
   HypothesisBankParams<Scalar> bp_;
   GridMapView<Scalar> map_;
+  LocatorStart<Scalar> start_;
+  SearchExecutor* executor_ = nullptr;
+  MatchParams<Scalar> match_params_;
   const char* invalid_reason_ = nullptr;
   Scalar nu_ = Scalar(1);
   int count_ = 0;
@@ -442,6 +687,17 @@ class HypothesisBank {
   std::array<LocatorEpoch<Scalar>, MaxHypotheses> epoch_scratch_;  ///< one output time's epochs
   RingQueue<Event, kEventCapacity> events_;
   RingQueue<Epoch, kEpochCapacity> epochs_;
+  // Position seeding.
+  bool seeding_ = false;   ///< made in the seeding mode
+  bool scouting_ = false;  ///< the scout still builds its profile
+  double seeded_at_s_ = std::numeric_limits<double>::quiet_NaN();
+  int seeds_made_ = 0;
+  long seed_tiles_ = 0, seed_candidates_ = 0;
+  typename Hypothesis::Matcher seed_matcher_;
+  std::array<typename Hypothesis::Workspace, MaxWorkers> seed_ws_{};
+  std::array<MagProfilePoint<Scalar>, ProfileCapacity> seed_points_{}, tile_points_{};
+  std::array<SeedCandidate, kSeedKeep> seed_list_{};
+  int seed_count_ = 0;
 };
 
 }  // namespace mfm

@@ -210,6 +210,7 @@ struct LocatorEpoch {
   MatchState match = MatchState::None;
   Scalar match_score = std::numeric_limits<Scalar>::quiet_NaN();  ///< of the latest match (DTW cost) [uT^2]
   Vec2<Scalar> offset_xy_m = Vec2<Scalar>::Zero();  ///< Mfm: the match offset added to the PDR's position
+  Scalar walked_m = Scalar(0);  ///< matching modes: walking since the start (the profile's odometry) [m]
   // A HypothesisBank's (hypothesis_bank.hpp) state; a single Locator leaves them as they are.
   int hypotheses = 0;              ///< live hypotheses (0: a single Locator)
   int clusters = 0;                ///< groups of them within the bank's cluster radius
@@ -357,6 +358,31 @@ class Locator {
     return true;
   }
 
+  /// False: the profile is built but no matching attempt is made (a HypothesisBank's scout,
+  /// whose profile seeds the bank); true (the default): attempts as the parameters say.
+  void set_attempts(bool on) { attempts_on_ = on; }
+
+  /// The profile as the next attempt would match it: its newest ProfileCapacity points (oldest
+  /// first) into `out`, anchored at the current output position (`*p_anchor_xy_m`: the PDR's,
+  /// plus the Mfm offset) and turned by the heading the fixes turned so far (one rigid rotation:
+  /// the matcher's own model). Returns the number of points.
+  int anchored_profile(std::array<MagProfilePoint<Scalar>, ProfileCapacity>& out, Vec2* p_anchor_xy_m) const {
+    const Vec2 p_out = pdr_.position_n_m().template head<2>() +
+                       (p_.mode == LocateMode::kMfm ? offset_xy_m_ : Vec2(Vec2::Zero()));
+    const Vec2 p_odo = pdr_.odometry_xy_m();
+    const Mat3 R_redo = pdr_.odometry_rotation().transpose();
+    const int n = std::min(profile_.point_count(), ProfileCapacity);
+    const int first = profile_.point_count() - n;
+    for (int i = 0; i < n; ++i) {
+      MagProfilePoint<Scalar>& q = out[static_cast<std::size_t>(i)];
+      q = profile_.point(first + i);
+      q.p_xy_m = R_redo.template topLeftCorner<2, 2>() * (q.p_xy_m - p_odo) + p_out;
+      q.C_b_n = R_redo * q.C_b_n;
+    }
+    *p_anchor_xy_m = p_out;
+    return n;
+  }
+
   /// The latest epoch's pose (before the start: not meaningful; see started()).
   Epoch pose() const { return snapshot(last_t_s_, last_motion_, note_); }
   bool started() const { return started_; }
@@ -430,7 +456,7 @@ class Locator {
   Mat3 pose_covariance(const Eigen::Matrix<Scalar, match::kXiDim, match::kXiDim>& P_xi,
                        const Eigen::Matrix<Scalar, 2, match::kXiDim>& dr_dxi) const;
 
-  void attempt(double t, const Vec2& p_now, const Vec2& p_odo);
+  void attempt(double t, const Vec2& p_now);
 
   /// What becomes of the match in `ev` (its result, prior and window as attempt() filled them in):
   /// the gate, the chain, the window edge, the reseat, the fix.
@@ -484,6 +510,7 @@ class Locator {
   bool have_held_ = false;
 
   Scalar last_attempt_walked_m_ = -std::numeric_limits<Scalar>::max();
+  bool attempts_on_ = true;
   bool have_fix_ = false;
   int misses_ = 0;        ///< successive attempts whose window held no match
   int chain_length_ = 0;  ///< unused matches in a consistent chain
@@ -588,6 +615,7 @@ auto Locator<Scalar_, ProfileCapacity, MaxWorkers>::snapshot(
   e.p_n_m = pdr_.position_n_m();
   e.p_n_m.template head<2>() += note.offset_xy_m;
   e.offset_xy_m = note.offset_xy_m;
+  e.walked_m = profile_.walked_length_m();
   e.match = note.match;
   e.match_score = note.match_score;
   Scalar psi = std::numeric_limits<Scalar>::quiet_NaN(), sig = std::numeric_limits<Scalar>::quiet_NaN();
@@ -618,9 +646,9 @@ void Locator<Scalar_, ProfileCapacity, MaxWorkers>::match_epoch(double t) {
   }
   const bool long_enough =
       profile_.full() || (p_.first_match_m > Scalar(0) && profile_.window_length_m() >= p_.first_match_m);
-  if (long_enough && profile_.walked_length_m() - last_attempt_walked_m_ >= p_.match_interval_m) {
+  if (attempts_on_ && long_enough && profile_.walked_length_m() - last_attempt_walked_m_ >= p_.match_interval_m) {
     last_attempt_walked_m_ = profile_.walked_length_m();
-    attempt(t, p_now, p_odo);
+    attempt(t, p_now);
   } else {
     note_.match = have_fix_ ? MatchState::Coasting : MatchState::Waiting;
   }
@@ -643,24 +671,14 @@ auto Locator<Scalar_, ProfileCapacity, MaxWorkers>::pose_covariance(
 }
 
 template <class Scalar_, int ProfileCapacity, std::size_t MaxWorkers>
-void Locator<Scalar_, ProfileCapacity, MaxWorkers>::attempt(double t, const Vec2& p_now, const Vec2& p_odo) {
+void Locator<Scalar_, ProfileCapacity, MaxWorkers>::attempt(double t, const Vec2& p_now) {
   ++counters_.attempts;
   note_.event = true;
   Event ev;
   ev.t_s = t;
   const double t0 = clock_ ? clock_() : 0.0;
-  // The profile anchored at the current output position (the PDR's, plus the Mfm offset), turned
-  // by the heading the fixes turned so far (one rigid rotation: the matcher's own model).
-  const Vec2 p_out = p_now + (p_.mode == LocateMode::kMfm ? offset_xy_m_ : Vec2(Vec2::Zero()));
-  const Mat3 R_redo = pdr_.odometry_rotation().transpose();
-  const int n = std::min(profile_.point_count(), ProfileCapacity);
-  const int first = profile_.point_count() - n;
-  for (int i = 0; i < n; ++i) {
-    MagProfilePoint<Scalar>& q = points_[static_cast<std::size_t>(i)];
-    q = profile_.point(first + i);
-    q.p_xy_m = R_redo.template topLeftCorner<2, 2>() * (q.p_xy_m - p_odo) + p_out;
-    q.C_b_n = R_redo * q.C_b_n;
-  }
+  Vec2 p_out;
+  const int n = anchored_profile(points_, &p_out);
   Mat2 P_out = pdr_.position_covariance_xy_m2();
   if (p_.mode == LocateMode::kMfm && have_fix_) P_out = R_fix_ + (P_out - P_pdr_at_fix_);
   P_out = floor_covariance(P_out, Scalar(1e-6));

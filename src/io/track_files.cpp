@@ -99,8 +99,11 @@ void write_track_csv(const std::vector<LocatorEpoch<double>>& epochs, const std:
       enu->Reverse(e.p_n_m.x(), e.p_n_m.y(), 0.0, lat, lon, h);
       out << std::setprecision(12) << lat << ',' << lon << ',' << std::setprecision(10);
     }
-    out << compass_from_enu_yaw(e.heading_rad) * kRadToDeg<double> << ',' << e.heading_sigma_rad * kRadToDeg<double>
-        << ',' << e.sigma_m << ',' << e.step_scale << ',' << mode_name << ',' << motion_name(e.motion) << ','
+    if (std::isfinite(e.heading_rad) && std::isfinite(e.heading_sigma_rad))  // empty: no heading (a bank's scout)
+      out << compass_from_enu_yaw(e.heading_rad) * kRadToDeg<double> << ',' << e.heading_sigma_rad * kRadToDeg<double>;
+    else
+      out << ',';
+    out << ',' << e.sigma_m << ',' << e.step_scale << ',' << mode_name << ',' << motion_name(e.motion) << ','
         << match_state_name(e.match) << ',';
     if (std::isfinite(e.match_score)) out << e.match_score;
     if (bank) out << ',' << e.hypotheses << ',' << e.clusters << ',' << (e.converged ? 1 : 0);

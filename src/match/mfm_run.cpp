@@ -103,13 +103,23 @@ MfmRunResult run_mfm(const io::Recording& rec, const map::MagneticMap* map, cons
   }
   MfmRunResult res;
   pdr::PdrTrack& track = res.track;
-  const LocatorStart<double> start = pdr::locator_start(rec, p.pdr, o.start, &track.heading_source);
+  if (!o.start.position_known && !matching) throw std::invalid_argument("an unknown start position needs a matching mode");
+  LocatorStart<double> start = pdr::locator_start(rec, p.pdr, o.start, &track.heading_source);
+  if (!o.start.position_known) {
+    // Anywhere on the map: its centre, with the half-diagonal as sigma (the seeding searches
+    // k_sigma of it: every cell).
+    const GridGeometry<double>& g = map->geometry();
+    const Eigen::Vector2d lo(g.x0_m, g.y0_m), hi = lo + g.cell_m * Eigen::Vector2d(g.nx - 1, g.ny - 1);
+    start.p_xy_m = 0.5 * (lo + hi);
+    start.sigma_m = 0.5 * (hi - lo).norm();
+  }
+  res.start_sigma_m = start.sigma_m;
 
   std::unique_ptr<ThreadPool> pool;
   if (matching && o.threads != 1) pool = std::make_unique<ThreadPool>(o.threads);
   const GridMapView<double> view = matching ? map->view() : GridMapView<double>();
 
-  if (o.bank.hypotheses > 1) {
+  if (o.bank.hypotheses > 1 || start.sigma_m >= o.bank.seed_above_sigma_m) {
     if (!matching) throw std::invalid_argument("hypotheses: several need a matching mode");
     if (o.record_searches) throw std::invalid_argument("hypotheses: searches are recorded with one hypothesis only");
     auto bank = std::make_unique<RunBank>(p, o.bank, view, start, pool.get());
@@ -117,9 +127,13 @@ MfmRunResult run_mfm(const io::Recording& rec, const map::MagneticMap* map, cons
     bank->set_clock(&steady_now_s);
     std::vector<BankEvent<double>> events;
     push_recording(rec, *bank, &track.epochs, &events);
-    res.hypotheses = o.bank.hypotheses;
+    res.hypotheses = bank->seeding() ? bank->seeds_made() : o.bank.hypotheses;
     res.converged_at_s = bank->converged_at_s();
     res.respreads = bank->respreads();
+    res.seeded_at_s = bank->seeded_at_s();
+    res.seeds = bank->seeds_made();
+    res.seed_tiles = bank->seed_tiles();
+    res.seed_candidates = bank->seed_candidates();
     const int best = bank->best_index();
     for (const auto& e : events)
       if (e.hypothesis == best) res.events.push_back(e.event);

@@ -1,11 +1,13 @@
 // The bank of start hypotheses (hypothesis_bank.hpp) on the core Locator's simulated walk
 // (locator_test_walk.hpp: two laps of a circle on the synthetic field): from the right position
 // with no heading at all, and with a compass 40 deg off, it converges onto the truth and stays
-// there; its sigma covers the spread while it has not converged; bad parameters are refused.
+// there; its sigma covers the spread while it has not converged; from a displaced start and from
+// anywhere on the map (position seeding) likewise; bad parameters are refused.
 
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <vector>
 
@@ -47,7 +49,8 @@ mfm::LocatorStart<T> start_at(const SimWalk& w, double heading_rad, double sigma
 }
 
 struct BankRun {
-  std::vector<double> t, err, sigma;
+  std::vector<double> t, err, sigma, heading;
+  std::vector<Eigen::Vector2d> p;
   std::vector<int> hypotheses;
   std::vector<bool> converged;
   long events = 0;
@@ -67,6 +70,8 @@ BankRun run(B& bank, const SimWalk& w, const std::vector<Sample>& samples) {
       o.t.push_back(e.t_s);
       o.err.push_back((e.p_n_m.template head<2>().template cast<double>() - truth).norm());
       o.sigma.push_back(double(e.sigma_m));
+      o.heading.push_back(double(e.heading_rad));
+      o.p.push_back(e.p_n_m.template head<2>().template cast<double>());
       o.hypotheses.push_back(e.hypotheses);
       o.converged.push_back(e.converged);
     }
@@ -89,9 +94,12 @@ double rms_from(const BankRun& o, double t0) {
   return n > 0 ? std::sqrt(s / n) : INFINITY;
 }
 
-void expect_converges_onto_the_truth(const BankRun& o, double converged_at_s, int made) {
+/// `made` >= 0: the hypotheses alive at the start. `covered`: the share of the epochs before
+/// convergence whose error 3 sigma + 1 m covers (a spread of seeds over the map leaves the
+/// truth's own hypothesis light at first, and the mean far from it: sigma is then the spread's).
+void expect_converges_onto_the_truth(const BankRun& o, double converged_at_s, int made, double covered = 1.0) {
   ASSERT_GT(o.t.size(), 800u);
-  EXPECT_EQ(o.hypotheses.front(), made);  // every hypothesis is alive at the start
+  if (made >= 0) EXPECT_EQ(o.hypotheses.front(), made);
   ASSERT_TRUE(std::isfinite(converged_at_s));
   EXPECT_LT(converged_at_s, 60.0);  // within the first lap (43 s of walking)
   // From convergence on it stays there: the second lap within the paper's metre.
@@ -99,10 +107,14 @@ void expect_converges_onto_the_truth(const BankRun& o, double converged_at_s, in
   EXPECT_TRUE(o.converged.back());
   EXPECT_LE(o.hypotheses.back(), 2);
   // While the hypotheses disagree, sigma covers the error (the spread is in it).
+  int before = 0, inside = 0;
   for (std::size_t i = 0; i < o.t.size(); ++i)
     if (o.t[i] < converged_at_s && o.t[i] > 10.0) {
-      EXPECT_LT(o.err[i], 3.0 * o.sigma[i] + 1.0) << o.t[i];
+      ++before;
+      inside += o.err[i] < 3.0 * o.sigma[i] + 1.0 ? 1 : 0;
+      if (covered >= 1.0) EXPECT_LT(o.err[i], 3.0 * o.sigma[i] + 1.0) << o.t[i];
     }
+  EXPECT_GE(inside, covered * before) << inside << " of " << before << " epochs before convergence";
 }
 
 // Position known, heading not at all: twelve headings, the field picks the right one.
@@ -144,6 +156,75 @@ TYPED_TEST(HypothesisBank, ConvergesFromACompassFortyDegreesOff) {
   expect_converges_onto_the_truth(o, bank->converged_at_s(), 5);
 }
 
+/// The scout's epochs before the seeds: no hypotheses, and without a compass the start position
+/// with no heading; then the seeds, all alive at first.
+void expect_scout_then_seeds(const BankRun& o, double seeded_at_s, int seeds, const Eigen::Vector2d& start_xy) {
+  ASSERT_TRUE(std::isfinite(seeded_at_s));
+  ASSERT_GE(seeds, 1);
+  bool seen_scout = false, seen_seeds = false;
+  for (std::size_t i = 0; i < o.t.size(); ++i) {
+    if (o.t[i] < seeded_at_s - 1e-9) {
+      seen_scout = true;
+      EXPECT_EQ(o.hypotheses[i], 0) << o.t[i];
+      EXPECT_FALSE(std::isfinite(o.heading[i])) << o.t[i];
+      EXPECT_LT((o.p[i] - start_xy).norm(), 1e-3) << o.t[i];
+    } else if (!seen_seeds) {  // the seeds' first attempts (at once) may have pruned a few
+      seen_seeds = true;
+      EXPECT_GE(o.hypotheses[i], 1) << o.t[i];
+      EXPECT_LE(o.hypotheses[i], seeds) << o.t[i];
+    }
+  }
+  EXPECT_TRUE(seen_scout);
+  EXPECT_TRUE(seen_seeds);
+}
+
+// Position displaced 5 m (sigma 5 m), no heading: the first 8 m of profile searched within 15 m
+// and every heading seed the bank; it converges onto the truth.
+TYPED_TEST(HypothesisBank, SeedsADisplacedStartWithoutAHeading) {
+  using T = TypeParam;
+  const SimWalk w;
+  const TestMap<T> map;
+  mfm::HypothesisBankParams<T> bp;
+  bp.seeds = 8;  // the test's cost (sanitizer builds); the library's default is 24
+  mfm::LocatorStart<T> start = start_at<T>(w, 0.0, kPiD);
+  start.p_xy_m += mfm::Vec2<T>(T(3), T(-4));
+  start.sigma_m = T(5);
+  auto bank = std::make_unique<Bank<T>>(amfm_params<T>(), bp, map.view(), start);
+  ASSERT_TRUE(bank->is_valid()) << bank->invalid_reason();
+  EXPECT_TRUE(bank->seeding());
+  EXPECT_EQ(bank->live_count(), 1);  // the scout
+  const BankRun o = run(*bank, w, w.samples());
+  EXPECT_GT(bank->seed_tiles(), 100);
+  expect_scout_then_seeds(o, bank->seeded_at_s(), bank->seeds_made(), start.p_xy_m.template cast<double>());
+  expect_converges_onto_the_truth(o, bank->converged_at_s(), -1, 0.9);
+}
+
+// Nothing known: the whole map (its centre, the half-diagonal as sigma), no heading. The map is
+// a ring corridor 3 m wide along the walk's circle (as a building's: the walk fits anywhere
+// along it, turned about the centre; the field decides), which keeps the search's cost low.
+TYPED_TEST(HypothesisBank, SeedsAStartAnywhereOnTheMap) {
+  using T = TypeParam;
+  const SimWalk w;
+  TestMap<T> map;
+  for (int iy = 0; iy < map.g.ny; ++iy)
+    for (int ix = 0; ix < map.g.nx; ++ix) {
+      const double r = (map.g.cell_centre_m(ix, iy).template cast<double>() - w.centre).norm();
+      map.valid[static_cast<std::size_t>(map.g.linear_index(ix, iy))] = std::abs(r - w.radius_m) <= 1.5 ? 1 : 0;
+    }
+  mfm::HypothesisBankParams<T> bp;
+  bp.seeds = 8;
+  mfm::LocatorStart<T> start = start_at<T>(w, 0.0, kPiD);
+  const auto& g = map.g;
+  const mfm::Vec2<T> lo(g.x0_m, g.y0_m), hi = lo + g.cell_m * mfm::Vec2<T>(T(g.nx - 1), T(g.ny - 1));
+  start.p_xy_m = T(0.5) * (lo + hi);
+  start.sigma_m = T(0.5) * (hi - lo).norm();
+  auto bank = std::make_unique<Bank<T>>(amfm_params<T>(), bp, map.view(), start);
+  ASSERT_TRUE(bank->is_valid()) << bank->invalid_reason();
+  const BankRun o = run(*bank, w, w.samples());
+  expect_scout_then_seeds(o, bank->seeded_at_s(), bank->seeds_made(), start.p_xy_m.template cast<double>());
+  expect_converges_onto_the_truth(o, bank->converged_at_s(), -1, 0.9);
+}
+
 TYPED_TEST(HypothesisBank, RefusesBadParameters) {
   using T = TypeParam;
   const SimWalk w;
@@ -160,6 +241,15 @@ TYPED_TEST(HypothesisBank, RefusesBadParameters) {
   bp = mfm::HypothesisBankParams<T>();
   bp.evidence_dof_per_m = T(0);
   EXPECT_FALSE(valid(amfm_params<T>(), bp));
+  bp = mfm::HypothesisBankParams<T>();
+  bp.seeds = 0;
+  EXPECT_FALSE(valid(amfm_params<T>(), bp));
+  bp = mfm::HypothesisBankParams<T>();
+  bp.seed_profile_m = T(-1);
+  EXPECT_FALSE(valid(amfm_params<T>(), bp));
+  auto wide = start;
+  wide.sigma_m = std::numeric_limits<T>::infinity();
+  EXPECT_FALSE(std::make_unique<Bank<T>>(amfm_params<T>(), mfm::HypothesisBankParams<T>(), map.view(), wide)->is_valid());
   EXPECT_TRUE(valid(amfm_params<T>(), mfm::HypothesisBankParams<T>()));
   mfm::LocatorParams<T> pdr;
   pdr.mode = mfm::LocateMode::kPdr;

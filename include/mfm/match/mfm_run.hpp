@@ -53,7 +53,9 @@ struct MfmRunOptions {
   LocatorParams<double> locator;  ///< the PDR, the mode, the matching and its policy, the output rate
   pdr::StartOptions start;        ///< where, when and with which heading the walk starts
   /// bank.hypotheses > 1: the walk runs through a HypothesisBank (several start headings, weighted
-  /// by the field); 1: one Locator, the paper's single hypothesis.
+  /// by the field); 1: one Locator, the paper's single hypothesis. A start position sigma of at
+  /// least bank.seed_above_sigma_m, or an unknown one (start.position_known false: the whole map),
+  /// always runs a bank, seeded by a search over the start's area.
   HypothesisBankParams<double> bank = single_hypothesis();
   int threads = 0;                ///< candidate-search threads; 0: the machine's
   bool record_searches = false;   ///< keep every search's input in MfmRunResult::searches
@@ -66,6 +68,12 @@ struct MfmRunResult {
   int hypotheses = 1;               ///< hypotheses made at the start
   int respreads = 0;                ///< bank: times the lost best was re-spread
   double converged_at_s = std::numeric_limits<double>::quiet_NaN();  ///< bank: when it first converged
+  /// Bank with position seeding (a wide start, HypothesisBank): when the seeds were made (NaN:
+  /// never), how many, and the seeding search's tiles and candidates.
+  double seeded_at_s = std::numeric_limits<double>::quiet_NaN();
+  int seeds = 0;
+  long seed_tiles = 0, seed_candidates = 0;
+  double start_sigma_m = 0;  ///< the start's position sigma as run (whole floor: the map's half-diagonal)
   std::vector<io::RecordedSearch> searches;  ///< with MfmRunOptions::record_searches
 };
 

@@ -33,6 +33,9 @@ struct StartOptions {
   /// the recording's first sample on in either case.
   std::optional<double> start_time_s;
   Eigen::Vector2d start_xy_m = Eigen::Vector2d::Zero();  ///< x east, y north [m]
+  /// False: the start position is unknown (matching modes: anywhere on the map, the whole-floor
+  /// start of match::run_mfm; start_xy_m and start_sigma_m are then not used).
+  bool position_known = true;
   double start_sigma_m = 0.0;                            ///< its standard deviation [m]
   /// Device heading at the start (ENU yaw, frames.hpp device_heading) [rad]; if empty, from the
   /// phone (heading_source) with heading_prior_sigma_rad.
