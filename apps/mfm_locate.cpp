@@ -184,10 +184,11 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   cli.add_option("--step-model", step_model, "Step-length model L = A + B f: A,B [m, m/Hz] (default 0.20,0.25)");
-  cli.add_option("--hypotheses", mo.bank.hypotheses,
-                 "Start headings tried at once (a bank of hypotheses weighted by the field, docs/matching.md); "
-                 "1: the single hypothesis of the paper")
-      ->check(CLI::Range(1, mfm::match::RunBank::kMaxHypotheses))
+  cli.add_option("--hypotheses", mo.hypotheses,
+                 "Start hypotheses (docs/matching.md): 0 auto (with a heading in --init the paper's single hypothesis, "
+                 "else a bank seeded by a search around the start), 1 the single hypothesis, N > 1 a bank of N start "
+                 "headings")
+      ->check(CLI::Range(0, mfm::match::RunBank::kMaxHypotheses))
       ->capture_default_str();
   cli.add_option("--evidence-dof", mo.bank.evidence_dof_per_m,
                  "Hypotheses: independent profile samples per metre of walking in their weights (docs/matching.md)")
@@ -198,8 +199,8 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1.0, 1e6))
       ->capture_default_str();
   cli.add_option("--seed-profile", mo.bank.seed_profile_m,
-                 "Start sigma >= 2 m or no --init: the first profile searched over the start's area once it is this long "
-                 "[m] (0: the full 13 m)")
+                 "Seeded starts (no heading given, a start sigma >= 2 m, or no --init): the first profile is searched over "
+                 "the start's area once it is this long [m] (0: the full 13 m)")
       ->check(CLI::Range(0.0, 100.0))
       ->capture_default_str();
   cli.add_option("--seeds", mo.bank.seeds, "... and its best distinct places kept as hypotheses at most")
@@ -319,9 +320,9 @@ int main(int argc, char** argv) {
       for (const auto& e : track.epochs)
         if (e.t_s <= tc) walked = e.walked_m;
       if (std::isfinite(res.seeded_at_s))
-        std::fprintf(stderr, "mfm_locate: seeded %d hypotheses at %.2f s from a search of %ld tiles (%ld candidates) "
-                     "within %.1f m of the start\n",
-                     res.seeds, res.seeded_at_s, res.seed_tiles, res.seed_candidates,
+        std::fprintf(stderr, "mfm_locate: seeded %d hypotheses at %.2f s from a search of %ld tiles (%ld candidates, "
+                     "%.3f s) within %.1f m of the start\n",
+                     res.seeds, res.seeded_at_s, res.seed_tiles, res.seed_candidates, res.seed_search_s,
                      mo.locator.match.k_sigma * res.start_sigma_m);
       else if (res.start_sigma_m >= mo.bank.seed_above_sigma_m)
         std::fprintf(stderr, "mfm_locate: not seeded: the walk never filled a profile with enough of it on the map\n");

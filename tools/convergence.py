@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Convergence of located walks at their landmarks (3/6's Measured 3-5).
+"""Convergence of located walks at their landmarks (3/6's Measured 3-5); a simulated walk (no
+landmarks.csv) is scored at its truth once a second.
 
 For each walk (a recording folder with landmarks.csv and a track CSV from mfm_locate), the track is
 interpolated at the landmarks' times. The walk has converged at the first landmark from which on
@@ -26,7 +27,14 @@ def read_rows(path):
 
 
 def walk(rec, traj, radius):
-    lm = read_rows(os.path.join(rec, "landmarks.csv"))
+    if os.path.exists(os.path.join(rec, "landmarks.csv")):
+        lm = read_rows(os.path.join(rec, "landmarks.csv"))
+    else:  # a simulated walk: its truth once a second
+        lm, last = [], None
+        for r in read_rows(os.path.join(rec, "truth.csv")):
+            if last is None or float(r["t_s"]) >= last + 1.0:
+                last = float(r["t_s"])
+                lm.append(r)
     tr = read_rows(traj)
     ts = [float(r["t_s"]) for r in tr]
     pts = []  # (t, error, path length from the first landmark, claimed converged at the epoch)
@@ -107,7 +115,8 @@ def main():
         print(f"{name:10} {r['n']:3d} {r['rms']:7.3f} {cm:>12} {ra:11.3f} {ct:>9} {cw:>6}")
     n = len(res)
     all_e = [e for r in res for _, e, _ in r["after"]]
-    print(f"walks {n}; pooled RMS {math.sqrt(sum(p[1] ** 2 for r in res for p in walk_pts(r)) / max(1, sum(r['n'] for r in res))):.3f} m")
+    pooled = math.sqrt(sum(r["rms"] ** 2 * r["n"] for r in res) / max(1, sum(r["n"] for r in res)))
+    print(f"walks {n}; pooled RMS {pooled:.3f} m")
     for w in within:
         k = sum(1 for r in res if r["conv_m"] is not None and r["conv_m"] <= w)
         print(f"converged within {w:g} m: {k}/{n} ({100.0 * k / n:.0f} %)")
@@ -122,10 +131,6 @@ def main():
     print(f"claimed convergence wrong: {len(wrong)}" + "".join(
         f"; {r['name']} at {r['claim_t']:.1f} s ({r['claim_err']:.1f} m off)" for r in wrong))
 
-
-def walk_pts(r):
-    # every landmark's error is in r["rms"]; rebuild the squared sum from it
-    return [(None, r["rms"])] * r["n"]
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Runs every positioning mode over the 36 IPIN 2023 walks (three folds: each repetition located on
-# per-floor maps of the other two, from its first landmark, heading from the phone) and over the 16
+# per-floor maps of the other two, from its first landmark, heading from the phone, one hypothesis:
+# the paper's modes as such, --hypotheses 1; tools/locate_folds.sh scores the default) and over the 16
 # simulated seed-1 test walks (from the true pose at 4 s), writing one trajectory and one match log
 # per walk and mode under OUT. Two such folders (before and after a change) are compared by
 # tools/compare_trajectories.py. Everything it writes goes under OUT (a build-tree folder).
@@ -53,7 +54,7 @@ for t in 01 02 03 04 05 21 22 23 24 25 26 27; do for loc in 01 02 03; do
   rec=$IPIN/T${t}_r${loc}
   if [ "${t:0:1}" = 0 ]; then f=0; else f=2; fi
   read -r t0 x y < <(awk -F, 'NR==2{print $1, $2, $3}' "$rec/landmarks.csv")
-  run_one "$rec" "$OUT/maps/f${f}_loc${loc}.json" "$x,$y" "$t0" "ipin_T${t}_r${loc}" "--min-valid 0.5"
+  run_one "$rec" "$OUT/maps/f${f}_loc${loc}.json" "$x,$y" "$t0" "ipin_T${t}_r${loc}" "--min-valid 0.5 --hypotheses 1"
 done; done
 # Simulation, seed 1: the survey map (Eq. 6 radius 1.5 m) and the 16 test walks from their true pose at 4 s.
 if [ ! -d "$SIM" ]; then "$BIN/mfm_sim" scenario --out "$SIM" --seed 1 >/dev/null; fi

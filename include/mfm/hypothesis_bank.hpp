@@ -35,7 +35,8 @@
 /// no compass it walks on heading 0 with a compass's sigma, so its PDR runs as with a heading)
 /// walks until its profile covers `seed_profile_m`. That profile, which begins at the start, is
 /// then searched over the start's area: its first point within k_sigma of the start position,
-/// turned over k_sigma of the compass (or the whole circle without one), in tiles of
+/// turned over the whole circle (an indoor compass can be off by far more than it claims; it only
+/// weighs the seeds), in tiles of
 /// +-kSeedTileHalfSteps translation steps and +-kSeedTileHalfRad, each a matcher window of its
 /// own (matcher.hpp: the same candidates, DTW and early abandon). A tile's best is a minimum of
 /// the cost unless it lies on the tile's border (then it is the slope of one in the next tile);
@@ -203,6 +204,7 @@ class HypothesisBank {
   const char* invalid_reason() const { return invalid_reason_; }
 
   void set_clock(double (*now_s)()) {
+    clock_ = now_s;
     for_each_live([&](Hypothesis& h, int) { h.set_clock(now_s); });
   }
 
@@ -257,6 +259,8 @@ class HypothesisBank {
   int seeds_made() const { return seeds_made_; }
   long seed_tiles() const { return seed_tiles_; }
   long seed_candidates() const { return seed_candidates_; }
+  /// Wall time of the seeding search (0 without a clock, set_clock) [s]: one push's worth.
+  double seed_search_s() const { return seed_search_s_; }
 
  private:
   struct Slot {
@@ -322,19 +326,11 @@ class HypothesisBank {
     mp.min_rotation_halfwidth_rad = mp.max_rotation_halfwidth_rad = half_r;
     const Scalar pitch_t = Scalar(2 * kSeedTileHalfSteps + 1) * mp.translation_step_m;
     const Scalar pitch_r = (Scalar(2) * nr + Scalar(1)) * mp.rotation_step_rad;
-    // Rotations: k_sigma of the compass, else the whole circle.
+    // Rotations: the whole circle (an indoor compass can be far off: its prior only weighs).
     const Scalar sigma_h = start_.heading_sigma_rad;
     const bool compass = sigma_h < kPi<Scalar>;
-    int sectors_lo = 0, sectors_hi = 0;
-    Scalar sector_step = pitch_r;
-    if (compass) {
-      sectors_hi = static_cast<int>(std::ceil(std::max(Scalar(0), mp.k_sigma * sigma_h - half_r) / pitch_r));
-      sectors_lo = -sectors_hi;
-    } else {
-      const int sectors = static_cast<int>(std::ceil(Scalar(2) * kPi<Scalar> / pitch_r));
-      sector_step = Scalar(2) * kPi<Scalar> / Scalar(sectors);
-      sectors_hi = sectors - 1;
-    }
+    const int sectors = static_cast<int>(std::ceil(Scalar(2) * kPi<Scalar> / pitch_r));
+    const Scalar sector_step = Scalar(2) * kPi<Scalar> / Scalar(sectors);
     // Translations: the first point (the walk's start) within k_sigma of the start, on the map.
     const Scalar radius = mp.k_sigma * start_.sigma_m;
     const int nt = static_cast<int>(std::ceil(radius / pitch_t));
@@ -343,7 +339,7 @@ class HypothesisBank {
     const Scalar y_lo = g.y0_m - half_t, y_hi = g.y0_m + Scalar(g.ny - 1) * g.cell_m + half_t;
     const Scalar nu_seed = bp_.evidence_dof_per_m * source.profile().window_length_m();
     seed_count_ = 0;
-    for (int s = sectors_lo; s <= sectors_hi; ++s) {
+    for (int s = 0; s < sectors; ++s) {
       const Scalar theta = Scalar(s) * sector_step;
       const Mat3 R3 = rotation_about_up<Scalar>(theta);
       const Mat2 R2 = R3.template topLeftCorner<2, 2>();
@@ -413,7 +409,10 @@ class HypothesisBank {
 
   /// The first seeding, from the scout (see the file comment).
   void seed_from_scout(double t_s) {
-    if (!seed_search(*slot_[0])) return;
+    const double t0 = clock_ ? clock_() : 0.0;
+    const bool searched = seed_search(*slot_[0]);
+    if (clock_) seed_search_s_ += clock_() - t0;
+    if (!searched) return;
     if (seed_count_ == 0) return;  // nothing on the map: the scout scouts on
     scouting_ = false;
     seeded_at_s_ = t_s;
@@ -693,6 +692,8 @@ class HypothesisBank {
   double seeded_at_s_ = std::numeric_limits<double>::quiet_NaN();
   int seeds_made_ = 0;
   long seed_tiles_ = 0, seed_candidates_ = 0;
+  double seed_search_s_ = 0;
+  double (*clock_)() = nullptr;
   typename Hypothesis::Matcher seed_matcher_;
   std::array<typename Hypothesis::Workspace, MaxWorkers> seed_ws_{};
   std::array<MagProfilePoint<Scalar>, ProfileCapacity> seed_points_{}, tile_points_{};

@@ -1,5 +1,6 @@
 #include "mfm/match/mfm_run.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -113,27 +114,35 @@ MfmRunResult run_mfm(const io::Recording& rec, const map::MagneticMap* map, cons
     start.p_xy_m = 0.5 * (lo + hi);
     start.sigma_m = 0.5 * (hi - lo).norm();
   }
+  if (o.hypotheses < 0) throw std::invalid_argument("hypotheses must be >= 0 (0: auto)");
+  // Auto: without the caller's heading the start is seeded (docs/matching.md).
+  if (matching && o.hypotheses == 0 && !o.start.start_heading_rad)
+    start.sigma_m = std::max(start.sigma_m, o.bank.seed_above_sigma_m);
   res.start_sigma_m = start.sigma_m;
+  HypothesisBankParams<double> bank_params = o.bank;
+  bank_params.hypotheses = std::max(1, o.hypotheses);
 
   std::unique_ptr<ThreadPool> pool;
   if (matching && o.threads != 1) pool = std::make_unique<ThreadPool>(o.threads);
   const GridMapView<double> view = matching ? map->view() : GridMapView<double>();
 
-  if (o.bank.hypotheses > 1 || start.sigma_m >= o.bank.seed_above_sigma_m) {
+  if (o.hypotheses > 1 || (matching && start.sigma_m >= o.bank.seed_above_sigma_m)) {
     if (!matching) throw std::invalid_argument("hypotheses: several need a matching mode");
-    if (o.record_searches) throw std::invalid_argument("hypotheses: searches are recorded with one hypothesis only");
-    auto bank = std::make_unique<RunBank>(p, o.bank, view, start, pool.get());
+    if (o.record_searches)
+      throw std::invalid_argument("searches are recorded with one hypothesis only (with a start heading, or hypotheses 1)");
+    auto bank = std::make_unique<RunBank>(p, bank_params, view, start, pool.get());
     if (!bank->is_valid()) throw std::invalid_argument(std::string("hypotheses: ") + bank->invalid_reason());
     bank->set_clock(&steady_now_s);
     std::vector<BankEvent<double>> events;
     push_recording(rec, *bank, &track.epochs, &events);
-    res.hypotheses = bank->seeding() ? bank->seeds_made() : o.bank.hypotheses;
+    res.hypotheses = bank->seeding() ? bank->seeds_made() : bank_params.hypotheses;
     res.converged_at_s = bank->converged_at_s();
     res.respreads = bank->respreads();
     res.seeded_at_s = bank->seeded_at_s();
     res.seeds = bank->seeds_made();
     res.seed_tiles = bank->seed_tiles();
     res.seed_candidates = bank->seed_candidates();
+    res.seed_search_s = bank->seed_search_s();
     const int best = bank->best_index();
     for (const auto& e : events)
       if (e.hypothesis == best) res.events.push_back(e.event);

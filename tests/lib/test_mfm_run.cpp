@@ -448,7 +448,7 @@ TEST(MfmRun, RealWalkWithoutAHeadingIsFoundByTheBank) {
 
   o.locator.mode = LocateMode::kAmfmPdr;
   o.start.heading_source = pdr::HeadingSource::None;
-  o.bank.hypotheses = 12;
+  o.hypotheses = 12;
   const match::MfmRunResult bank = match::run_mfm(rec, m, o);
   EXPECT_EQ(bank.track.heading_source, "none");
   EXPECT_EQ(bank.hypotheses, 12);
