@@ -185,9 +185,9 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   cli.add_option("--step-model", step_model, "Step-length model L = A + B f: A,B [m, m/Hz] (default 0.20,0.25)");
   cli.add_option("--hypotheses", mo.hypotheses,
-                 "Start hypotheses (docs/matching.md): 0 auto (with a heading in --init the paper's single hypothesis, "
-                 "else a bank seeded by a search around the start), 1 the single hypothesis, N > 1 a bank of N start "
-                 "headings")
+                 "Start hypotheses (docs/matching.md): 0 auto (a heading in --init: the paper's single hypothesis; the "
+                 "phone's orientation estimate: 12 start headings about it; no heading: a bank seeded by a search around "
+                 "the start), 1 the single hypothesis, N > 1 a bank of N start headings")
       ->check(CLI::Range(0, mfm::match::RunBank::kMaxHypotheses))
       ->capture_default_str();
   cli.add_option("--evidence-dof", mo.bank.evidence_dof_per_m,
@@ -321,9 +321,9 @@ int main(int argc, char** argv) {
         if (e.t_s <= tc) walked = e.walked_m;
       if (std::isfinite(res.seeded_at_s))
         std::fprintf(stderr, "mfm_locate: seeded %d hypotheses at %.2f s from a search of %ld tiles (%ld candidates, "
-                     "%.3f s) within %.1f m of the start\n",
+                     "%.3f s over %.2f s of the walk) within %.1f m of the start\n",
                      res.seeds, res.seeded_at_s, res.seed_tiles, res.seed_candidates, res.seed_search_s,
-                     mo.locator.match.k_sigma * res.start_sigma_m);
+                     res.seeded_at_s - res.seed_scan_began_s, mo.locator.match.k_sigma * res.start_sigma_m);
       else if (res.start_sigma_m >= mo.bank.seed_above_sigma_m)
         std::fprintf(stderr, "mfm_locate: not seeded: the walk never filled a profile with enough of it on the map\n");
       const auto& last = track.epochs.back();

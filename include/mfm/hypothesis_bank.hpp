@@ -98,6 +98,9 @@ struct HypothesisBankParams {
   /// The scout's profile is searched once it covers this much walking [m] (0: a full profile);
   /// the seeds then match from this much on (LocatorParams::first_match_m).
   Scalar seed_profile_m = Scalar(8);
+  /// Tiles of the seeding search scanned per sample pushed (the search spreads over the pushes,
+  /// so no push stalls: a tile is ~0.1 ms on a phone-class core, pushes come at some 500 Hz).
+  int seed_tiles_per_push = 64;
 
   const char* invalid_reason() const {
     if (!(hypotheses >= 1)) return "hypotheses must be >= 1";
@@ -113,7 +116,7 @@ struct HypothesisBankParams {
       return "lost_after must be >= 0, 0 < respread_radius_m <= max_respread_radius_m";
     if (!(seed_above_sigma_m > Scalar(0)) || seeds < 1 || !(seed_nms_m >= Scalar(0)) || !(seed_nms_rad >= Scalar(0)) ||
         !(seed_sigma_m > Scalar(0)) || !(seed_heading_sigma_rad > Scalar(0)) || !std::isfinite(seed_sigma_m) ||
-        !std::isfinite(seed_heading_sigma_rad) || !(seed_profile_m >= Scalar(0)) || !std::isfinite(seed_profile_m))
+        !std::isfinite(seed_heading_sigma_rad) || !(seed_profile_m >= Scalar(0)) || !std::isfinite(seed_profile_m) || seed_tiles_per_push < 1)
       return "seed_above_sigma_m, seeds, seed_sigma_m and seed_heading_sigma_rad must be > 0, the seed limits >= 0";
     return nullptr;
   }
@@ -256,10 +259,14 @@ class HypothesisBank {
   bool seeding() const { return seeding_; }
   bool scouting() const { return scouting_; }
   double seeded_at_s() const { return seeded_at_s_; }
+  /// When the (last) seeding search began: its tiles were scanned from then to seeded_at_s().
+  double seed_scan_began_s() const { return seed_scan_began_s_; }
   int seeds_made() const { return seeds_made_; }
   long seed_tiles() const { return seed_tiles_; }
   long seed_candidates() const { return seed_candidates_; }
-  /// Wall time of the seeding search (0 without a clock, set_clock) [s]: one push's worth.
+  /// Wall time of the seeding searches (0 without a clock, set_clock) [s], spread over the pushes
+  /// (seed_tiles_per_push; a search that finds nothing on the map is tried again
+  /// match_interval_m later).
   double seed_search_s() const { return seed_search_s_; }
 
  private:
@@ -274,8 +281,10 @@ class HypothesisBank {
   /// A tile's best candidate as a seed: its current position and heading, and its log weight
   /// (evidence and prior, up to a constant).
   struct SeedCandidate {
-    Vec2 p_xy_m = Vec2::Zero();
-    Scalar heading_rad = Scalar(0);
+    Vec2 p_xy_m = Vec2::Zero();       ///< the scout's position when frozen, moved by the seed
+    Scalar heading_rad = Scalar(0);   ///< and heading
+    Vec2 first_xy_m = Vec2::Zero();   ///< the seed: where the profile's first point goes
+    Scalar turn_rad = Scalar(0);      ///< and the profile's turn about it
     Scalar log_weight = Scalar(0);
   };
   static constexpr Scalar kScoutHeadingSigmaRad = Scalar(20) * kDegToRad<Scalar>;  ///< a compass's (20 deg)
@@ -307,83 +316,122 @@ class HypothesisBank {
     seed_list_[static_cast<std::size_t>(seed_count_++)] = c;
   }
 
-  /// The scout's profile (it begins at the start) searched over the start's area in tiles (each
-  /// a matcher window of its own, so each yields its own best: the search's distinct minima)
-  /// into seed_list_, heaviest first; returns false if the scout has no heading or too short a
-  /// profile.
-  bool seed_search(const Hypothesis& source) {
-    Scalar psi = Scalar(0);
-    if (!source.pdr().heading_rad(&psi)) return false;
-    Vec2 p_anchor;
-    const int n = source.anchored_profile(seed_points_, &p_anchor);
-    if (n < match_params_.min_points) return false;
-    const Vec2 r0 = seed_points_[0].p_xy_m;
-    MatchParams<Scalar> mp = match_params_;
-    const Scalar half_t = Scalar(kSeedTileHalfSteps) * mp.translation_step_m;
-    const Scalar nr = std::floor(kSeedTileHalfRad / mp.rotation_step_rad + Scalar(1e-4));
-    const Scalar half_r = nr * mp.rotation_step_rad;
-    mp.min_halfwidth_m = mp.max_halfwidth_m = half_t;
-    mp.min_rotation_halfwidth_rad = mp.max_rotation_halfwidth_rad = half_r;
-    const Scalar pitch_t = Scalar(2 * kSeedTileHalfSteps + 1) * mp.translation_step_m;
-    const Scalar pitch_r = (Scalar(2) * nr + Scalar(1)) * mp.rotation_step_rad;
+  /// The seeding search, resumable: the scout's profile (it begins at the start) frozen with its
+  /// anchor and heading, and the tiles' plan; scanned `seed_tiles_per_push` tiles at a time.
+  struct SeedScan {
+    bool active = false;
+    int n = 0;                     ///< profile points (seed_points_)
+    Vec2 r0 = Vec2::Zero();        ///< the first point
+    Vec2 p_anchor = Vec2::Zero();  ///< the scout's position when frozen
+    Scalar psi = Scalar(0);        ///< and heading
+    MatchParams<Scalar> mp;        ///< a tile's window
+    Scalar half_t = 0, half_r = 0, pitch_t = 0, sector_step = 0, radius = 0, nu = 0;
+    Scalar x_lo = 0, x_hi = 0, y_lo = 0, y_hi = 0;
+    int sectors = 0;
+    int ix_lo = 0, ix_hi = -1, iy_lo = 0, iy_hi = -1;  ///< the tiles' steps from the start (on the map)
+    int next = 0;  ///< the next tile, (sector * rows + row) * columns + column
+  };
+
+  /// Freezes the scout's profile and plans the tiles (see the file comment); false if the scout
+  /// has no heading or too short a profile.
+  bool begin_seed_scan(const Hypothesis& source) {
+    SeedScan& q = scan_;
+    if (!source.pdr().heading_rad(&q.psi)) return false;
+    q.n = source.anchored_profile(seed_points_, &q.p_anchor);
+    if (q.n < match_params_.min_points) return false;
+    q.r0 = seed_points_[0].p_xy_m;
+    q.mp = match_params_;
+    q.half_t = Scalar(kSeedTileHalfSteps) * q.mp.translation_step_m;
+    const Scalar nr = std::floor(kSeedTileHalfRad / q.mp.rotation_step_rad + Scalar(1e-4));
+    q.half_r = nr * q.mp.rotation_step_rad;
+    q.mp.min_halfwidth_m = q.mp.max_halfwidth_m = q.half_t;
+    q.mp.min_rotation_halfwidth_rad = q.mp.max_rotation_halfwidth_rad = q.half_r;
+    q.pitch_t = Scalar(2 * kSeedTileHalfSteps + 1) * q.mp.translation_step_m;
+    const Scalar pitch_r = (Scalar(2) * nr + Scalar(1)) * q.mp.rotation_step_rad;
     // Rotations: the whole circle (an indoor compass can be far off: its prior only weighs).
+    q.sectors = static_cast<int>(std::ceil(Scalar(2) * kPi<Scalar> / pitch_r));
+    q.sector_step = Scalar(2) * kPi<Scalar> / Scalar(q.sectors);
+    // Translations: the first point (the walk's start) within k_sigma of the start, on the map.
+    q.radius = q.mp.k_sigma * start_.sigma_m;
+    const int nt = static_cast<int>(std::ceil(q.radius / q.pitch_t));
+    const GridGeometry<Scalar>& g = map_.geometry();
+    q.x_lo = g.x0_m - q.half_t;
+    q.x_hi = g.x0_m + Scalar(g.nx - 1) * g.cell_m + q.half_t;
+    q.y_lo = g.y0_m - q.half_t;
+    q.y_hi = g.y0_m + Scalar(g.ny - 1) * g.cell_m + q.half_t;
+    const Vec2& c = start_.p_xy_m;
+    q.ix_lo = std::max(-nt, static_cast<int>(std::ceil((q.x_lo - c.x()) / q.pitch_t)));
+    q.ix_hi = std::min(nt, static_cast<int>(std::floor((q.x_hi - c.x()) / q.pitch_t)));
+    q.iy_lo = std::max(-nt, static_cast<int>(std::ceil((q.y_lo - c.y()) / q.pitch_t)));
+    q.iy_hi = std::min(nt, static_cast<int>(std::floor((q.y_hi - c.y()) / q.pitch_t)));
+    q.nu = bp_.evidence_dof_per_m * source.profile().window_length_m();
+    q.next = 0;
+    q.active = true;
+    seed_count_ = 0;
+    return true;
+  }
+
+  /// Scans up to `budget` tiles of the search into seed_list_ (each a matcher window of its own,
+  /// so each yields its own best: the search's distinct minima); true once every tile is done
+  /// (seed_list_ then sorted, heaviest first).
+  bool continue_seed_scan(int budget) {
+    SeedScan& q = scan_;
+    const int columns = std::max(0, q.ix_hi - q.ix_lo + 1), rows = std::max(0, q.iy_hi - q.iy_lo + 1);
+    const int total = q.sectors * rows * columns;
     const Scalar sigma_h = start_.heading_sigma_rad;
     const bool compass = sigma_h < kPi<Scalar>;
-    const int sectors = static_cast<int>(std::ceil(Scalar(2) * kPi<Scalar> / pitch_r));
-    const Scalar sector_step = Scalar(2) * kPi<Scalar> / Scalar(sectors);
-    // Translations: the first point (the walk's start) within k_sigma of the start, on the map.
-    const Scalar radius = mp.k_sigma * start_.sigma_m;
-    const int nt = static_cast<int>(std::ceil(radius / pitch_t));
-    const GridGeometry<Scalar>& g = map_.geometry();
-    const Scalar x_lo = g.x0_m - half_t, x_hi = g.x0_m + Scalar(g.nx - 1) * g.cell_m + half_t;
-    const Scalar y_lo = g.y0_m - half_t, y_hi = g.y0_m + Scalar(g.ny - 1) * g.cell_m + half_t;
-    const Scalar nu_seed = bp_.evidence_dof_per_m * source.profile().window_length_m();
-    seed_count_ = 0;
-    for (int s = 0; s < sectors; ++s) {
-      const Scalar theta = Scalar(s) * sector_step;
+    for (int done = 0; q.next < total && done < budget; ++q.next) {
+      const int s = q.next / (rows * columns), iy = q.iy_lo + (q.next / columns) % rows, ix = q.ix_lo + q.next % columns;
+      const Vec2 tile_first = start_.p_xy_m + Vec2(Scalar(ix), Scalar(iy)) * q.pitch_t;
+      if (tile_first.x() < q.x_lo || tile_first.x() > q.x_hi || tile_first.y() < q.y_lo || tile_first.y() > q.y_hi) continue;
+      if ((tile_first - start_.p_xy_m).norm() > q.radius + q.half_t * Scalar(1.4143)) continue;
+      ++done;
+      const Scalar theta = Scalar(s) * q.sector_step;
       const Mat3 R3 = rotation_about_up<Scalar>(theta);
       const Mat2 R2 = R3.template topLeftCorner<2, 2>();
-      for (int iy = -nt; iy <= nt; ++iy)
-        for (int ix = -nt; ix <= nt; ++ix) {
-          const Vec2 tile_first = start_.p_xy_m + Vec2(Scalar(ix), Scalar(iy)) * pitch_t;
-          if (tile_first.x() < x_lo || tile_first.x() > x_hi || tile_first.y() < y_lo || tile_first.y() > y_hi) continue;
-          if ((tile_first - start_.p_xy_m).norm() > radius + half_t * Scalar(1.4143)) continue;
-          for (int j = 0; j < n; ++j) {
-            MagProfilePoint<Scalar>& q = tile_points_[static_cast<std::size_t>(j)];
-            q = seed_points_[static_cast<std::size_t>(j)];
-            q.p_xy_m = R2 * (q.p_xy_m - r0) + tile_first;
-            q.C_b_n = R3 * q.C_b_n;
-          }
-          if (seed_matcher_.prepare(map_, tile_points_.data(), n, Mat2::Identity(), Scalar(0), mp) != MatchStatus::Ok)
-            continue;
-          ++seed_tiles_;
-          const MatchSearchResult<Scalar> r = search_candidates(seed_matcher_, executor_, seed_ws_);
-          seed_candidates_ += r.evaluated;
-          if (r.best_index < 0 || !std::isfinite(r.best_score) || !(r.best_score > Scalar(0))) continue;
-          // A best on the tile's border is a slope of a minimum in the next tile, not a minimum.
-          const auto xi = seed_matcher_.candidate_xi(r.best_index);
-          if (seed_matcher_.on_translation_edge(r.best_index) ||
-              std::abs(xi[match::kDtheta]) >= half_r - Scalar(0.5) * mp.rotation_step_rad)
-            continue;
-          SeedCandidate c;
-          c.p_xy_m = seed_matcher_.transformed_position_xy_m(xi, Vec2(R2 * (p_anchor - r0) + tile_first));
-          c.heading_rad = wrap_pi(psi + theta + xi[match::kDtheta]);
-          const Vec2 first_point = seed_matcher_.candidate_position_xy_m(xi, 0);
-          const Scalar dr = start_.sigma_m > Scalar(0) ? (first_point - start_.p_xy_m).norm() / start_.sigma_m : Scalar(0);
-          const Scalar dh = compass ? wrap_pi(theta + xi[match::kDtheta]) / sigma_h : Scalar(0);
-          c.log_weight = Scalar(-0.5) * nu_seed * std::log(r.best_score) - Scalar(0.5) * (dr * dr + dh * dh);
-          offer_seed(c);
-        }
+      for (int j = 0; j < q.n; ++j) {
+        MagProfilePoint<Scalar>& t = tile_points_[static_cast<std::size_t>(j)];
+        t = seed_points_[static_cast<std::size_t>(j)];
+        t.p_xy_m = R2 * (t.p_xy_m - q.r0) + tile_first;
+        t.C_b_n = R3 * t.C_b_n;
+      }
+      if (seed_matcher_.prepare(map_, tile_points_.data(), q.n, Mat2::Identity(), Scalar(0), q.mp) != MatchStatus::Ok)
+        continue;
+      ++seed_tiles_;
+      const MatchSearchResult<Scalar> r = search_candidates(seed_matcher_, executor_, seed_ws_);
+      seed_candidates_ += r.evaluated;
+      if (r.best_index < 0 || !std::isfinite(r.best_score) || !(r.best_score > Scalar(0))) continue;
+      // A best on the tile's border is a slope of a minimum in the next tile, not a minimum.
+      const auto xi = seed_matcher_.candidate_xi(r.best_index);
+      if (seed_matcher_.on_translation_edge(r.best_index) ||
+          std::abs(xi[match::kDtheta]) >= q.half_r - Scalar(0.5) * q.mp.rotation_step_rad)
+        continue;
+      SeedCandidate c;
+      c.first_xy_m = seed_matcher_.candidate_position_xy_m(xi, 0);
+      c.turn_rad = theta + xi[match::kDtheta];
+      c.p_xy_m = seed_matcher_.transformed_position_xy_m(xi, Vec2(R2 * (q.p_anchor - q.r0) + tile_first));
+      c.heading_rad = wrap_pi(q.psi + c.turn_rad);
+      const Scalar dr = start_.sigma_m > Scalar(0) ? (c.first_xy_m - start_.p_xy_m).norm() / start_.sigma_m : Scalar(0);
+      const Scalar dh = compass ? wrap_pi(c.turn_rad) / sigma_h : Scalar(0);
+      c.log_weight = Scalar(-0.5) * q.nu * std::log(r.best_score) - Scalar(0.5) * (dr * dr + dh * dh);
+      offer_seed(c);
     }
+    if (q.next < total) return false;
+    q.active = false;
     std::sort(seed_list_.begin(), seed_list_.begin() + seed_count_,
               [](const SeedCandidate& a, const SeedCandidate& b) { return a.log_weight > b.log_weight; });
     return true;
   }
 
   /// The heaviest seeds (at most bp_.seeds, within prune_log_weight of the best) become the
-  /// bank: copies of the scout (slot 0) moved there, the scout itself last. Returns the seeds made.
+  /// bank: copies of the scout (slot 0) moved there, the scout itself last. The scout has walked
+  /// on since its profile was frozen (it never matches, so its frame stays): a seed's pose now is
+  /// its turn about the frozen first point applied to the scout's pose now. Returns the seeds made.
   int make_seeds() {
     const int k_max = std::min({bp_.seeds, MaxHypotheses, seed_count_});
+    Scalar psi = scan_.psi;
+    (void)slot_[0]->pdr().heading_rad(&psi);
+    const Vec2 p_now = slot_[0]->pose().p_n_m.template head<2>();
     int made = 0;
     for (int i = k_max - 1; i >= 0; --i) {
       const SeedCandidate& c = seed_list_[static_cast<std::size_t>(i)];
@@ -396,7 +444,9 @@ class HypothesisBank {
       }
       Hypothesis& h = *slot_[static_cast<std::size_t>(k)];
       h.set_attempts(true);
-      h.reseed(c.p_xy_m, bp_.seed_sigma_m, c.heading_rad, bp_.seed_heading_sigma_rad);
+      const Mat2 R2 = rotation_about_up<Scalar>(c.turn_rad).template topLeftCorner<2, 2>();
+      h.reseed(Vec2(R2 * (p_now - scan_.r0) + c.first_xy_m), bp_.seed_sigma_m, wrap_pi(psi + c.turn_rad),
+               bp_.seed_heading_sigma_rad);
       Slot& sl = info_[static_cast<std::size_t>(k)];
       sl = Slot();
       sl.live = true;
@@ -407,13 +457,21 @@ class HypothesisBank {
     return made;
   }
 
-  /// The first seeding, from the scout (see the file comment).
+  /// The seeding, from the scout (see the file comment): the profile frozen once it is long
+  /// enough, its tiles scanned over the following pushes, then the seeds made.
   void seed_from_scout(double t_s) {
     const double t0 = clock_ ? clock_() : 0.0;
-    const bool searched = seed_search(*slot_[0]);
+    if (!scan_.active) {
+      // After a search that found nothing, the next one waits for match_interval_m more walking.
+      const Scalar walked = slot_[0]->profile().walked_length_m();
+      if (walked < next_scout_search_walked_m_) return;
+      next_scout_search_walked_m_ = walked + slot_[0]->params().match_interval_m;
+      if (!begin_seed_scan(*slot_[0])) return;
+      seed_scan_began_s_ = t_s;
+    }
+    const bool done = continue_seed_scan(bp_.seed_tiles_per_push);
     if (clock_) seed_search_s_ += clock_() - t0;
-    if (!searched) return;
-    if (seed_count_ == 0) return;  // nothing on the map: the scout scouts on
+    if (!done || seed_count_ == 0) return;  // more tiles next push; or nothing on the map: scout on
     scouting_ = false;
     seeded_at_s_ = t_s;
     seeds_made_ = make_seeds();
@@ -693,11 +751,14 @@ class HypothesisBank {
   int seeds_made_ = 0;
   long seed_tiles_ = 0, seed_candidates_ = 0;
   double seed_search_s_ = 0;
+  double seed_scan_began_s_ = std::numeric_limits<double>::quiet_NaN();
+  Scalar next_scout_search_walked_m_ = Scalar(0);  ///< the scout's next search at this walking
   double (*clock_)() = nullptr;
   typename Hypothesis::Matcher seed_matcher_;
   std::array<typename Hypothesis::Workspace, MaxWorkers> seed_ws_{};
   std::array<MagProfilePoint<Scalar>, ProfileCapacity> seed_points_{}, tile_points_{};
   std::array<SeedCandidate, kSeedKeep> seed_list_{};
+  SeedScan scan_;
   int seed_count_ = 0;
 };
 

@@ -115,18 +115,28 @@ MfmRunResult run_mfm(const io::Recording& rec, const map::MagneticMap* map, cons
     start.sigma_m = 0.5 * (hi - lo).norm();
   }
   if (o.hypotheses < 0) throw std::invalid_argument("hypotheses must be >= 0 (0: auto)");
-  // Auto: without the caller's heading the start is seeded (docs/matching.md).
-  if (matching && o.hypotheses == 0 && !o.start.start_heading_rad)
-    start.sigma_m = std::max(start.sigma_m, o.bank.seed_above_sigma_m);
-  res.start_sigma_m = start.sigma_m;
+  // Auto (docs/matching.md, chosen on the three folds): with the caller's heading one Locator;
+  // with the phone's orientation estimate as a compass a bank of start headings about it; with
+  // no heading a bank seeded by a search around the start. A heading from the magnetometer as
+  // recorded holds its hard-iron bias (docs/formats.md: never assumed bias-free; 40-180 deg off
+  // on the simulated phones), so it counts as none.
   HypothesisBankParams<double> bank_params = o.bank;
   bank_params.hypotheses = std::max(1, o.hypotheses);
+  if (matching && o.hypotheses == 0 && !o.start.start_heading_rad) {
+    if (track.heading_source == "orientation") {
+      bank_params.hypotheses = HypothesisBankParams<double>().hypotheses;
+    } else {
+      start.sigma_m = std::max(start.sigma_m, o.bank.seed_above_sigma_m);
+      start.heading_sigma_rad = kPi<double>;
+    }
+  }
+  res.start_sigma_m = start.sigma_m;
 
   std::unique_ptr<ThreadPool> pool;
   if (matching && o.threads != 1) pool = std::make_unique<ThreadPool>(o.threads);
   const GridMapView<double> view = matching ? map->view() : GridMapView<double>();
 
-  if (o.hypotheses > 1 || (matching && start.sigma_m >= o.bank.seed_above_sigma_m)) {
+  if (bank_params.hypotheses > 1 || (matching && start.sigma_m >= o.bank.seed_above_sigma_m)) {
     if (!matching) throw std::invalid_argument("hypotheses: several need a matching mode");
     if (o.record_searches)
       throw std::invalid_argument("searches are recorded with one hypothesis only (with a start heading, or hypotheses 1)");
@@ -143,6 +153,7 @@ MfmRunResult run_mfm(const io::Recording& rec, const map::MagneticMap* map, cons
     res.seed_tiles = bank->seed_tiles();
     res.seed_candidates = bank->seed_candidates();
     res.seed_search_s = bank->seed_search_s();
+    res.seed_scan_began_s = bank->seed_scan_began_s();
     const int best = bank->best_index();
     for (const auto& e : events)
       if (e.hypothesis == best) res.events.push_back(e.event);

@@ -46,13 +46,14 @@ using MfmCounters = LocatorCounters;
 struct MfmRunOptions {
   LocatorParams<double> locator;  ///< the PDR, the mode, the matching and its policy, the output rate
   pdr::StartOptions start;        ///< where, when and with which heading the walk starts
-  /// How many start hypotheses. 0 (auto, the default): with the caller's heading
-  /// (start.start_heading_rad) one Locator, the paper's single hypothesis; without it (the
-  /// phone's heading or none) a HypothesisBank seeded by a search around the start, its sigma at
-  /// least bank.seed_above_sigma_m (docs/matching.md: better on the three folds). 1: one Locator
-  /// in any case. N > 1: a bank of N start headings (bank.hypotheses). A start sigma of at least
-  /// bank.seed_above_sigma_m, or an unknown position (start.position_known false: the whole map),
-  /// always runs a seeded bank.
+  /// How many start hypotheses. 0 (auto, the default; docs/matching.md, chosen on the three
+  /// folds): with the caller's heading (start.start_heading_rad) one Locator, the paper's single
+  /// hypothesis; with the phone's orientation estimate as the heading a HypothesisBank of 12
+  /// start headings about it; with no heading (none, or the magnetometer's as recorded: its
+  /// hard-iron bias is in it) a bank seeded by a search around the start, its sigma at least
+  /// bank.seed_above_sigma_m. 1: one Locator. N > 1: a bank of N start headings. A start sigma
+  /// of at least bank.seed_above_sigma_m, or an unknown position (start.position_known false:
+  /// the whole map), always runs a seeded bank.
   int hypotheses = 0;
   HypothesisBankParams<double> bank;  ///< the bank's parameters (hypotheses: set from the above)
   int threads = 0;                ///< candidate-search threads; 0: the machine's
@@ -71,7 +72,8 @@ struct MfmRunResult {
   double seeded_at_s = std::numeric_limits<double>::quiet_NaN();
   int seeds = 0;
   long seed_tiles = 0, seed_candidates = 0;
-  double seed_search_s = 0;  ///< the seeding search's wall time (within one push) [s]
+  double seed_search_s = 0;  ///< the seeding search's wall time [s], spread over the pushes ...
+  double seed_scan_began_s = std::numeric_limits<double>::quiet_NaN();  ///< ... from this time to seeded_at_s
   double start_sigma_m = 0;  ///< the start's position sigma as run (whole floor: the map's half-diagonal)
   std::vector<io::RecordedSearch> searches;  ///< with MfmRunOptions::record_searches
 };
