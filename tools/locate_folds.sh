@@ -7,7 +7,8 @@
 # displace the start position given to mfm_locate from the landmark (the scoring is unchanged);
 # NO_INIT=1 gives no position at all (only the first landmark's time: the whole-floor start);
 # TRUE_HEADING=1 adds the heading from the first to the second landmark (--heading-sigma 10: the
-# issue's "heading known", a diagnosis that uses the truth).
+# issue's "heading known", a diagnosis that uses the truth); START_DT (seconds) moves the start
+# time given (the noise of a start without a position to move).
 #
 #   tools/locate_folds.sh BIN_DIR REG NAME [MFM_LOCATE_OPTIONS...]
 #   e.g. tools/locate_folds.sh build/apps build/regress/x bank12 --hypotheses 12 --heading-source none
@@ -17,12 +18,13 @@ OUT=$REG/folds/$NAME
 mkdir -p "$OUT"
 jobs=()
 for t in 01 02 03 04 05 21 22 23 24 25 26 27; do for loc in 01 02 03; do jobs+=("$t $loc"); done; done
-export BIN REG OUT EXTRA="$*" INIT_DX=${INIT_DX:-0} INIT_DY=${INIT_DY:-0} NO_INIT=${NO_INIT:-0} TRUE_HEADING=${TRUE_HEADING:-0}
+export BIN REG OUT EXTRA="$*" INIT_DX=${INIT_DX:-0} INIT_DY=${INIT_DY:-0} NO_INIT=${NO_INIT:-0} TRUE_HEADING=${TRUE_HEADING:-0} START_DT=${START_DT:-0}
 one() {  # route repetition
   local t=$1 loc=$2 f=2 rec=$REG/ipin/T$1_r$2 t0 x y
   [ "${t:0:1}" = 0 ] && f=0
   read -r t0 x y h < <(awk -F, -v dx="$INIT_DX" -v dy="$INIT_DY" 'NR==2{t=$1; x=$2; y=$3} NR==3{printf "%s %.17g %.17g %.4f\n",
     t, x + dx, y + dy, atan2($2 - x, $3 - y) * 180 / 3.14159265358979}' "$rec/landmarks.csv")
+  t0=$(awk -v a="$t0" -v d="$START_DT" 'BEGIN{printf "%.6f", a + d}')
   local init=(--init "$x,$y")
   [ "$TRUE_HEADING" = 1 ] && init=(--init "$x,$y,$h" --heading-sigma 10)
   [ "$NO_INIT" = 1 ] && init=()

@@ -38,7 +38,7 @@
 /// turned over the whole circle (an indoor compass can be off by far more than it claims; it only
 /// weighs the seeds), in tiles of
 /// +-kSeedTileHalfSteps translation steps and +-kSeedTileHalfRad, each a matcher window of its
-/// own (matcher.hpp: the same candidates, DTW and early abandon). A tile's best is a minimum of
+/// own (matcher.hpp: the same candidates, DTW and early abandon), seed_work_per_push at a time. A tile's best is a minimum of
 /// the cost unless it lies on the tile's border (then it is the slope of one in the next tile);
 /// the interior bests are weighted -(nu/2) log(cost) (nu for the profile's length) plus the
 /// start's and the compass's Gaussian priors, and kept distinct (two alike within seed_nms_m and
@@ -98,9 +98,11 @@ struct HypothesisBankParams {
   /// The scout's profile is searched once it covers this much walking [m] (0: a full profile);
   /// the seeds then match from this much on (LocatorParams::first_match_m).
   Scalar seed_profile_m = Scalar(8);
-  /// Tiles of the seeding search scanned per sample pushed (the search spreads over the pushes,
-  /// so no push stalls: a tile is ~0.1 ms on a phone-class core, pushes come at some 500 Hz).
-  int seed_tiles_per_push = 64;
+  /// Work of the seeding search per sample pushed, in candidates scored (each tile counts its
+  /// on-map candidates plus kSeedTileWork): the search spreads over the pushes, so no push
+  /// stalls (a candidate is ~1.5 us of DTW on this machine, pushes come at ~200-250 Hz: ~0.3 s of
+  /// search per second of walk).
+  int seed_work_per_push = 1000;
 
   const char* invalid_reason() const {
     if (!(hypotheses >= 1)) return "hypotheses must be >= 1";
@@ -116,7 +118,7 @@ struct HypothesisBankParams {
       return "lost_after must be >= 0, 0 < respread_radius_m <= max_respread_radius_m";
     if (!(seed_above_sigma_m > Scalar(0)) || seeds < 1 || !(seed_nms_m >= Scalar(0)) || !(seed_nms_rad >= Scalar(0)) ||
         !(seed_sigma_m > Scalar(0)) || !(seed_heading_sigma_rad > Scalar(0)) || !std::isfinite(seed_sigma_m) ||
-        !std::isfinite(seed_heading_sigma_rad) || !(seed_profile_m >= Scalar(0)) || !std::isfinite(seed_profile_m) || seed_tiles_per_push < 1)
+        !std::isfinite(seed_heading_sigma_rad) || !(seed_profile_m >= Scalar(0)) || !std::isfinite(seed_profile_m) || seed_work_per_push < 1)
       return "seed_above_sigma_m, seeds, seed_sigma_m and seed_heading_sigma_rad must be > 0, the seed limits >= 0";
     return nullptr;
   }
@@ -265,7 +267,7 @@ class HypothesisBank {
   long seed_tiles() const { return seed_tiles_; }
   long seed_candidates() const { return seed_candidates_; }
   /// Wall time of the seeding searches (0 without a clock, set_clock) [s], spread over the pushes
-  /// (seed_tiles_per_push; a search that finds nothing on the map is tried again
+  /// (seed_work_per_push; a search that finds nothing on the map is tried again
   /// match_interval_m later).
   double seed_search_s() const { return seed_search_s_; }
 
@@ -289,6 +291,8 @@ class HypothesisBank {
   };
   static constexpr Scalar kScoutHeadingSigmaRad = Scalar(20) * kDegToRad<Scalar>;  ///< a compass's (20 deg)
   static constexpr int kSeedKeep = 64;           ///< distinct candidates kept during the search
+  /// A tile's own work in the seeding budget (its window's set-up and prefilter), in candidates.
+  static constexpr int kSeedTileWork = 32;
   static constexpr int kSeedTileHalfSteps = 3;   ///< a tile's translation half-width in steps
   static constexpr Scalar kSeedTileHalfRad = Scalar(5) * kDegToRad<Scalar>;  ///< and rotation half-width
 
@@ -317,7 +321,7 @@ class HypothesisBank {
   }
 
   /// The seeding search, resumable: the scout's profile (it begins at the start) frozen with its
-  /// anchor and heading, and the tiles' plan; scanned `seed_tiles_per_push` tiles at a time.
+  /// anchor and heading, and the tiles' plan; scanned seed_work_per_push at a time.
   struct SeedScan {
     bool active = false;
     int n = 0;                     ///< profile points (seed_points_)
@@ -371,21 +375,21 @@ class HypothesisBank {
     return true;
   }
 
-  /// Scans up to `budget` tiles of the search into seed_list_ (each a matcher window of its own,
-  /// so each yields its own best: the search's distinct minima); true once every tile is done
-  /// (seed_list_ then sorted, heaviest first).
-  bool continue_seed_scan(int budget) {
+  /// Scans tiles of the search into seed_list_ (each a matcher window of its own, so each yields
+  /// its own best: the search's distinct minima) until `budget` work is done (see
+  /// seed_work_per_push); true once every tile is done (seed_list_ then sorted, heaviest first).
+  bool continue_seed_scan(long budget) {
     SeedScan& q = scan_;
     const int columns = std::max(0, q.ix_hi - q.ix_lo + 1), rows = std::max(0, q.iy_hi - q.iy_lo + 1);
     const int total = q.sectors * rows * columns;
     const Scalar sigma_h = start_.heading_sigma_rad;
     const bool compass = sigma_h < kPi<Scalar>;
-    for (int done = 0; q.next < total && done < budget; ++q.next) {
+    for (long done = 0; q.next < total && done < budget; ++q.next) {
       const int s = q.next / (rows * columns), iy = q.iy_lo + (q.next / columns) % rows, ix = q.ix_lo + q.next % columns;
       const Vec2 tile_first = start_.p_xy_m + Vec2(Scalar(ix), Scalar(iy)) * q.pitch_t;
       if (tile_first.x() < q.x_lo || tile_first.x() > q.x_hi || tile_first.y() < q.y_lo || tile_first.y() > q.y_hi) continue;
       if ((tile_first - start_.p_xy_m).norm() > q.radius + q.half_t * Scalar(1.4143)) continue;
-      ++done;
+      done += kSeedTileWork;
       const Scalar theta = Scalar(s) * q.sector_step;
       const Mat3 R3 = rotation_about_up<Scalar>(theta);
       const Mat2 R2 = R3.template topLeftCorner<2, 2>();
@@ -400,6 +404,7 @@ class HypothesisBank {
       ++seed_tiles_;
       const MatchSearchResult<Scalar> r = search_candidates(seed_matcher_, executor_, seed_ws_);
       seed_candidates_ += r.evaluated;
+      done += r.evaluated;
       if (r.best_index < 0 || !std::isfinite(r.best_score) || !(r.best_score > Scalar(0))) continue;
       // A best on the tile's border is a slope of a minimum in the next tile, not a minimum.
       const auto xi = seed_matcher_.candidate_xi(r.best_index);
@@ -469,7 +474,7 @@ class HypothesisBank {
       if (!begin_seed_scan(*slot_[0])) return;
       seed_scan_began_s_ = t_s;
     }
-    const bool done = continue_seed_scan(bp_.seed_tiles_per_push);
+    const bool done = continue_seed_scan(bp_.seed_work_per_push);
     if (clock_) seed_search_s_ += clock_() - t0;
     if (!done || seed_count_ == 0) return;  // more tiles next push; or nothing on the map: scout on
     scouting_ = false;
