@@ -299,14 +299,16 @@ class HypothesisBank {
   /// Keeps `c` among the distinct candidates: dropped if a kept one alike (seed_nms_*) is heavier,
   /// else it replaces the lighter alike ones; the lightest goes when the list is full.
   void offer_seed(const SeedCandidate& c) {
+    auto alike = [&](const SeedCandidate& k) {
+      return (k.p_xy_m - c.p_xy_m).norm() <= bp_.seed_nms_m &&
+             std::abs(wrap_pi(k.heading_rad - c.heading_rad)) <= bp_.seed_nms_rad;
+    };
+    for (int i = 0; i < seed_count_; ++i)
+      if (seed_list_[static_cast<std::size_t>(i)].log_weight >= c.log_weight && alike(seed_list_[static_cast<std::size_t>(i)]))
+        return;
     int n = 0;
-    for (int i = 0; i < seed_count_; ++i) {
-      const SeedCandidate& k = seed_list_[static_cast<std::size_t>(i)];
-      const bool alike = (k.p_xy_m - c.p_xy_m).norm() <= bp_.seed_nms_m &&
-                         std::abs(wrap_pi(k.heading_rad - c.heading_rad)) <= bp_.seed_nms_rad;
-      if (alike && k.log_weight >= c.log_weight) return;
-      if (!alike) seed_list_[static_cast<std::size_t>(n++)] = k;
-    }
+    for (int i = 0; i < seed_count_; ++i)
+      if (!alike(seed_list_[static_cast<std::size_t>(i)])) seed_list_[static_cast<std::size_t>(n++)] = seed_list_[static_cast<std::size_t>(i)];
     seed_count_ = n;
     if (seed_count_ == kSeedKeep) {
       int lightest = 0;
