@@ -112,7 +112,9 @@ void expect_converges_onto_the_truth(const BankRun& o, double converged_at_s, in
     if (o.t[i] < converged_at_s && o.t[i] > 10.0) {
       ++before;
       inside += o.err[i] < 3.0 * o.sigma[i] + 1.0 ? 1 : 0;
-      if (covered >= 1.0) EXPECT_LT(o.err[i], 3.0 * o.sigma[i] + 1.0) << o.t[i];
+      if (covered >= 1.0) {
+        EXPECT_LT(o.err[i], 3.0 * o.sigma[i] + 1.0) << o.t[i];
+      }
     }
   EXPECT_GE(inside, covered * before) << inside << " of " << before << " epochs before convergence";
 }
