@@ -99,7 +99,9 @@ double rms_from(const BankRun& o, double t0) {
 /// truth's own hypothesis light at first, and the mean far from it: sigma is then the spread's).
 void expect_converges_onto_the_truth(const BankRun& o, double converged_at_s, int made, double covered = 1.0) {
   ASSERT_GT(o.t.size(), 800u);
-  if (made >= 0) EXPECT_EQ(o.hypotheses.front(), made);
+  if (made >= 0) {
+    EXPECT_EQ(o.hypotheses.front(), made);
+  }
   ASSERT_TRUE(std::isfinite(converged_at_s));
   EXPECT_LT(converged_at_s, 60.0);  // within the first lap (43 s of walking)
   // From convergence on it stays there: the second lap within the paper's metre.
