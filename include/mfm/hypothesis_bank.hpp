@@ -161,7 +161,6 @@ class HypothesisBank {
     if (invalid_reason_) return;
     nu_ = bank.evidence_dof_per_m * params.match_interval_m;
     respread_radius_ = bank.respread_radius_m;
-    match_params_ = params.match;
     if (start.sigma_m >= bank.seed_above_sigma_m) {
       // A scout builds the first profile; its search over the prior seeds the bank.
       seeding_ = scouting_ = true;
@@ -344,9 +343,9 @@ class HypothesisBank {
     SeedScan& q = scan_;
     if (!source.pdr().heading_rad(&q.psi)) return false;
     q.n = source.anchored_profile(seed_points_, &q.p_anchor);
-    if (q.n < match_params_.min_points) return false;
+    q.mp = source.params().match;
+    if (q.n < q.mp.min_points) return false;
     q.r0 = seed_points_[0].p_xy_m;
-    q.mp = match_params_;
     q.half_t = Scalar(kSeedTileHalfSteps) * q.mp.translation_step_m;
     const Scalar nr = std::floor(kSeedTileHalfRad / q.mp.rotation_step_rad + Scalar(1e-4));
     q.half_r = nr * q.mp.rotation_step_rad;
@@ -543,10 +542,8 @@ class HypothesisBank {
   /// Events (attempts: the rounds' evidence) and epochs (in lockstep: every hypothesis has the
   /// same samples, so the same epochs).
   void collect() {
-    if (scouting_ && slot_[0]->started() &&
-        (slot_[0]->profile().full() ||
-         (bp_.seed_profile_m > Scalar(0) && slot_[0]->profile().window_length_m() >= bp_.seed_profile_m)))
-      seed_from_scout(slot_[0]->pose().t_s);
+    // The scout's first_match_m is seed_profile_m.
+    if (scouting_ && slot_[0]->started() && slot_[0]->profile_long_enough()) seed_from_scout(slot_[0]->pose().t_s);
     bool attempted = false;
     for_each_live([&](Hypothesis& h, int k) {
       LocatorEvent<Scalar> ev;
@@ -737,7 +734,6 @@ class HypothesisBank {
   GridMapView<Scalar> map_;
   LocatorStart<Scalar> start_;
   SearchExecutor* executor_ = nullptr;
-  MatchParams<Scalar> match_params_;
   const char* invalid_reason_ = nullptr;
   Scalar nu_ = Scalar(1);
   int count_ = 0;

@@ -383,6 +383,11 @@ class Locator {
     return n;
   }
 
+  /// Whether the profile is long enough to be matched: full, or covering first_match_m.
+  bool profile_long_enough() const {
+    return profile_.full() || (p_.first_match_m > Scalar(0) && profile_.window_length_m() >= p_.first_match_m);
+  }
+
   /// The latest epoch's pose (before the start: not meaningful; see started()).
   Epoch pose() const { return snapshot(last_t_s_, last_motion_, note_); }
   bool started() const { return started_; }
@@ -644,9 +649,7 @@ void Locator<Scalar_, ProfileCapacity, MaxWorkers>::match_epoch(double t) {
     if (mag_rest_ > 0) --mag_rest_;
     if (m.t_s >= t - kMagPairing_s) (void)profile_.push(m.t_s, p_odo, C_b_odo, m.m_b_uT);  // refusals counted there
   }
-  const bool long_enough =
-      profile_.full() || (p_.first_match_m > Scalar(0) && profile_.window_length_m() >= p_.first_match_m);
-  if (attempts_on_ && long_enough && profile_.walked_length_m() - last_attempt_walked_m_ >= p_.match_interval_m) {
+  if (attempts_on_ && profile_long_enough() && profile_.walked_length_m() - last_attempt_walked_m_ >= p_.match_interval_m) {
     last_attempt_walked_m_ = profile_.walked_length_m();
     attempt(t, p_now);
   } else {
