@@ -13,6 +13,7 @@
 #include "mfm/frames.hpp"
 #include "mfm/io/error.hpp"
 #include "mfm/io/text_file.hpp"
+#include "mfm/io/wifi_csv.hpp"
 #include "mfm/version.hpp"
 
 namespace mfm::io {
@@ -25,6 +26,7 @@ constexpr std::string_view kGyroFields[] = {"AppTimestamp", "SensorTimestamp", "
 constexpr std::string_view kMagnFields[] = {"AppTimestamp", "SensorTimestamp", "Mag_X", "Mag_Y", "Mag_Z"};
 constexpr std::string_view kAhrsFields[] = {"AppTimestamp", "SensorTimestamp", "PitchX", "RollY", "YawZ",
                                             "Quat(2)",      "Quat(3)",         "Quat(4)"};
+constexpr std::string_view kWifiFields[] = {"AppTimestamp", "SensorTimeStamp", "Name_SSID", "MAC_BSSID", "Frequency", "RSS(dBm)"};
 constexpr std::string_view kPosiFields[] = {"Timestamp", "Counter", "Latitude", "Longitude", "floor ID", "Building ID"};
 
 std::string_view trim(std::string_view s) {
@@ -69,13 +71,16 @@ class Parser {
     if (i >= fields_.size())
       throw InputError(label_, line_, std::string(names[i]),
                        "missing field (record has " + std::to_string(fields_.size()) + " fields)");
-    const std::string_view s = fields_[i];
+    return parse_number(fields_[i], names[i]);
+  }
+
+  double parse_number(std::string_view s, std::string_view name) const {
     double v = 0;
     const auto [ptr, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
     if (s.empty() || ec != std::errc() || ptr != s.data() + s.size())
-      throw InputError(label_, line_, std::string(names[i]), "expected a number, got '" + std::string(s) + "'");
+      throw InputError(label_, line_, std::string(name), "expected a number, got '" + std::string(s) + "'");
     if (!std::isfinite(v))
-      throw InputError(label_, line_, std::string(names[i]), "expected a finite number, got '" + std::string(s) + "'");
+      throw InputError(label_, line_, std::string(name), "expected a finite number, got '" + std::string(s) + "'");
     return v;
   }
 
@@ -135,6 +140,7 @@ Recording import_getsensordata(const std::filesystem::path& logfile, const GetSe
     std::size_t line;
   };
   std::vector<Posi> posi;
+  std::size_t wifi_scan_line = 0;  // first line of the current Wi-Fi scan
 
   std::size_t start = 0;
   while (start < text.size()) {
@@ -160,7 +166,38 @@ Recording import_getsensordata(const std::filesystem::path& logfile, const GetSe
       continue;
     }
     const std::string_view type = line.substr(0, line.find(';'));
-    if (type == "ACCE" || type == "GYRO" || type == "MAGN" || type == "AHRS" || type == "POSI") {
+    if (type == "WIFI") {
+      // WIFI;AppTimestamp;SensorTimeStamp;Name_SSID;MAC_BSSID;Frequency;RSS: the readings of one scan
+      // share its App time. The SSID is free text (it may hold ';'), so the last three fields are read
+      // from the end.
+      p.split(line);
+      if (p.fields_.size() < 6)
+        throw InputError(label, p.line_, "", "WIFI record has " + std::to_string(p.fields_.size()) + " fields (expected 6)");
+      const std::size_t n = p.fields_.size();
+      WifiReading r;
+      r.t_s = p.number(0, kWifiFields);
+      const auto b = parse_bssid(p.fields_[n - 3]);
+      if (!b)
+        throw InputError(label, p.line_, "MAC_BSSID", "expected six hex pairs separated by ':', got '" +
+                                                           std::string(p.fields_[n - 3].substr(0, 40)) + "'");
+      r.bssid = *b;
+      r.freq_MHz = p.parse_number(p.fields_[n - 2], kWifiFields[4]);
+      if (!(r.freq_MHz > 0 && r.freq_MHz <= kMaxWifiFreqMHz))
+        throw InputError(label, p.line_, "Frequency", "outside (0, " + std::to_string(int(kMaxWifiFreqMHz)) + "] MHz");
+      r.rss_dBm = p.parse_number(p.fields_[n - 1], kWifiFields[5]);
+      if (r.rss_dBm < kMinWifiRssDbm || r.rss_dBm > kMaxWifiRssDbm)
+        throw InputError(label, p.line_, "RSS(dBm)", "outside [" + std::to_string(int(kMinWifiRssDbm)) + ", " +
+                                                         std::to_string(int(kMaxWifiRssDbm)) + "] dBm");
+      if (!rec.wifi.empty() && r.t_s < rec.wifi.back().t_s)
+        throw InputError(label, p.line_, "AppTimestamp", "WIFI time goes backwards (previous scan at line " +
+                                                            std::to_string(wifi_scan_line) + ")");
+      if (rec.wifi.empty() || r.t_s != rec.wifi.back().t_s) wifi_scan_line = p.line_;
+      for (auto it = rec.wifi.rbegin(); it != rec.wifi.rend() && it->t_s == r.t_s; ++it)
+        if (it->bssid == r.bssid)
+          throw InputError(label, p.line_, "MAC_BSSID", format_bssid(r.bssid) + " heard twice in the scan of line " +
+                                                             std::to_string(wifi_scan_line));
+      rec.wifi.push_back(r);
+    } else if (type == "ACCE" || type == "GYRO" || type == "MAGN" || type == "AHRS" || type == "POSI") {
       p.split(line);
       if (type == "ACCE") p.sample(acce, kAcceFields);
       else if (type == "GYRO") p.sample(gyro, kGyroFields);
@@ -181,7 +218,7 @@ Recording import_getsensordata(const std::filesystem::path& logfile, const GetSe
         posi.push_back(x);
       }
     } else {
-      // Record types this importer does not use (WIFI, BLE4, GNSS, PRES, SOUN, ...).
+      // Record types this importer does not use (BLE4, GNSS, PRES, SOUN, ...).
       const bool plausible = !type.empty() && type.size() <= 8 &&
                              std::all_of(type.begin(), type.end(), [](char c) { return (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9'); });
       if (!plausible)
@@ -243,6 +280,7 @@ Recording import_getsensordata(const std::filesystem::path& logfile, const GetSe
       "AppTimestamp; sensor samples at SensorTimestamp + per-stream offset min(AppTimestamp - SensorTimestamp)";
   prov["clock_offset_s"] = rep.clock_offset_s;
   prov["skipped_records"] = rep.skipped_records;
+  prov["wifi_readings"] = rec.wifi.size();
   // GetSensorData's MAGN is Android's TYPE_MAGNETIC_FIELD: the OS removes its own hard-iron
   // estimate once the accuracy flag reaches 3; before that the stream can be far off.
   nlohmann::json acc = nlohmann::json::object();

@@ -7,6 +7,7 @@
 #include "mfm/io/csv.hpp"
 #include "mfm/io/error.hpp"
 #include "mfm/io/text_file.hpp"
+#include "mfm/io/wifi_csv.hpp"
 
 namespace mfm::io {
 
@@ -36,7 +37,8 @@ const std::vector<ColumnSpec> kPoseSchema{{"t", Q::Time},          {"x", Q::Leng
 
 const std::vector<ColumnSpec> kFieldSchema{{"t", Q::Time}, {"bx", Q::MagneticField}, {"by", Q::MagneticField}, {"bz", Q::MagneticField}};
 
-// One stream of a recording: its key in meta.json, its file, its schema, required or not.
+// One stream of a recording: its key in meta.json, its file, its schema (none: a stream with its
+// own reader, io/wifi_csv.hpp), required or not.
 struct StreamDef {
   const char* key;
   const char* file;
@@ -54,6 +56,7 @@ const StreamDef kStreams[] = {
     {"truth", "truth.csv", &kPoseSchema, false},
     {"truth_field", "truth_field.csv", &kFieldSchema, false},
     {"truth_foot", "truth_foot.csv", &kPoseSchema, false},
+    {"wifi", "wifi.csv", nullptr, false},
 };
 
 // --- stream <-> table ----------------------------------------------------------------------
@@ -284,8 +287,12 @@ Recording read_recording(const fs::path& dir) {
     const std::string fname = get_string(streams[s.key], "file", std::string("streams.") + s.key + ".", meta_file);
     if (fname != s.file)
       meta_error(meta_file, std::string("streams.") + s.key + ".file", std::string("expected \"") + s.file + "\"");
-    const Table t = read_csv(file, *s.schema);
     const std::string key = s.key;
+    if (key == "wifi") {
+      rec.wifi = parse_wifi_csv(read_text_file(file), file.string());
+      continue;
+    }
+    const Table t = read_csv(file, *s.schema);
     if (key == "acc") rec.acc_mps2 = vec3_from(t);
     else if (key == "gyro") rec.gyro_radps = vec3_from(t);
     else if (key == "mag") rec.mag_uT = vec3_from(t);
@@ -325,6 +332,12 @@ void write_recording(const Recording& rec, const fs::path& dir, bool overwrite) 
   add("truth_field", vec3_table(rec.truth_field_n_uT), times_of(rec.truth_field_n_uT));
   add("truth_foot", pose_table(rec.truth_foot), times_of(rec.truth_foot));
 
+  json streams = json::object();
+  std::vector<std::pair<std::string, std::string>> files;
+  if (!rec.wifi.empty()) {
+    streams["wifi"] = {{"file", "wifi.csv"}, {"rate_hz", wifi_scan_rate_hz(rec.wifi)}};
+    files.emplace_back("wifi.csv", format_wifi_csv(rec.wifi));
+  }
   json j;
   j["format"] = kFormatName;
   j["format_version"] = kRecordingFormatVersion;
@@ -339,8 +352,6 @@ void write_recording(const Recording& rec, const fs::path& dir, bool overwrite) 
     j["origin"] = nullptr;
   j["building"] = rec.meta.building;
   j["frames"] = {{"navigation", kNavFrame}, {"body", kBodyFrame}, {"quaternion", kQuatConvention}};
-  json streams = json::object();
-  std::vector<std::pair<std::string, std::string>> files;
   for (const auto& o : outs) {
     const std::string text = format_csv(o.table, *o.def->schema);
     // Everything written must read back: the writer checks its output with the reader.

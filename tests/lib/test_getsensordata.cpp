@@ -8,6 +8,7 @@
 
 #include "mfm/io/error.hpp"
 #include "mfm/io/getsensordata.hpp"
+#include "mfm/io/wifi_csv.hpp"
 #include "test_data.hpp"
 
 namespace {
@@ -48,12 +49,14 @@ const std::string kLogBody =
     "MAGN;0.104;1000.100;-2.1;-34.1;-45.4;0\n"
     "AHRS;0.106;1000.100;50.0;0.0;0.0;0.42261826;0.0;0.0;3\n"
     "WIFI;0.2;1000.2;SSID;20:23:00:00:00:01;2437;-60\n"
+    "WIFI;0.2;1000.19;a;b;c;20:23:00:00:AB:15;5180;-71.5\n"
     "POSI;0.15;1;49.46115181;11.11114911;0;100\n"
     "ACCE;0.123;1000.120;0.2;8.1;6.1;3\n"
     "GYRO;0.115;1000.111;0.02;0.03;0.04;3\n"
     "MAGN;0.128;1000.120;-2.2;-34.2;-45.5;0\n"
     "AHRS;0.124;1000.120;50.0;0.0;0.0;0.42261826;0.0;0.0;3\n"
     "BLE4;0.3;iBeacon;BE:AC:20:23:00:01;-90;0;1;1;1111\n"
+    "WIFI;0.3;1000.3;SSID;20:23:00:00:00:01;2437;-62\n"
     "POSI;0.25;2;49.46125181;11.11114911;-2;100\n";
 
 mfm::io::GetSensorDataOptions ipin_origin() {
@@ -89,7 +92,15 @@ TEST(GetSensorData, ImportsHandMadeLog) {
   EXPECT_NEAR(rec.landmarks[1].p_n_m.y(), 11.12, 0.01);
   EXPECT_EQ(rec.landmarks[1].floor, -2);
   EXPECT_EQ(rec.landmarks[1].t_s, 0.25);
-  EXPECT_EQ(rep.skipped_records.at("WIFI"), 1u);
+  // Wi-Fi: two scans at their App times; the SSID is free text (';' in it), BSSIDs read from the end.
+  ASSERT_EQ(rec.wifi.size(), 3u);
+  EXPECT_EQ(rec.wifi[0].t_s, 0.2);
+  EXPECT_EQ(rec.wifi[1].t_s, 0.2);
+  EXPECT_EQ(rec.wifi[2].t_s, 0.3);
+  EXPECT_EQ(mfm::io::format_bssid(rec.wifi[1].bssid), "20:23:00:00:ab:15");
+  EXPECT_EQ(rec.wifi[1].freq_MHz, 5180);
+  EXPECT_EQ(rec.wifi[1].rss_dBm, -71.5);
+  EXPECT_EQ(rep.skipped_records.count("WIFI"), 0u);
   EXPECT_EQ(rep.skipped_records.at("BLE4"), 1u);
 }
 
@@ -130,10 +141,25 @@ TEST(GetSensorDataBadInput, MissingRequiredStream) {
                       "no MAGN records");
 }
 TEST(GetSensorDataBadInput, TruncatedLastLine) {
-  expect_import_error("trunc", kLogHeader + kLogBody + "ACCE;0.2;1000.3;0.1;8.0;6", 18, "", "truncated last line");
+  expect_import_error("trunc", kLogHeader + kLogBody + "ACCE;0.2;1000.3;0.1;8.0;6", 20, "", "truncated last line");
 }
 TEST(GetSensorDataBadInput, NotAGetSensorDataFile) {
   expect_import_error("garbage", "t_s,ax_mps2\n1,2\n", 1, "", "not a GetSensorData record");
+}
+TEST(GetSensorDataBadInput, WifiRecords) {
+  expect_import_error("wifi_mac", kLogHeader + "WIFI;0.2;1000.2;SSID;20:23:00:00:01;2437;-60\n", 6, "MAC_BSSID",
+                      "six hex pairs");
+  expect_import_error("wifi_rss", kLogHeader + "WIFI;0.2;1000.2;SSID;20:23:00:00:00:01;2437;-600\n", 6, "RSS(dBm)",
+                      "outside");
+  expect_import_error("wifi_freq", kLogHeader + "WIFI;0.2;1000.2;SSID;20:23:00:00:00:01;x;-60\n", 6, "Frequency",
+                      "expected a number");
+  expect_import_error("wifi_short", kLogHeader + "WIFI;0.2;1000.2;20:23:00:00:00:01;-60\n", 6, "", "fields");
+  expect_import_error("wifi_twice",
+                      kLogHeader + "WIFI;0.2;1000.2;A;20:23:00:00:00:01;2437;-60\nWIFI;0.2;1000.2;B;20:23:00:00:00:01;2437;-61\n",
+                      7, "MAC_BSSID", "heard twice");
+  expect_import_error("wifi_back",
+                      kLogHeader + "WIFI;0.3;1000.2;A;20:23:00:00:00:01;2437;-60\nWIFI;0.2;1000.2;B;20:23:00:00:00:02;2437;-61\n",
+                      7, "AppTimestamp", "backwards");
 }
 TEST(GetSensorDataBadInput, LandmarkOutsideTheGlobe) {
   expect_import_error("lat", kLogHeader + "POSI;0.15;1;95.0;11.1;0;100\n", 6, "Latitude", "outside");
@@ -168,7 +194,9 @@ TEST(GetSensorDataReal, ImportsIpin2023Trial01) {
   EXPECT_NEAR(rec.landmarks[0].p_n_m.x(), -13.38, 0.01);
   EXPECT_NEAR(rec.landmarks[0].p_n_m.y(), 18.31, 0.01);
   EXPECT_EQ(rec.landmarks[0].floor, 0);
-  EXPECT_GT(rep.skipped_records.at("WIFI"), 0u);
+  // Wi-Fi as in the file (grep -c '^WIFI'): 982 readings in 58 scans, one every ~4 s.
+  EXPECT_EQ(rec.wifi.size(), 982u);
+  EXPECT_NEAR(mfm::io::wifi_scan_rate_hz(rec.wifi), 0.25, 0.01);
   // No gap in the inertial streams of this log.
   EXPECT_LT(rep.max_gap_s.at("GYRO"), 0.05);
 }
@@ -216,6 +244,10 @@ TEST(GetSensorDataReal, AllIpinLogsImportAndReadBack) {
     EXPECT_EQ(back.orientation.size(), rec.orientation.size());
     EXPECT_EQ(back.landmarks.size(), rec.landmarks.size());
     EXPECT_EQ(back.mag_uT.back().v, rec.mag_uT.back().v);
+    EXPECT_GT(rec.wifi.size(), 300u);
+    ASSERT_EQ(back.wifi.size(), rec.wifi.size());
+    EXPECT_EQ(back.wifi.back().bssid, rec.wifi.back().bssid);
+    EXPECT_EQ(back.wifi.back().rss_dBm, rec.wifi.back().rss_dBm);
     fs::remove_all(dir);
   }
 }

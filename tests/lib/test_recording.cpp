@@ -33,6 +33,10 @@ mfm::io::Recording sample_recording() {
     r.truth_foot.push_back({t, {0.5 * i, 2.1, 0.06}, Eigen::Quaterniond::Identity()});
   }
   r.landmarks.push_back({0.15, {-13.387, 18.309}, -2});
+  // Two Wi-Fi scans: readings of one scan share its time.
+  r.wifi.push_back({0.11, 0x202300000001ULL, 2437, -60});
+  r.wifi.push_back({0.11, 0xa0b1c2d3e4f5ULL, 5180, -71.5});
+  r.wifi.push_back({4.11, 0x202300000001ULL, 2437, -58});
   return r;
 }
 
@@ -71,10 +75,24 @@ TEST(Recording, WriteReadRoundTripIsExact) {
   ASSERT_EQ(b.landmarks.size(), 1u);
   EXPECT_EQ(b.landmarks[0].floor, -2);
   EXPECT_EQ(b.landmarks[0].p_n_m, r.landmarks[0].p_n_m);
+  expect_same_times(r.wifi, b.wifi);
+  for (std::size_t i = 0; i < r.wifi.size(); ++i) {
+    EXPECT_EQ(r.wifi[i].bssid, b.wifi[i].bssid);
+    EXPECT_EQ(r.wifi[i].freq_MHz, b.wifi[i].freq_MHz);
+    EXPECT_EQ(r.wifi[i].rss_dBm, b.wifi[i].rss_dBm);
+  }
   // The metadata records the sampling rates.
   const auto meta = nlohmann::json::parse(std::ifstream(dir / "meta.json"));
   EXPECT_NEAR(meta["streams"]["acc"]["rate_hz"].get<double>(), 50.0, 1e-6);
   EXPECT_NEAR(meta["streams"]["gyro"]["rate_hz"].get<double>(), 100.0, 1e-6);
+  EXPECT_NEAR(meta["streams"]["wifi"]["rate_hz"].get<double>(), 0.25, 1e-9);  // scans, not readings
+  std::ifstream wifi(dir / "wifi.csv");
+  std::string header, row;
+  std::getline(wifi, header);
+  std::getline(wifi, row);
+  std::getline(wifi, row);
+  EXPECT_EQ(header, "t_s,bssid,freq_MHz,rss_dBm");
+  EXPECT_EQ(row, "0.11,a0:b1:c2:d3:e4:f5,5180,-71.5");
 }
 
 TEST(Recording, OptionalStreamsMayBeAbsent) {
@@ -87,9 +105,11 @@ TEST(Recording, OptionalStreamsMayBeAbsent) {
   r.truth.clear();
   r.truth_field_n_uT.clear();
   r.truth_foot.clear();
+  r.wifi.clear();
   r.meta.origin.reset();
   mfm::io::write_recording(r, dir, false);
   EXPECT_FALSE(fs::exists(dir / "truth.csv"));
+  EXPECT_FALSE(fs::exists(dir / "wifi.csv"));
   const auto b = mfm::io::read_recording(dir);
   EXPECT_FALSE(b.meta.origin.has_value());
   EXPECT_TRUE(b.truth.empty());
@@ -193,6 +213,29 @@ TEST(RecordingBadInput, DimensionlessColumnGivenAUnit) {
 TEST(RecordingBadInput, FractionalFloor) {
   expect_read_error("floor", [](const fs::path& d) { std::ofstream(d / "landmarks.csv") << "t_s,x_m,y_m,floor\n1,2,3,0.5\n"; },
                     "landmarks.csv", "floor", "integer");
+}
+TEST(RecordingBadInput, WifiStream) {
+  const auto wifi = [](const std::string& text) {
+    return [text](const fs::path& d) { std::ofstream(d / "wifi.csv") << text; };
+  };
+  expect_read_error("wifi_header", wifi("t_s,bssid,rss_dBm\n1,20:23:00:00:00:01,-60\n"), "wifi.csv", "",
+                    "expected the header");
+  expect_read_error("wifi_mac", wifi("t_s,bssid,freq_MHz,rss_dBm\n1,20:23:00:00:01,2437,-60\n"), "wifi.csv", "bssid",
+                    "six hex pairs");
+  expect_read_error("wifi_rss", wifi("t_s,bssid,freq_MHz,rss_dBm\n1,20:23:00:00:00:01,2437,nan\n"), "wifi.csv",
+                    "rss_dBm", "finite");
+  expect_read_error("wifi_freq", wifi("t_s,bssid,freq_MHz,rss_dBm\n1,20:23:00:00:00:01,0,-60\n"), "wifi.csv",
+                    "freq_MHz", "outside");
+  expect_read_error("wifi_back",
+                    wifi("t_s,bssid,freq_MHz,rss_dBm\n2,20:23:00:00:00:01,2437,-60\n1,20:23:00:00:00:02,2437,-60\n"),
+                    "wifi.csv", "t_s", "backwards");
+  expect_read_error("wifi_twice",
+                    wifi("t_s,bssid,freq_MHz,rss_dBm\n1,20:23:00:00:00:01,2437,-60\n1,20:23:00:00:00:01,2437,-61\n"),
+                    "wifi.csv", "bssid", "heard twice");
+  expect_read_error("wifi_trunc", wifi("t_s,bssid,freq_MHz,rss_dBm\n1,20:23:00:00:00:01,2437,-60"), "wifi.csv", "",
+                    "truncated");
+  expect_read_error("wifi_fields", wifi("t_s,bssid,freq_MHz,rss_dBm\n1,20:23:00:00:00:01,2437,-60,3\n"), "wifi.csv",
+                    "", "more than 4");
 }
 
 }  // namespace

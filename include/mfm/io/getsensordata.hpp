@@ -19,7 +19,7 @@ struct GetSensorDataOptions {
 /// What the importer did, for the user's summary and the recording's provenance.
 struct GetSensorDataReport {
   std::size_t lines = 0;
-  std::map<std::string, std::size_t> skipped_records;  ///< record type -> count (WIFI, BLE4, ...)
+  std::map<std::string, std::size_t> skipped_records;  ///< record type -> count (BLE4, GNSS, PRES, ...)
   std::map<std::string, double> clock_offset_s;        ///< stream -> AppTimestamp - SensorTimestamp
   std::map<std::string, double> max_gap_s;              ///< stream -> largest sample spacing
 };
@@ -29,7 +29,8 @@ struct GetSensorDataReport {
 /// offset, with the per-stream offset = min(AppTimestamp - SensorTimestamp) (delivery latency is
 /// never negative). POSI landmarks keep their AppTimestamp and are converted from WGS-84 to the
 /// local ENU frame about `options.origin` (GeographicLib::LocalCartesian); their floor is kept.
-/// Other record types are skipped and counted. Throws InputError naming file, line and field.
+/// WIFI readings keep their AppTimestamp (the scan's time; every reading of a scan shares it) and
+/// become the recording's wifi stream; SSIDs are not kept. Other record types are skipped and counted. Throws InputError naming file, line and field.
 Recording import_getsensordata(const std::filesystem::path& logfile,
                                const GetSensorDataOptions& options,
                                GetSensorDataReport* report = nullptr);

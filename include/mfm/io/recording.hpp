@@ -4,15 +4,17 @@
 ///
 /// On disk a recording is a directory of CSV streams and a `meta.json`. Required: acc.csv,
 /// gyro.csv, mag.csv, meta.json. Optional: foot_imu.csv, orientation.csv, landmarks.csv,
-/// reference_poses.csv, truth.csv, truth_field.csv, truth_foot.csv. All times are seconds on one common clock; all positions are
+/// reference_poses.csv, truth.csv, truth_field.csv, truth_foot.csv, wifi.csv. All times are seconds on one common clock; all positions are
 /// local ENU metres about `meta.origin`; all quaternions are q_b_n (body to navigation).
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <cstddef>
+#include <cstdint>
 #include <filesystem>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace mfm::io {
@@ -52,6 +54,19 @@ struct PoseSample {
   Eigen::Quaterniond q_b_n = Eigen::Quaterniond::Identity();
 };
 
+/// One access point heard in a Wi-Fi scan: every reading of one scan has the scan's time.
+struct WifiReading {
+  double t_s = 0;
+  std::uint64_t bssid = 0;  ///< the access point's MAC address (48 bits)
+  double freq_MHz = 0;      ///< channel centre frequency
+  double rss_dBm = 0;       ///< received signal strength
+};
+
+/// A BSSID as text: six lower-case hex pairs separated by ':' ("20:23:00:00:00:01").
+std::string format_bssid(std::uint64_t bssid);
+/// Parses a BSSID written as six hex pairs separated by ':' (either case); nothing if malformed.
+std::optional<std::uint64_t> parse_bssid(std::string_view text);
+
 struct GeodeticOrigin {
   double lat_deg = 0;   ///< WGS-84 latitude
   double lon_deg = 0;   ///< WGS-84 longitude
@@ -88,6 +103,7 @@ struct Recording {
   std::vector<PoseSample> truth;                  ///< optional, simulation ground truth
   std::vector<Vec3Sample> truth_field_n_uT;       ///< optional, true field in n at the phone (simulation)
   std::vector<PoseSample> truth_foot;             ///< optional, true pose of the foot IMU (simulation)
+  std::vector<WifiReading> wifi;                  ///< optional, Wi-Fi scans (time non-decreasing)
 };
 
 /// Name of the navigation frame in every file's metadata (docs/formats.md, "Frames").
