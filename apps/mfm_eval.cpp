@@ -7,6 +7,7 @@
 
 #include "app_main.hpp"
 #include "mfm/eval/field_stats.hpp"
+#include "mfm/eval/wifi_eval.hpp"
 #include "mfm/eval/stats.hpp"
 #include "mfm/eval/trajectory_eval.hpp"
 #include "mfm/io/text_file.hpp"
@@ -79,10 +80,60 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"zero", "calibrate"}))
       ->capture_default_str();
 
+  // --- wifi --------------------------------------------------------------------------------
+  auto* wific = cli.add_subcommand("wifi", "How well a map's Wi-Fi fingerprints place walks' scans (against truth or landmarks)");
+  std::string wifi_map;
+  std::vector<std::string> wifi_recs;
+  mfm::map::WifiFixOptions wifi_opt;
+  wific->add_option("--map", wifi_map, "Map with fingerprints (mfm_map build of recordings with wifi.csv)")->required();
+  wific->add_option("--k", wifi_opt.k, "Nearest fingerprints averaged")->check(CLI::Range(1, 100))->capture_default_str();
+  wific->add_option("--min-sigma", wifi_opt.min_sigma_m, "Floor of a fix's sigma [m]")
+      ->check(CLI::Range(0.0, 1000.0))
+      ->capture_default_str();
+  wific->add_option("--missing-dBm", wifi_opt.missing_dBm, "RSS of an access point one of two scans did not hear")
+      ->check(CLI::Range(-150.0, 0.0))
+      ->capture_default_str();
+  bool wifi_no_offset = false;
+  wific->add_flag("--no-offset", wifi_no_offset, "Do not remove the phones' RSS offset before the signal distance");
+  wific->add_option("recordings", wifi_recs, "Recordings with wifi.csv and truth.csv or landmarks.csv")->required();
+
   return mfm::app::guarded_main("mfm_eval", cli, argc, argv, [&] {
     auto check_out = [&](const std::string& p) {
       if (!p.empty()) mfm::io::check_can_write(p, force);
     };
+    if (*wific) {
+      const auto m = mfm::map::read_map(wifi_map);
+      wifi_opt.compensate_offset = !wifi_no_offset;
+      std::vector<double> all, all_sigma, first;
+      std::size_t scans = 0, unfixed = 0;
+      std::printf("%-34s %8s %8s %8s %8s %8s %8s %9s %9s\n", "recording", "fixes", "RMS_m", "68%_m", "95%_m", "max_m",
+                  "sigma_m", "in2.45sd", "first_m");
+      auto print = [](const std::string& name, const std::vector<double>& e, const std::vector<double>& sd, double f) {
+        const auto s = mfm::eval::error_stats(e);
+        double mean_sd = 0;
+        std::size_t in = 0;
+        for (std::size_t i = 0; i < e.size(); ++i) {
+          mean_sd += sd[i] / e.size();
+          in += e[i] <= 2.45 * sd[i];
+        }
+        std::printf("%s %8.2f %8.3f %9.2f\n", row(name, s).c_str(), mean_sd, e.empty() ? 0.0 : double(in) / e.size(), f);
+      };
+      for (const auto& r : wifi_recs) {
+        const auto rec = mfm::io::read_recording(r);
+        const auto e = mfm::eval::wifi_fix_errors(rec, m, wifi_opt);
+        print(name_of(r), e.error_m, e.sigma_m, e.first_error_m);
+        all.insert(all.end(), e.error_m.begin(), e.error_m.end());
+        all_sigma.insert(all_sigma.end(), e.sigma_m.begin(), e.sigma_m.end());
+        if (std::isfinite(e.first_error_m)) first.push_back(e.first_error_m);
+        scans += e.scans;
+        unfixed += e.unfixed;
+      }
+      const auto fs = mfm::eval::error_stats(first);
+      print("all", all, all_sigma, fs.rms);
+      std::printf("%zu scans, %zu without a fix; the scans nearest the first landmark: RMS %.2f m, 68%% %.2f m, max %.2f m\n",
+                  scans, unfixed, fs.rms, fs.p68, fs.max);
+      return;
+    }
     if (*traj) {
       if (recs.size() != trajs.size())
         throw std::runtime_error("traj: give one --rec per --traj (" + std::to_string(recs.size()) + " vs " +

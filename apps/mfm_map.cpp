@@ -111,6 +111,10 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   build->add_option("--floor", bopt.raster.floor, "Floor number of the map")->capture_default_str();
+  bool no_wifi = false;
+  build->add_flag("--no-wifi", no_wifi,
+                  "Leave the recordings' Wi-Fi scans out of the map (by default each scan within the survey poses "
+                  "becomes a fingerprint for mfm_locate's start without --init)");
   build->add_flag("--force", force, "Replace --out if it exists");
   build->add_option("recordings", recs, "Survey recording directories")->required();
 
@@ -159,6 +163,7 @@ int main(int argc, char** argv) {
         bopt.bias_options.calibration.vertical_n_uT = *vertical_uT;
       }
       bopt.tool = std::string("mfm_map build ") + mfm::kVersionString;
+      bopt.wifi_fingerprints = !no_wifi;
       std::vector<mfm::map::SurveyRecording> surveys;
       for (const auto& r : recs) surveys.push_back({name_of(r), mfm::io::read_recording(r)});
       mfm::map::BuildMapReport rep;
@@ -182,6 +187,12 @@ int main(int argc, char** argv) {
       std::printf("area: %.1f m2 valid (%.1f m2 measured) from %.2f min of survey = %.1f m2/min\n", rep.valid_area_m2(),
                   rep.measured_area_m2(), rep.survey_duration_s / 60.0,
                   rep.survey_duration_s > 0 ? rep.valid_area_m2() / (rep.survey_duration_s / 60.0) : 0.0);
+      if (rep.wifi_fingerprints > 0) {
+        std::size_t scans = 0;
+        for (const auto& r : rep.recordings) scans += r.wifi_scans;
+        std::printf("wifi: %zu fingerprints (of %zu scans) of %zu access points\n", rep.wifi_fingerprints, scans,
+                    rep.wifi_access_points);
+      }
       std::printf("wrote %s in %.2f s\n", out_map.c_str(), secs);
     } else if (*diff) {
       check_out(diff_png);

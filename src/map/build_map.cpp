@@ -11,6 +11,7 @@ MagneticMap build_map(const std::vector<SurveyRecording>& recordings, const Buil
   if (recordings.empty()) throw std::invalid_argument("build_map: no survey recordings");
   BuildMapReport rep;
   std::vector<io::FieldSample> pooled;
+  WifiFingerprintDb wifi;
   for (const SurveyRecording& sr : recordings) {
     const io::Recording& rec = sr.recording;
     if (rec.meta.origin != recordings.front().recording.meta.origin)
@@ -40,6 +41,12 @@ MagneticMap build_map(const std::vector<SurveyRecording>& recordings, const Buil
       rr.skipped_outside_span = fs.skipped_outside_span;
       rr.skipped_in_gap = fs.skipped_in_gap;
       pooled.insert(pooled.end(), fs.samples.begin(), fs.samples.end());
+      if (opt.wifi_fingerprints && !rec.wifi.empty()) {
+        const std::vector<WifiScan> scans = wifi_scans(rec.wifi);
+        rr.wifi_scans = scans.size();
+        rr.wifi_fingerprints =
+            add_fingerprints(scans, PoseInterpolator(poses, opt.bias_options.max_pose_gap_s), &wifi);
+      }
     } catch (const std::exception& e) {
       throw std::runtime_error(sr.name + " (" + pose_source_name(rr.pose_report.source) + " poses): " + e.what());
     }
@@ -48,6 +55,9 @@ MagneticMap build_map(const std::vector<SurveyRecording>& recordings, const Buil
   rep.field_samples = pooled.size();
 
   MagneticMap map = rasterize(pooled, opt.raster, &rep.cells);
+  rep.wifi_fingerprints = wifi.fingerprints.size();
+  rep.wifi_access_points = wifi.access_points.size();
+  map.meta.wifi = std::move(wifi);
   map.meta.origin = recordings.front().recording.meta.origin;
   for (const SurveyRecording& sr : recordings)
     if (!sr.recording.meta.building.empty()) {
@@ -74,6 +84,7 @@ MagneticMap build_map(const std::vector<SurveyRecording>& recordings, const Buil
   }
   prov["max_pose_gap_s"] = opt.bias_options.max_pose_gap_s;
   prov["field_samples"] = rep.field_samples;
+  prov["wifi_fingerprints"] = rep.wifi_fingerprints;
   map.meta.provenance_json = prov.dump();
 
   const GridGeometry<double>& g = map.geometry();

@@ -7,10 +7,12 @@
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
+#include <unordered_set>
 #include <vector>
 
 #include "mfm/io/error.hpp"
 #include "mfm/io/text_file.hpp"
+#include "mfm/io/wifi_csv.hpp"
 
 namespace mfm::map {
 
@@ -60,11 +62,13 @@ const json& object_member(const json& obj, const char* key, const std::string& p
   return v;
 }
 
+// Every key of `allowed` must be there; those of `optional` may be.
 void check_keys(const json& obj, std::initializer_list<const char*> allowed, const std::string& path,
-                const std::string& file) {
+                const std::string& file, std::initializer_list<const char*> optional = {}) {
   for (const auto& item : obj.items()) {
     bool known = false;
     for (const char* a : allowed) known = known || item.key() == a;
+    for (const char* a : optional) known = known || item.key() == a;
     if (!known) fail(file, join(path, item.key()), "unknown key");
   }
   for (const char* a : allowed)
@@ -291,6 +295,23 @@ std::string format_map(const MagneticMap& map) {
     }
   }
 
+  json wifi;
+  if (!m.wifi.empty()) {
+    json aps = json::array(), fps = json::array();
+    for (const std::uint64_t b : m.wifi.access_points) aps.push_back(io::format_bssid(b));
+    for (const WifiFingerprint& f : m.wifi.fingerprints) {
+      if (!f.p_n_m.allFinite()) throw std::invalid_argument("format_map: a Wi-Fi fingerprint's position is not finite");
+      json rss = json::array();
+      for (const auto& [ap, v] : f.rss_dBm) {
+        if (ap >= m.wifi.access_points.size() || !std::isfinite(v))
+          throw std::invalid_argument("format_map: a Wi-Fi fingerprint names no access point or is not finite");
+        rss.push_back({ap, v});
+      }
+      fps.push_back({{"x_m", f.p_n_m.x()}, {"y_m", f.p_n_m.y()}, {"rss_dBm", rss}});
+    }
+    wifi = {{"access_points", aps}, {"fingerprints", fps}};
+  }
+
   // Written by hand so that the header stays one key per line and each layer one line.
   const json grid = {{"x0_m", g.x0_m}, {"y0_m", g.y0_m}, {"cell_m", g.cell_m}, {"nx", g.nx}, {"ny", g.ny}};
   std::string out = "{\n";
@@ -307,6 +328,7 @@ std::string format_map(const MagneticMap& map) {
   key("creation", {{"interpolation_radius_m", m.creation.interpolation_radius_m}});
   key("biases", biases);
   key("provenance", provenance);
+  if (!wifi.is_null()) key("wifi", wifi);
   out += "  \"layers\": {\n";
   for (int k = kEast; k <= kUp; ++k) out += "    \"" + std::string(kLayerField[k]) + "\": " + field[k].dump() + ",\n";
   out += "    \"" + std::string(kLayerCount) + "\": " + count.dump() + ",\n";
@@ -350,7 +372,7 @@ MagneticMap parse_map(const std::string& text, const std::string& file) {
   check_keys(j,
              {"format", "format_version", "frames", "floor", "origin", "building", "grid", "creation", "biases",
               "provenance", "layers"},
-             "", file);
+             "", file, {"wifi"});
 
   const json& frames = object_member(j, "frames", "", file);
   check_keys(frames, {"navigation"}, "frames", file);
@@ -412,6 +434,47 @@ MagneticMap parse_map(const std::string& text, const std::string& file) {
 
   const json& provenance = object_member(j, "provenance", "", file);
   meta.provenance_json = provenance.dump();
+
+  if (j.contains("wifi")) {
+    const json& wifi = object_member(j, "wifi", "", file);
+    check_keys(wifi, {"access_points", "fingerprints"}, "wifi", file);
+    const json& aps = wifi["access_points"];
+    if (!aps.is_array()) fail(file, "wifi.access_points", "expected an array of BSSIDs");
+    std::unordered_set<std::uint64_t> seen;
+    for (std::size_t i = 0; i < aps.size(); ++i) {
+      const std::string path = at_index("wifi.access_points", i);
+      if (!aps[i].is_string()) fail(file, path, "expected a BSSID string");
+      const auto b = io::parse_bssid(aps[i].get<std::string>());
+      if (!b) fail(file, path, "expected six hex pairs separated by ':'");
+      if (!seen.insert(*b).second) fail(file, path, "access point listed twice");
+      meta.wifi.access_points.push_back(*b);
+    }
+    const json& fps = wifi["fingerprints"];
+    if (!fps.is_array()) fail(file, "wifi.fingerprints", "expected an array");
+    for (std::size_t i = 0; i < fps.size(); ++i) {
+      const std::string path = at_index("wifi.fingerprints", i);
+      const json& f = fps[i];
+      if (!f.is_object()) fail(file, path, "expected an object");
+      check_keys(f, {"x_m", "y_m", "rss_dBm"}, path, file);
+      WifiFingerprint fp;
+      fp.p_n_m = {number_member(f, "x_m", path, file), number_member(f, "y_m", path, file)};
+      const json& rss = f["rss_dBm"];
+      const std::string rpath = join(path, "rss_dBm");
+      if (!rss.is_array()) fail(file, rpath, "expected an array of [access point index, RSS dBm] pairs");
+      for (std::size_t r = 0; r < rss.size(); ++r) {
+        const std::string epath = at_index(rpath, r);
+        if (!rss[r].is_array() || rss[r].size() != 2) fail(file, epath, "expected [access point index, RSS dBm]");
+        const auto ap = static_cast<std::uint32_t>(
+            as_integer(rss[r][0], 0, static_cast<long long>(meta.wifi.access_points.size()) - 1, at_index(epath, 0), file));
+        if (!fp.rss_dBm.empty() && ap <= fp.rss_dBm.back().first)
+          fail(file, at_index(epath, 0), "access point indices must increase within a fingerprint");
+        const double v = as_number(rss[r][1], at_index(epath, 1), file);
+        if (v < io::kMinWifiRssDbm || v > io::kMaxWifiRssDbm) fail(file, at_index(epath, 1), "RSS outside [-150, 20] dBm");
+        fp.rss_dBm.emplace_back(ap, v);
+      }
+      meta.wifi.fingerprints.push_back(std::move(fp));
+    }
+  }
 
   const json& layers = object_member(j, "layers", "", file);
   check_keys(layers, {kLayerField[kEast], kLayerField[kNorth], kLayerField[kUp], kLayerCount, kLayerSpread}, "layers",

@@ -49,6 +49,10 @@ MagneticMap sample_map() {
   m.meta.biases.push_back({"survey01", Eigen::Vector3d(12.5, -3.0 / 7.0, 40.0)});
   m.meta.biases.push_back({"survey02", Eigen::Vector3d(-1, 0, 1e-7)});
   m.meta.provenance_json = R"({"tool":"unit test","inputs":["a","b"],"n":3})";
+  // Two Wi-Fi fingerprints over three access points.
+  m.meta.wifi.access_points = {0x202300000001ULL, 0xa0b1c2d3e4f5ULL, 0x202300000015ULL};
+  m.meta.wifi.fingerprints.push_back({Eigen::Vector2d(-12.5, 1.0 / 3.0), {{0, -60.0}, {2, -71.5}}});
+  m.meta.wifi.fingerprints.push_back({Eigen::Vector2d(-12.2, 1.5), {{0, -65.0}, {1, -80.0}, {2, -90.25}}});
   return m;
 }
 
@@ -82,6 +86,12 @@ void expect_same_map(const MagneticMap& a, const MagneticMap& b) {
   }
   EXPECT_EQ(a.meta.building, b.meta.building);
   EXPECT_EQ(a.meta.creation.interpolation_radius_m, b.meta.creation.interpolation_radius_m);
+  EXPECT_EQ(a.meta.wifi.access_points, b.meta.wifi.access_points);
+  ASSERT_EQ(a.meta.wifi.fingerprints.size(), b.meta.wifi.fingerprints.size());
+  for (std::size_t i = 0; i < a.meta.wifi.fingerprints.size(); ++i) {
+    EXPECT_EQ(a.meta.wifi.fingerprints[i].p_n_m, b.meta.wifi.fingerprints[i].p_n_m);
+    EXPECT_EQ(a.meta.wifi.fingerprints[i].rss_dBm, b.meta.wifi.fingerprints[i].rss_dBm);
+  }
   ASSERT_EQ(a.meta.biases.size(), b.meta.biases.size());
   for (std::size_t i = 0; i < a.meta.biases.size(); ++i) {
     EXPECT_EQ(a.meta.biases[i].recording, b.meta.biases[i].recording);
@@ -295,6 +305,21 @@ TEST(MapFile, EveryBadFileIsAnInputErrorNamingTheField) {
       {"samples without spread", [](json& j) { j["layers"]["spread_uT"][0] = nullptr; }, "layers.spread_uT[0]",
        "missing"},
       {"negative spread", [](json& j) { j["layers"]["spread_uT"][0] = -0.5; }, "layers.spread_uT[0]", ">= 0"},
+      // Wi-Fi fingerprints
+      {"unknown wifi key", [](json& j) { j["wifi"]["ssids"] = 1; }, "wifi.ssids", "unknown key"},
+      {"missing fingerprints", [](json& j) { j["wifi"].erase("fingerprints"); }, "wifi.fingerprints", "missing"},
+      {"malformed BSSID", [](json& j) { j["wifi"]["access_points"][1] = "a0:b1:c2"; }, "wifi.access_points[1]",
+       "six hex pairs"},
+      {"BSSID twice", [](json& j) { j["wifi"]["access_points"][1] = "20:23:00:00:00:01"; }, "wifi.access_points[1]",
+       "twice"},
+      {"access point out of range", [](json& j) { j["wifi"]["fingerprints"][1]["rss_dBm"][2][0] = 3; },
+       "wifi.fingerprints[1].rss_dBm[2][0]", "integer in [0, 2]"},
+      {"access points out of order", [](json& j) { j["wifi"]["fingerprints"][1]["rss_dBm"][1][0] = 0; },
+       "wifi.fingerprints[1].rss_dBm[1][0]", "increase"},
+      {"RSS off the scale", [](json& j) { j["wifi"]["fingerprints"][0]["rss_dBm"][0][1] = -400; },
+       "wifi.fingerprints[0].rss_dBm[0][1]", "outside"},
+      {"fingerprint without position", [](json& j) { j["wifi"]["fingerprints"][0].erase("x_m"); },
+       "wifi.fingerprints[0].x_m", "missing"},
   };
   for (std::size_t i = 0; i < cases.size(); ++i) {
     json j = good;

@@ -33,6 +33,9 @@ struct BuildMapOptions {
   /// With kCalibrate: a recording whose bias is not observable is an error (std::runtime_error
   /// naming it) rather than a map built on a meaningless bias.
   bool require_observable_bias = true;
+  /// Every Wi-Fi scan of a recording inside its survey poses becomes a fingerprint of the map
+  /// (wifi_fingerprints.hpp), for the Wi-Fi start of a walk with no position.
+  bool wifi_fingerprints = true;
   /// Written to provenance.tool (e.g. "mfm_map build 0.1.0").
   std::string tool = "mfm::map::build_map";
 };
@@ -55,6 +58,7 @@ struct RecordingReport {
   Eigen::Vector3d bias_b_uT = Eigen::Vector3d::Zero();
   std::optional<MagCalibrationResult<double>> calibration;  ///< with BiasMode::kCalibrate
   std::string bias_verdict;  ///< describe_bias_verdict(), or "zero (not calibrated)"
+  std::size_t wifi_scans = 0, wifi_fingerprints = 0;  ///< the recording's scans, and those made fingerprints
 };
 
 struct BuildMapReport {
@@ -68,6 +72,7 @@ struct BuildMapReport {
   double valid_area_m2() const { return cell_area_m2 * (cells.measured_cells + cells.interpolated_cells); }
   double measured_area_m2() const { return cell_area_m2 * cells.measured_cells; }
   double survey_duration_s = 0;     ///< sum over the recordings of their poses' time span [s]
+  std::size_t wifi_fingerprints = 0, wifi_access_points = 0;  ///< of the map's Wi-Fi database
 };
 
 /// Builds the map of one floor from survey recordings (their fields pooled into one grid).

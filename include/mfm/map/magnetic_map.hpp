@@ -18,6 +18,7 @@
 
 #include "mfm/grid_map.hpp"
 #include "mfm/io/recording.hpp"
+#include "mfm/map/wifi_fingerprints.hpp"
 
 namespace mfm::map {
 
@@ -41,6 +42,7 @@ struct MagneticMapMeta {
   std::vector<MagnetometerBias> biases;       ///< one per survey recording; empty for a simulated truth map
   MapCreationParams creation;
   std::string provenance_json = "{}";         ///< free-form JSON object, kept verbatim
+  WifiFingerprintDb wifi;                     ///< the survey's Wi-Fi fingerprints; may be empty
 };
 
 /// An owning magnetic grid map. Cells are addressed (ix, iy) as in mfm::GridGeometry.
