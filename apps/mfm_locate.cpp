@@ -160,8 +160,11 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   cli.add_option("--init", init,
                  "Start X,Y[,HEADING]: position [m, x east, y north] and optionally the walking heading [deg, "
-                 "compass: clockwise from north]. Without it: the matching modes search the whole map (a bank of hypotheses "
-                 "seeded by the field, docs/matching.md), the pdr mode starts at 0,0; the heading from the phone");
+                 "compass: clockwise from north]. Without it: the matching modes start from a Wi-Fi fix when the map has "
+                 "fingerprints and the recording Wi-Fi scans, else search the whole map (a bank of hypotheses seeded by "
+                 "the field, docs/matching.md); the pdr mode starts at 0,0; the heading from the phone");
+  bool no_wifi = false;
+  cli.add_flag("--no-wifi", no_wifi, "Without --init: no Wi-Fi fix, search the whole map");
   cli.add_option("--init-time", init_time, "Time [s] at which --init holds (default: as soon as the phone is aligned)");
   cli.add_option("--init-sigma", init_sigma, "Standard deviation of the start position [m]")->capture_default_str();
   cli.add_option("--heading-sigma", heading_sigma_deg, "Standard deviation of a heading given in --init [deg]")
@@ -242,6 +245,7 @@ int main(int argc, char** argv) {
     } else if (mo.locator.mode != mfm::match::LocateMode::kPdr) {
       o.position_known = false;
     }
+    mo.wifi = !no_wifi;
     if (!step_model.empty()) {
       const auto v = parse_numbers(step_model, "--step-model");
       if (v.size() != 2) throw std::runtime_error("--step-model: give A,B");
@@ -312,6 +316,15 @@ int main(int argc, char** argv) {
                    mode.c_str(), m.attempts, m.fixes, m.reseats, m.pending, m.rejected_gate, m.rejected_edge,
                    m.no_valid_candidate, m.widened, m.not_observable, m.profile_too_short, m.other_failures,
                    m.candidates, m.search_s, run_s, span, run_s > 0 ? span / run_s : 0.0);
+    }
+    if (!o.position_known && mo.wifi) {
+      if (res.wifi_fix)
+        std::fprintf(stderr, "mfm_locate: Wi-Fi start: (%.1f, %.1f) m, sigma %.1f m, from the scan at %.2f s (%d readings "
+                     "on the map's access points, %d fingerprints, nearest %.1f dB)\n",
+                     res.wifi_fix->p_n_m.x(), res.wifi_fix->p_n_m.y(), res.start_sigma_m, res.wifi_scan_t_s,
+                     res.wifi_fix->readings, res.wifi_fix->neighbours, res.wifi_fix->distance_dB);
+      else
+        std::fprintf(stderr, "mfm_locate: no Wi-Fi start (%s): the whole map\n", res.wifi_none_reason.c_str());
     }
     if (res.hypotheses > 1 || std::isfinite(res.seeded_at_s) || !o.position_known) {
       // Where the bank converged: time and walking since the start.

@@ -109,6 +109,10 @@ run(0 ${LOCATE} ${rec} --out ${WORK}/anywhere.csv --map ${WORK}/scen/truth_map.j
 if(NOT err MATCHES "seeded [0-9]+ hypotheses at [0-9.]+ s from a search of [0-9]+ tiles")
   message(FATAL_ERROR "no seeding summary: ${err}")
 endif()
+# The simulated map has no Wi-Fi fingerprints: the run says so and searches the whole map.
+if(NOT err MATCHES "no Wi-Fi start \\(the map has no Wi-Fi fingerprints\\): the whole map")
+  message(FATAL_ERROR "no word on the Wi-Fi start: ${err}")
+endif()
 file(STRINGS ${WORK}/anywhere.csv lines)
 list(GET lines 0 header)
 if(NOT header MATCHES ",match_score,hypotheses,clusters,converged$")

@@ -21,6 +21,9 @@ struct ModeName {
 constexpr ModeName kModeNames[] = {
     {LocateMode::kPdr, "pdr"}, {LocateMode::kMfm, "mfm"}, {LocateMode::kMfmPdr, "mfm-pdr"}, {LocateMode::kAmfmPdr, "amfm-pdr"}};
 
+// Walking speed that bounds how far the walker gets between a Wi-Fi scan and the start [m/s].
+constexpr double kWifiWalkSpeedMps = 1.5;
+
 double steady_now_s() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
@@ -106,7 +109,27 @@ MfmRunResult run_mfm(const io::Recording& rec, const map::MagneticMap* map, cons
   pdr::PdrTrack& track = res.track;
   if (!o.start.position_known && !matching) throw std::invalid_argument("an unknown start position needs a matching mode");
   LocatorStart<double> start = pdr::locator_start(rec, p.pdr, o.start, &track.heading_source);
-  if (!o.start.position_known) {
+  if (!o.start.position_known && o.wifi) {
+    // The Wi-Fi start: the scan nearest the start time (the first, which then starts the walk).
+    if (map->meta.wifi.empty()) res.wifi_none_reason = "the map has no Wi-Fi fingerprints";
+    else if (rec.wifi.empty()) res.wifi_none_reason = "the recording has no Wi-Fi scans";
+    else {
+      const std::vector<map::WifiScan> scans = map::wifi_scans(rec.wifi);
+      if (!std::isfinite(start.t_s)) start.t_s = scans.front().t_s;
+      const map::WifiScan* nearest = &scans.front();
+      for (const map::WifiScan& s : scans)
+        if (std::abs(s.t_s - start.t_s) < std::abs(nearest->t_s - start.t_s)) nearest = &s;
+      res.wifi_fix = map::wifi_fix(map->meta.wifi, *nearest, o.wifi_fix);
+      res.wifi_scan_t_s = nearest->t_s;
+      if (res.wifi_fix) {
+        start.p_xy_m = res.wifi_fix->p_n_m;
+        start.sigma_m = std::hypot(res.wifi_fix->sigma_m, kWifiWalkSpeedMps * (nearest->t_s - start.t_s));
+      } else {
+        res.wifi_none_reason = "the scan nearest the start shares too few access points with the map's fingerprints";
+      }
+    }
+  }
+  if (!o.start.position_known && !res.wifi_fix) {
     // Anywhere on the map: its centre, with the half-diagonal as sigma (the seeding searches
     // k_sigma of it: every cell).
     const GridGeometry<double>& g = map->geometry();

@@ -457,6 +457,30 @@ TEST(MfmRun, RealWalkWithoutAHeadingIsFoundByTheBank) {
   const double found = rms_at_landmarks(bank);
   EXPECT_LT(found, 3.0);  // 2.4 m
   EXPECT_LT(found, 0.5 * pdr) << "PDR " << pdr;  // the PDR: 17.9 m
+
+  // No position either: the Wi-Fi start. The map holds the survey walks' scans as fingerprints
+  // (repetition 03 is another phone), the walk's scan nearest its first landmark fixes it, and the
+  // field does the rest.
+  EXPECT_GT(m.meta.wifi.fingerprints.size(), 30u);
+  match::MfmRunOptions w = o;
+  w.start.position_known = false;
+  w.start.heading_source = pdr::HeadingSource::Auto;
+  w.hypotheses = 0;
+  const match::MfmRunResult wifi = match::run_mfm(rec, m, w);
+  ASSERT_TRUE(wifi.wifi_fix.has_value()) << wifi.wifi_none_reason;
+  const double fix_error = (wifi.wifi_fix->p_n_m - rec.landmarks.front().p_n_m).norm();
+  EXPECT_LT(fix_error, 8.0);  // 2.4 m
+  EXPECT_LT(std::abs(wifi.wifi_scan_t_s - rec.landmarks.front().t_s), 2.5);  // a scan every 4 s
+  EXPECT_LT(wifi.start_sigma_m, 10.0);
+  ASSERT_TRUE(std::isfinite(wifi.seeded_at_s));
+  ASSERT_TRUE(std::isfinite(wifi.converged_at_s));
+  const double wifi_rms = rms_at_landmarks(wifi);
+  std::printf("Wi-Fi fix %.2f m off (sigma %.2f m); RMS at the landmarks %.2f m (PDR from the landmark %.2f m)\n", fix_error,
+              wifi.start_sigma_m, wifi_rms, pdr);
+  EXPECT_LT(wifi_rms, 3.0);  // 1.0 m
+  // Without Wi-Fi the same call searches the whole map.
+  w.wifi = false;
+  EXPECT_GT(match::run_mfm(rec, m, w).start_sigma_m, 20.0);
 }
 
 }  // namespace

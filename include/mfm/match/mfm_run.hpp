@@ -7,13 +7,15 @@
 /// heading when none is given) comes from pdr/pdr_run.hpp's locator_start(). The candidate search
 /// runs on a thread pool made once per run.
 ///
-/// Reads only the phone's own streams (acc, gyro, mag, and orientation for the heading prior) and
-/// the map; never landmarks, control points, reference poses or truth.
+/// Reads only the phone's own streams (acc, gyro, mag, orientation for the heading prior, and
+/// Wi-Fi for a start with no position) and the map; never landmarks, control points, reference
+/// poses or truth.
 
 #include <Eigen/Core>
 #include <cstddef>
 #include <filesystem>
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -56,6 +58,13 @@ struct MfmRunOptions {
   /// the whole map), always runs a seeded bank.
   int hypotheses = 0;
   HypothesisBankParams<double> bank;  ///< the bank's parameters (hypotheses: set from the above)
+  /// An unknown start position (start.position_known false) is first fixed by Wi-Fi when the map
+  /// has fingerprints and the recording scans (map/wifi_fingerprints.hpp): the scan nearest the
+  /// start time (the first scan, which then is the start time, if none is given), its sigma
+  /// widened by walking speed times the time from the scan to the start. Without a fix: the
+  /// whole map.
+  bool wifi = true;
+  map::WifiFixOptions wifi_fix;
   int threads = 0;                ///< candidate-search threads; 0: the machine's
   bool record_searches = false;   ///< keep every search's input in MfmRunResult::searches
 };
@@ -75,6 +84,11 @@ struct MfmRunResult {
   double seed_search_s = 0;  ///< the seeding search's wall time [s], spread over the pushes ...
   double seed_scan_began_s = std::numeric_limits<double>::quiet_NaN();  ///< ... from this time to seeded_at_s
   double start_sigma_m = 0;  ///< the start's position sigma as run (whole floor: the map's half-diagonal)
+  /// The Wi-Fi start (MfmRunOptions::wifi): the fix and its scan's time; why there is none
+  /// ("" when there is one, or when the position was given).
+  std::optional<map::WifiFix> wifi_fix;
+  double wifi_scan_t_s = std::numeric_limits<double>::quiet_NaN();
+  std::string wifi_none_reason;
   std::vector<io::RecordedSearch> searches;  ///< with MfmRunOptions::record_searches
 };
 
