@@ -53,9 +53,18 @@ configure_and_build() {  # $1 = build dir, rest = extra cmake args
   cmake --build "$dir" -j "$JOBS"
 }
 
-run_tests() {  # $1 = build dir
-  ctest --test-dir "$1" -j "$JOBS" --output-on-failure --timeout 1200
+run_tests() {  # $1 = build dir, rest = extra ctest args
+  local dir=$1; shift
+  ctest --test-dir "$dir" -j "$JOBS" --output-on-failure --timeout 1200 "$@"
 }
+
+# Left out of the sanitizer run only (./build.sh test runs them): three slow tests under ASan
+# (25-85 s there, 2-4 s here) whose code paths other tests drive under the sanitizers too: the
+# matching of a whole simulated walk (MatchingOnTheTrueFieldBeatsThePdr; also
+# Locator.LocatesASimulatedWalkInEveryMode, cli_mfm_locate), the 12-heading bank
+# (ConvergesFromAnUnknownHeading; also ConvergesFromACompassFortyDegreesOff), the full scenario's
+# generation (SameSeedSameBytesAndAllRecordingsRead; also cli_mfm_sim). Keeps CI under 30 minutes.
+SANITIZE_EXCLUDE='^(MfmRun\.MatchingOnTheTrueFieldBeatsThePdr|HypothesisBank\.ConvergesFromAnUnknownHeading<.*>|SimScenario\.SameSeedSameBytesAndAllRecordingsRead)$'
 
 # The demo runs what exists of the pipeline. Today: simulate the default floor (a survey walk and
 # 8 phones x 2 test walks, with truth), draw its true field, build the map of the simulated survey
@@ -129,7 +138,7 @@ case "$cmd" in
     deps
     configure_and_build build-asan -DCMAKE_BUILD_TYPE=Debug "-DCMAKE_CXX_FLAGS_DEBUG=-O1 -g1" -DMFM_SANITIZE=ON -DMFM_BUILD_BENCH=OFF \
       -DMFM_TEST_ONE_SCALAR=ON
-    ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 run_tests build-asan ;;
+    ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 run_tests build-asan -E "$SANITIZE_EXCLUDE" ;;
   bench)
     deps; configure_and_build build
     for b in build/bench/mfm_bench_io build/bench/mfm_bench_matching; do "$b" --benchmark_counters_tabular=true; done

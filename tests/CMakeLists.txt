@@ -81,12 +81,13 @@ if(MFM_BUILD_APPS AND MFM_BUILD_LIBRARY)
   add_test(NAME cli_mfm_sim
            COMMAND ${CMAKE_COMMAND} -DSIM=$<TARGET_FILE:mfm_sim> -DEVAL=$<TARGET_FILE:mfm_eval>
                    -DMAP=$<TARGET_FILE:mfm_map> -DWORK=${CMAKE_CURRENT_BINARY_DIR}/cli_sim -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_mfm_sim.cmake)
-  set_tests_properties(cli_mfm_sim PROPERTIES TIMEOUT 900)
+  # COST: the two longest tests start first, so that a parallel run does not end on them alone.
+  set_tests_properties(cli_mfm_sim PROPERTIES TIMEOUT 900 COST 200)
   add_test(NAME cli_mfm_locate
            COMMAND ${CMAKE_COMMAND} -DSIM=$<TARGET_FILE:mfm_sim> -DLOCATE=$<TARGET_FILE:mfm_locate>
                    -DEVAL=$<TARGET_FILE:mfm_eval> -DWORK=${CMAKE_CURRENT_BINARY_DIR}/cli_locate
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_mfm_locate.cmake)
-  set_tests_properties(cli_mfm_locate PROPERTIES TIMEOUT 600)
+  set_tests_properties(cli_mfm_locate PROPERTIES TIMEOUT 600 COST 300)
 endif()
 
 if(MFM_BUILD_APPS AND MFM_BUILD_LIBRARY)
