@@ -8,6 +8,7 @@
 
 #include "app_main.hpp"
 #include "mfm/io/getsensordata.hpp"
+#include "mfm/map/wifi_fingerprints.hpp"
 #include "mfm/io/recording.hpp"
 #include "mfm/version.hpp"
 
@@ -50,11 +51,11 @@ int main(int argc, char** argv) {
       char line[512];
       std::snprintf(line, sizeof line,
                     "mfm_import: %s -> %s: %s %s, acc %zu @ %.0f Hz, gyro %zu @ %.0f Hz, mag %zu @ %.0f Hz, "
-                    "orientation %zu, landmarks %zu, %.2f s",
+                    "orientation %zu, landmarks %zu, wifi %zu readings in %zu scans, %.2f s",
                     logfile.c_str(), outdir.c_str(), rec.meta.device.manufacturer.c_str(),
                     rec.meta.device.model.c_str(), rec.acc_mps2.size(), rate(rec.acc_mps2), rec.gyro_radps.size(),
                     rate(rec.gyro_radps), rec.mag_uT.size(), rate(rec.mag_uT), rec.orientation.size(),
-                    rec.landmarks.size(), secs);
+                    rec.landmarks.size(), rec.wifi.size(), mfm::map::wifi_scans(rec.wifi).size(), secs);
       std::cerr << line << '\n';
     }
   });
