@@ -165,6 +165,9 @@ int main(int argc, char** argv) {
                  "the field, docs/matching.md); the pdr mode starts at 0,0; the heading from the phone");
   bool no_wifi = false;
   cli.add_flag("--no-wifi", no_wifi, "Without --init: no Wi-Fi fix, search the whole map");
+  bool wifi_start_only = false;
+  cli.add_flag("--wifi-start-only", wifi_start_only,
+               "Without --init: Wi-Fi fixes the start only; the later scans do not weigh the hypotheses");
   cli.add_option("--init-time", init_time, "Time [s] at which --init holds (default: as soon as the phone is aligned)");
   cli.add_option("--init-sigma", init_sigma, "Standard deviation of the start position [m]")->capture_default_str();
   cli.add_option("--heading-sigma", heading_sigma_deg, "Standard deviation of a heading given in --init [deg]")
@@ -246,6 +249,7 @@ int main(int argc, char** argv) {
       o.position_known = false;
     }
     mo.wifi = !no_wifi;
+    mo.wifi_weighs_hypotheses = !wifi_start_only;
     if (!step_model.empty()) {
       const auto v = parse_numbers(step_model, "--step-model");
       if (v.size() != 2) throw std::runtime_error("--step-model: give A,B");
@@ -320,9 +324,9 @@ int main(int argc, char** argv) {
     if (!o.position_known && mo.wifi) {
       if (res.wifi_fix)
         std::fprintf(stderr, "mfm_locate: Wi-Fi start: (%.1f, %.1f) m, sigma %.1f m, from the scan at %.2f s (%d readings "
-                     "on the map's access points, %d fingerprints, nearest %.1f dB)\n",
+                     "on the map's access points, %d fingerprints, nearest %.1f dB); %d later fixes weighed the hypotheses\n",
                      res.wifi_fix->p_n_m.x(), res.wifi_fix->p_n_m.y(), res.start_sigma_m, res.wifi_scan_t_s,
-                     res.wifi_fix->readings, res.wifi_fix->neighbours, res.wifi_fix->distance_dB);
+                     res.wifi_fix->readings, res.wifi_fix->neighbours, res.wifi_fix->distance_dB, res.wifi_observations);
       else
         std::fprintf(stderr, "mfm_locate: no Wi-Fi start (%s): the whole map\n", res.wifi_none_reason.c_str());
     }

@@ -222,6 +222,35 @@ class HypothesisBank {
     return push_all([&](Hypothesis& h) { return h.push_mag(t_s, m_b_uT); });
   }
 
+  /// A coarse absolute position (e.g. a Wi-Fi fix) for now, the latest pushed sample's time, with
+  /// its sigma [m]: it weighs the hypotheses by its likelihood and never moves them. Robust: one
+  /// observation costs a hypothesis at most kMaxObservationChi2 / 2 against another. While the
+  /// scout walks, up to kMaxObservations are kept and weigh the seeds when they are made (each at
+  /// where the seed puts the scout's position of the time). Ignored before the start and when
+  /// not finite or sigma_m <= 0.
+  void push_position_observation(const Vec2& p_xy_m, Scalar sigma_m) {
+    if (!is_valid() || !p_xy_m.allFinite() || !(sigma_m > Scalar(0)) || !std::isfinite(sigma_m)) return;
+    if (scouting_) {
+      if (!slot_[0]->started() || observation_count_ >= kMaxObservations) return;
+      observations_[static_cast<std::size_t>(observation_count_++)] =
+          Observation{slot_[0]->pose().p_n_m.template head<2>(), p_xy_m, sigma_m};
+      return;
+    }
+    std::array<Scalar, MaxHypotheses> ll{};
+    Scalar best = -std::numeric_limits<Scalar>::infinity();
+    for_each_live([&](Hypothesis& h, int k) {
+      const Epoch e = h.pose();
+      ll[static_cast<std::size_t>(k)] = observation_log_likelihood(e.p_n_m.template head<2>(), e.P_xy_m2, p_xy_m, sigma_m);
+      best = std::max(best, ll[static_cast<std::size_t>(k)]);
+    });
+    if (!std::isfinite(best)) return;
+    for_each_live([&](Hypothesis&, int k) { info_[static_cast<std::size_t>(k)].log_weight += ll[static_cast<std::size_t>(k)] - best; });
+    prune();
+    ++observations_used_;
+  }
+  /// Position observations that weighed the hypotheses (or the seeds).
+  int observations_used() const { return observations_used_; }
+
   bool pop_epoch(Epoch* e) {
     if (epochs_.empty()) return false;
     *e = epochs_.front();
@@ -289,6 +318,23 @@ class HypothesisBank {
     Scalar log_weight = Scalar(0);
   };
   static constexpr Scalar kScoutHeadingSigmaRad = Scalar(20) * kDegToRad<Scalar>;  ///< a compass's (20 deg)
+  /// Position observations (push_position_observation): the robust cap of one's Mahalanobis
+  /// distance squared, and how many the scout keeps for its seeds.
+  static constexpr Scalar kMaxObservationChi2 = Scalar(9);
+  static constexpr int kMaxObservations = 16;
+  struct Observation {
+    Vec2 scout_xy_m = Vec2::Zero();  ///< the scout's position at the observation
+    Vec2 p_xy_m = Vec2::Zero();
+    Scalar sigma_m = Scalar(0);
+  };
+
+  /// log N(p - z; 0, P + sigma^2 I), its Mahalanobis term capped at kMaxObservationChi2.
+  static Scalar observation_log_likelihood(const Vec2& p, const Mat2& P, const Vec2& z, Scalar sigma_m) {
+    const Mat2 S = (P.allFinite() ? P : Mat2::Zero()) + Mat2::Identity() * (sigma_m * sigma_m);
+    const Vec2 d = p - z;
+    const Scalar m2 = d.dot(S.inverse() * d);
+    return Scalar(-0.5) * (std::min(m2, kMaxObservationChi2) + std::log(S.determinant()));
+  }
   static constexpr int kSeedKeep = 64;           ///< distinct candidates kept during the search
   /// A tile's own work in the seeding budget (its window's set-up and prefilter), in candidates.
   static constexpr int kSeedTileWork = 32;
@@ -434,6 +480,22 @@ class HypothesisBank {
   /// on since its profile was frozen (it never matches, so its frame stays): a seed's pose now is
   /// its turn about the frozen first point applied to the scout's pose now. Returns the seeds made.
   int make_seeds() {
+    // The position observations made while the scout walked weigh each seed where it puts them.
+    if (observation_count_ > 0) {
+      const Mat2 P_seed = Mat2::Identity() * (bp_.seed_sigma_m * bp_.seed_sigma_m);
+      for (int i = 0; i < seed_count_; ++i) {
+        SeedCandidate& c = seed_list_[static_cast<std::size_t>(i)];
+        const Mat2 R2 = rotation_about_up<Scalar>(c.turn_rad).template topLeftCorner<2, 2>();
+        for (int j = 0; j < observation_count_; ++j) {
+          const Observation& o = observations_[static_cast<std::size_t>(j)];
+          c.log_weight += observation_log_likelihood(Vec2(R2 * (o.scout_xy_m - scan_.r0) + c.first_xy_m), P_seed, o.p_xy_m,
+                                                     o.sigma_m);
+        }
+      }
+      std::sort(seed_list_.begin(), seed_list_.begin() + seed_count_,
+                [](const SeedCandidate& a, const SeedCandidate& b) { return a.log_weight > b.log_weight; });
+      observations_used_ += observation_count_;
+    }
     const int k_max = std::min({bp_.seeds, MaxHypotheses, seed_count_});
     Scalar psi = scan_.psi;
     (void)slot_[0]->pdr().heading_rad(&psi);
@@ -753,6 +815,9 @@ class HypothesisBank {
   double seeded_at_s_ = std::numeric_limits<double>::quiet_NaN();
   int seeds_made_ = 0;
   long seed_tiles_ = 0, seed_candidates_ = 0;
+  std::array<Observation, kMaxObservations> observations_{};  ///< the scout's, for its seeds
+  int observation_count_ = 0;
+  int observations_used_ = 0;
   double seed_search_s_ = 0;
   double seed_scan_began_s_ = std::numeric_limits<double>::quiet_NaN();
   Scalar next_scout_search_walked_m_ = Scalar(0);  ///< the scout's next search at this walking

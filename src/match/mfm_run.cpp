@@ -7,6 +7,7 @@
 #include <memory>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 
 #include "mfm/match/thread_pool.hpp"
 
@@ -50,20 +51,35 @@ namespace {
 /// The recording's streams merged in time order into `loc` (a RunLocator or a RunBank), as a phone
 /// delivers them (at equal times: magnetometer, accelerometer, gyroscope, so that an epoch finds
 /// the magnetometer samples up to its time); epochs and events collected.
+/// A position observation for the bank (the Wi-Fi fixes after the start's).
+struct PositionObservation {
+  double t_s;
+  Eigen::Vector2d p_xy_m;
+  double sigma_m;
+};
+
 template <class Loc, class Event>
 void push_recording(const io::Recording& rec, Loc& loc, std::vector<LocatorEpoch<double>>* epochs,
-                    std::vector<Event>* events) {
+                    std::vector<Event>* events, const std::vector<PositionObservation>& observations = {}) {
   const auto& acc = rec.acc_mps2;
   const auto& gyro = rec.gyro_radps;
   const auto& mag = rec.mag_uT;
   constexpr double kInf = std::numeric_limits<double>::infinity();
-  std::size_t ia = 0, ig = 0, im = 0;
+  std::size_t ia = 0, ig = 0, im = 0, io = 0;
   LocatorEpoch<double> epoch;
   Event event;
   while (ia < acc.size() || ig < gyro.size()) {
     const double ta = ia < acc.size() ? acc[ia].t_s : kInf;
     const double tg = ig < gyro.size() ? gyro[ig].t_s : kInf;
     const double tm = im < mag.size() ? mag[im].t_s : kInf;
+    if constexpr (std::is_same_v<Loc, RunBank>) {
+      // An observation holds from its time on: pushed once the samples before it are in.
+      if (io < observations.size() && observations[io].t_s <= std::min({ta, tg, tm})) {
+        loc.push_position_observation(observations[io].p_xy_m, observations[io].sigma_m);
+        ++io;
+        continue;
+      }
+    }
     if (tm <= ta && tm <= tg) {
       loc.push_mag(tm, mag[im].v);
       ++im;
@@ -109,18 +125,22 @@ MfmRunResult run_mfm(const io::Recording& rec, const map::MagneticMap* map, cons
   pdr::PdrTrack& track = res.track;
   if (!o.start.position_known && !matching) throw std::invalid_argument("an unknown start position needs a matching mode");
   LocatorStart<double> start = pdr::locator_start(rec, p.pdr, o.start, &track.heading_source);
+  std::vector<PositionObservation> wifi_observations;
+  const bool wifi = matching && o.wifi && !map->meta.wifi.empty() && !rec.wifi.empty();
+  const std::vector<map::WifiScan> scans = wifi ? map::wifi_scans(rec.wifi) : std::vector<map::WifiScan>();
+  double observe_after_s = start.t_s;
   if (!o.start.position_known && o.wifi) {
     // The Wi-Fi start: the scan nearest the start time (the first, which then starts the walk).
     if (map->meta.wifi.empty()) res.wifi_none_reason = "the map has no Wi-Fi fingerprints";
     else if (rec.wifi.empty()) res.wifi_none_reason = "the recording has no Wi-Fi scans";
     else {
-      const std::vector<map::WifiScan> scans = map::wifi_scans(rec.wifi);
       if (!std::isfinite(start.t_s)) start.t_s = scans.front().t_s;
       const map::WifiScan* nearest = &scans.front();
       for (const map::WifiScan& s : scans)
         if (std::abs(s.t_s - start.t_s) < std::abs(nearest->t_s - start.t_s)) nearest = &s;
       res.wifi_fix = map::wifi_fix(map->meta.wifi, *nearest, o.wifi_fix);
       res.wifi_scan_t_s = nearest->t_s;
+      observe_after_s = std::max(nearest->t_s, start.t_s);
       if (res.wifi_fix) {
         start.p_xy_m = res.wifi_fix->p_n_m;
         start.sigma_m = std::hypot(res.wifi_fix->sigma_m, kWifiWalkSpeedMps * (nearest->t_s - start.t_s));
@@ -129,6 +149,11 @@ MfmRunResult run_mfm(const io::Recording& rec, const map::MagneticMap* map, cons
       }
     }
   }
+  // The later scans' fixes weigh the bank's hypotheses as it walks.
+  if (wifi && o.wifi_weighs_hypotheses && !o.start.position_known)
+    for (const map::WifiScan& s : scans)
+      if (s.t_s > observe_after_s)
+        if (const auto f = map::wifi_fix(map->meta.wifi, s, o.wifi_fix)) wifi_observations.push_back({s.t_s, f->p_n_m, f->sigma_m});
   if (!o.start.position_known && !res.wifi_fix) {
     // Anywhere on the map: its centre, with the half-diagonal as sigma (the seeding searches
     // k_sigma of it: every cell).
@@ -167,7 +192,8 @@ MfmRunResult run_mfm(const io::Recording& rec, const map::MagneticMap* map, cons
     if (!bank->is_valid()) throw std::invalid_argument(std::string("hypotheses: ") + bank->invalid_reason());
     bank->set_clock(&steady_now_s);
     std::vector<BankEvent<double>> events;
-    push_recording(rec, *bank, &track.epochs, &events);
+    push_recording(rec, *bank, &track.epochs, &events, wifi_observations);
+    res.wifi_observations = bank->observations_used();
     res.hypotheses = bank->seeding() ? bank->seeds_made() : bank_params.hypotheses;
     res.converged_at_s = bank->converged_at_s();
     res.respreads = bank->respreads();

@@ -2,7 +2,8 @@
 // (locator_test_walk.hpp: two laps of a circle on the synthetic field): from the right position
 // with no heading at all, and with a compass 40 deg off, it converges onto the truth and stays
 // there; its sigma covers the spread while it has not converged; from a displaced start and from
-// anywhere on the map (position seeding) likewise; bad parameters are refused.
+// anywhere on the map (position seeding) likewise; coarse position observations weigh the
+// hypotheses and the seeds; bad parameters are refused.
 
 #include <gtest/gtest.h>
 
@@ -227,6 +228,76 @@ TYPED_TEST(HypothesisBank, SeedsAStartAnywhereOnTheMap) {
   const BankRun o = run(*bank, w, w.samples());
   expect_scout_then_seeds(o, bank->seeded_at_s(), bank->seeds_made(), start.p_xy_m.template cast<double>());
   expect_converges_onto_the_truth(o, bank->converged_at_s(), -1, 0.9);
+}
+
+// Coarse position observations (a Wi-Fi fix every 2 s, 2 m off the truth, sigma 3 m) weigh the
+// hypotheses: twelve headings from the right position thin out faster than on the field alone
+// (one left at 19.0 s against 23.4 s), and the best stays at the truth; kept by a scout (a
+// displaced start), they weigh its seeds, and its best is at the truth.
+TYPED_TEST(HypothesisBank, PositionObservationsWeighTheHypotheses) {
+  using T = TypeParam;
+  const SimWalk w;
+  const TestMap<T> map;
+  mfm::HypothesisBankParams<T> bp;
+  const mfm::LocatorStart<T> start = start_at<T>(w, 0.0, kPiD);
+  auto field = std::make_unique<Bank<T>>(amfm_params<T>(), bp, map.view(), start);
+  auto both = std::make_unique<Bank<T>>(amfm_params<T>(), bp, map.view(), start);
+  const auto observe = [&](Bank<T>& b, double t) {
+    Eigen::Vector2d truth;
+    double yaw = 0;
+    w.truth(t, &truth, &yaw);
+    b.push_position_observation((truth + Eigen::Vector2d(2.0, 0.0)).cast<T>(), T(3));
+  };
+  typename Bank<T>::Epoch e;
+  typename Bank<T>::Event ev;
+  double next = 11.0, field_one_s = INFINITY, both_one_s = INFINITY;
+  int pushed = 0;
+  for (const Sample& s : w.samples()) {
+    if (s.t_s > 24.0) break;
+    if (field->live_count() == 1 && !std::isfinite(field_one_s)) field_one_s = s.t_s;
+    if (both->live_count() == 1 && !std::isfinite(both_one_s)) both_one_s = s.t_s;
+    if (s.t_s >= next) {
+      observe(*both, s.t_s);
+      ++pushed;
+      next += 2.0;
+    }
+    locator_test::push(*field, s);
+    locator_test::push(*both, s);
+    while (field->pop_epoch(&e) || field->pop_event(&ev)) {
+    }
+    while (both->pop_epoch(&e) || both->pop_event(&ev)) {
+    }
+  }
+  EXPECT_EQ(both->observations_used(), pushed);
+  EXPECT_EQ(field->observations_used(), 0);
+  std::printf("one hypothesis left at %.2f s with the observations, %.2f s without\n", both_one_s, field_one_s);
+  EXPECT_LT(both_one_s, field_one_s - 1.0) << "the observations did not thin the bank";
+  Eigen::Vector2d truth;
+  double yaw = 0;
+  w.truth(24.0, &truth, &yaw);
+  EXPECT_LT((both->best().pose().p_n_m.template head<2>().template cast<double>() - truth).norm(), 2.0);
+
+  // A displaced start (sigma 5 m, no heading): the scout keeps the observations for its seeds.
+  bp.seeds = 8;
+  mfm::LocatorStart<T> displaced = start;
+  displaced.p_xy_m += mfm::Vec2<T>(T(3), T(-4));
+  displaced.sigma_m = T(5);
+  auto seeded = std::make_unique<Bank<T>>(amfm_params<T>(), bp, map.view(), displaced);
+  next = 11.0;
+  for (const Sample& s : w.samples()) {
+    if (s.t_s > 40.0) break;  // two thirds of the first lap
+    if (s.t_s >= next) {
+      observe(*seeded, s.t_s);
+      next += 2.0;
+    }
+    locator_test::push(*seeded, s);
+    while (seeded->pop_epoch(&e) || seeded->pop_event(&ev)) {
+    }
+  }
+  ASSERT_TRUE(std::isfinite(seeded->seeded_at_s()));
+  EXPECT_GT(seeded->observations_used(), 1);
+  w.truth(40.0, &truth, &yaw);
+  EXPECT_LT((seeded->best().pose().p_n_m.template head<2>().template cast<double>() - truth).norm(), 2.0);
 }
 
 TYPED_TEST(HypothesisBank, RefusesBadParameters) {

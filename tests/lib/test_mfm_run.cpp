@@ -472,6 +472,7 @@ TEST(MfmRun, RealWalkWithoutAHeadingIsFoundByTheBank) {
   EXPECT_LT(fix_error, 8.0);  // 2.4 m
   EXPECT_LT(std::abs(wifi.wifi_scan_t_s - rec.landmarks.front().t_s), 2.5);  // a scan every 4 s
   EXPECT_LT(wifi.start_sigma_m, 10.0);
+  EXPECT_GT(wifi.wifi_observations, 3);  // the later scans weighed the hypotheses
   ASSERT_TRUE(std::isfinite(wifi.seeded_at_s));
   ASSERT_TRUE(std::isfinite(wifi.converged_at_s));
   const double wifi_rms = rms_at_landmarks(wifi);

@@ -62,8 +62,10 @@ struct MfmRunOptions {
   /// has fingerprints and the recording scans (map/wifi_fingerprints.hpp): the scan nearest the
   /// start time (the first scan, which then is the start time, if none is given), its sigma
   /// widened by walking speed times the time from the scan to the start. Without a fix: the
-  /// whole map.
+  /// whole map. The later scans' fixes then weigh the bank's hypotheses
+  /// (HypothesisBank::push_position_observation), if wifi_weighs_hypotheses.
   bool wifi = true;
+  bool wifi_weighs_hypotheses = true;
   map::WifiFixOptions wifi_fix;
   int threads = 0;                ///< candidate-search threads; 0: the machine's
   bool record_searches = false;   ///< keep every search's input in MfmRunResult::searches
@@ -89,6 +91,7 @@ struct MfmRunResult {
   std::optional<map::WifiFix> wifi_fix;
   double wifi_scan_t_s = std::numeric_limits<double>::quiet_NaN();
   std::string wifi_none_reason;
+  int wifi_observations = 0;  ///< later scans' fixes that weighed the bank's hypotheses
   std::vector<io::RecordedSearch> searches;  ///< with MfmRunOptions::record_searches
 };
 
