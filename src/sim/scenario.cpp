@@ -21,7 +21,10 @@ World default_world(std::uint64_t seed, const AnomalyParams& anomalies, const Fi
   Rng floor_rng = rng.fork(1);
   FloorPlan floor = default_floor();
   std::vector<Dipole> dipoles = draw_anomalies(floor, anomalies, field.earth_n_uT, floor_rng);
-  return World{floor, FieldModel(field, std::move(dipoles)), io::GeodeticOrigin{49.46115181, 11.11114911, 0.0}};
+  Rng wifi_rng = rng.fork(2);
+  std::vector<AccessPoint> aps = default_access_points(floor, wifi_rng);
+  return World{floor, FieldModel(field, std::move(dipoles)), io::GeodeticOrigin{49.46115181, 11.11114911, 0.0},
+               std::move(aps), WifiParams{}};
 }
 
 SurveyRoute survey_route(const FloorPlan& floor, double lane) {
@@ -174,6 +177,8 @@ io::Recording simulate_recording(const World& world, const Walk& walk, const Rec
   rec.meta.origin = world.origin;
   rec.meta.building = "mfm_sim default floor";
   Rng imu_rng = rng.fork(11), mag_rng = rng.fork(12), foot_rng = rng.fork(13), lm_rng = rng.fork(14);
+  // Wi-Fi from a copy of the landmarks' stream: the other streams (and `rng`) draw as before.
+  Rng wifi_rng = Rng(lm_rng).fork(15);
   const ImuErrors imu_err = draw_imu_errors(ph.imu, imu_rng);
   const MagErrors mag_err = draw_mag_errors(ph, mag_rng);
   const double T = walk.duration_s();
@@ -221,6 +226,10 @@ io::Recording simulate_recording(const World& world, const Walk& walk, const Rec
   }
   std::sort(rec.landmarks.begin(), rec.landmarks.end(), [](const auto& a, const auto& b) { return a.t_s < b.t_s; });
 
+  const double wifi_offset_dB = world.wifi.phone_offset_sigma_dB * wifi_rng.normal();
+  rec.wifi = simulate_scans(world.access_points, world.wifi, T, wifi_offset_dB, wifi_rng,
+                            [&](double t) { return walk.phone(t).p_n_m; });
+
   json prov;
   prov["source_format"] = "mfm_sim";
   prov["generator"] = std::string("mfm_sim ") + kVersionString;
@@ -230,6 +239,7 @@ io::Recording simulate_recording(const World& world, const Walk& walk, const Rec
   prov["mag_soft_iron"] = mat(mag_err.soft_iron);
   prov["gyro_bias_radps"] = vec(imu_err.gyro_bias_radps);
   prov["acc_bias_mps2"] = vec(imu_err.acc_bias_mps2);
+  prov["wifi_rss_offset_dB"] = wifi_offset_dB;
   const WalkerParams& w = walk.walker();
   prov["walker"] = {{"step_freq_hz", w.step_freq_hz}, {"step_length_m", w.step_length_m},
                     {"phone_pitch_deg", w.phone_pitch_deg}, {"phone_height_m", w.phone_height_m}};

@@ -128,6 +128,53 @@ TEST(MfmRun, MatchingOnTheTrueFieldBeatsThePdr) {
   }
 }
 
+// The Wi-Fi start on simulation: no position, no heading; the floor's access points surveyed on a
+// 2 m grid (the sim's own model: a survey with every cell visited) as the map's fingerprints, the
+// walk's own scans (sim/wifi.hpp: another phone offset, noise, shadowing) fix its start, and the
+// seeded bank, weighed by the later scans, converges onto the truth.
+TEST(MfmRun, SimulatedWalkWithNoPositionStartsFromWifi) {
+  SimCase c = sim_case(5);
+  const sim::World world = sim::default_world(5);
+  sim::Rng rng(77);
+  for (const sim::AccessPoint& ap : world.access_points) c.map.meta.wifi.access_points.push_back(ap.bssid);
+  const sim::Rect& outline = world.floor.outline;
+  for (double y = outline.y0_m + 1; y < outline.y1_m; y += 2.0)
+    for (double x = outline.x0_m + 1; x < outline.x1_m; x += 2.0) {
+      map::WifiFingerprint f;
+      f.p_n_m = Eigen::Vector2d(x, y);
+      for (std::size_t i = 0; i < world.access_points.size(); ++i) {
+        const double rss = std::round(sim::mean_rss_dBm(world.access_points[i], Eigen::Vector3d(x, y, 1.3), world.wifi) +
+                                      world.wifi.noise_dB * rng.normal());
+        if (rss > world.wifi.floor_dBm) f.rss_dBm.emplace_back(static_cast<std::uint32_t>(i), rss);
+      }
+      c.map.meta.wifi.fingerprints.push_back(f);
+    }
+  ASSERT_FALSE(c.rec.wifi.empty());
+  match::MfmRunOptions o;
+  o.locator.mode = match::LocateMode::kAmfmPdr;
+  o.start.start_time_s = c.start.t_s;
+  o.start.position_known = false;
+  o.threads = 2;
+  const match::MfmRunResult r = match::run_mfm(c.rec, c.map, o);
+  ASSERT_TRUE(r.wifi_fix.has_value()) << r.wifi_none_reason;
+  const double fix_error = (r.wifi_fix->p_n_m - c.start.p_n_m.head<2>()).norm();
+  EXPECT_LT(fix_error, 8.0);
+  EXPECT_GT(r.wifi_observations, 3);
+  ASSERT_TRUE(std::isfinite(r.seeded_at_s));
+  ASSERT_TRUE(std::isfinite(r.converged_at_s));
+  EXPECT_TRUE(r.track.epochs.back().converged);
+  // After convergence: the tracking of a known start.
+  pdr::PdrTrack after = r.track;
+  after.epochs.clear();
+  for (const auto& e : r.track.epochs)
+    if (e.t_s >= r.converged_at_s) after.epochs.push_back(e);
+  const double rms_after = rms_error(after, c.rec);
+  std::printf("[ info     ] Wi-Fi fix %.2f m off, converged at %.1f s (start %.1f s), %.2f m RMS after\n", fix_error,
+              r.converged_at_s, c.start.t_s, rms_after);
+  EXPECT_LT(r.converged_at_s - c.start.t_s, 60.0);
+  EXPECT_LT(rms_after, 1.5);
+}
+
 // The threaded search gives the single-threaded result for any thread count (a whole run is the
 // same bytes).
 TEST(MfmRun, ResultDoesNotDependOnTheThreadCount) {

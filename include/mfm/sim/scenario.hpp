@@ -15,6 +15,7 @@
 #include "mfm/sim/floor.hpp"
 #include "mfm/sim/sensors.hpp"
 #include "mfm/sim/walker.hpp"
+#include "mfm/sim/wifi.hpp"
 
 namespace mfm::sim {
 
@@ -23,10 +24,13 @@ struct World {
   FloorPlan floor;
   FieldModel field;
   io::GeodeticOrigin origin;  ///< where the simulated floor's local frame is placed on the globe
+  std::vector<AccessPoint> access_points;  ///< Wi-Fi (sim/wifi.hpp)
+  WifiParams wifi;
 };
 
 /// The default world for a seed: the default floor, the Earth's field at the origin (49 uT,
-/// inclination 65 deg, declination 3 deg: the IPIN building's), and anomalies drawn from `anomalies`.
+/// inclination 65 deg, declination 3 deg: the IPIN building's), anomalies drawn from `anomalies`,
+/// and the default access points (drawn from a stream of their own: the field does not change).
 World default_world(std::uint64_t seed, const AnomalyParams& anomalies = {}, const FieldParams& field = {});
 
 /// The survey route: along the corridor, into every room, S-shaped lanes at most `lane_spacing_m`
@@ -51,8 +55,9 @@ struct RecordingSpec {
 
 /// Simulates one recording of a walk: phone IMU and magnetometer with the phone's errors, the
 /// foot IMU if asked, landmarks at the body's true position when passing the given points,
-/// truth (phone pose at the IMU rate, foot pose, true field at the magnetometer times), and the
-/// drawn errors in the provenance.
+/// truth (phone pose at the IMU rate, foot pose, true field at the magnetometer times), Wi-Fi scans
+/// of the world's access points (with a phone RSS offset drawn per recording), and the drawn
+/// errors in the provenance.
 io::Recording simulate_recording(const World& world, const Walk& walk, const RecordingSpec& spec, Rng& rng);
 
 struct ScenarioOptions {
