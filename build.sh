@@ -58,15 +58,16 @@ run_tests() {  # $1 = build dir, rest = extra ctest args
   ctest --test-dir "$dir" -j "$JOBS" --output-on-failure --timeout 1200 "$@"
 }
 
-# Left out of the sanitizer run only (./build.sh test runs them): four slow tests under ASan
+# Left out of the sanitizer run only (./build.sh test runs them): five slow tests under ASan
 # (25-85 s there, 2-4 s here) whose code paths other tests drive under the sanitizers too: the
 # matching of a whole simulated walk (MatchingOnTheTrueFieldBeatsThePdr; also
 # Locator.LocatesASimulatedWalkInEveryMode, cli_mfm_locate), the 12-heading bank
 # (ConvergesFromAnUnknownHeading; also ConvergesFromACompassFortyDegreesOff), the bank's position
-# observations (PositionObservationsWeighTheHypotheses; also the Wi-Fi start of
+# observations and the Wi-Fi start (PositionObservationsWeighTheHypotheses,
+# SimulatedWalkWithNoPositionStartsFromWifi; also the Wi-Fi start of
 # MfmRun.RealWalkWithoutAHeadingIsFoundByTheBank), the full scenario's generation
 # (SameSeedSameBytesAndAllRecordingsRead; also cli_mfm_sim). Keeps CI under 30 minutes.
-SANITIZE_EXCLUDE='^(MfmRun\.MatchingOnTheTrueFieldBeatsThePdr|HypothesisBank\.ConvergesFromAnUnknownHeading<.*>|HypothesisBank\.PositionObservationsWeighTheHypotheses<.*>|SimScenario\.SameSeedSameBytesAndAllRecordingsRead)$'
+SANITIZE_EXCLUDE='^(MfmRun\.MatchingOnTheTrueFieldBeatsThePdr|HypothesisBank\.ConvergesFromAnUnknownHeading<.*>|HypothesisBank\.PositionObservationsWeighTheHypotheses<.*>|MfmRun\.SimulatedWalkWithNoPositionStartsFromWifi|SimScenario\.SameSeedSameBytesAndAllRecordingsRead)$'
 
 # The demo runs what exists of the pipeline. Today: simulate the default floor (a survey walk and
 # 8 phones x 2 test walks, with truth), draw its true field, build the map of the simulated survey
