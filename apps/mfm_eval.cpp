@@ -103,6 +103,8 @@ int main(int argc, char** argv) {
     };
     if (*wific) {
       const auto m = mfm::map::read_map(wifi_map);
+      if (m.meta.wifi.empty())
+        throw std::runtime_error(wifi_map + ": the map has no Wi-Fi fingerprints (mfm_map build of recordings with wifi.csv)");
       wifi_opt.compensate_offset = !wifi_no_offset;
       std::vector<double> all, all_sigma, first;
       std::size_t scans = 0, unfixed = 0;
@@ -120,7 +122,12 @@ int main(int argc, char** argv) {
       };
       for (const auto& r : wifi_recs) {
         const auto rec = mfm::io::read_recording(r);
-        const auto e = mfm::eval::wifi_fix_errors(rec, m, wifi_opt);
+        mfm::eval::WifiFixErrors e;
+        try {
+          e = mfm::eval::wifi_fix_errors(rec, m, wifi_opt);
+        } catch (const std::runtime_error& x) {
+          throw std::runtime_error(r + ": " + x.what());
+        }
         print(name_of(r), e.error_m, e.sigma_m, e.first_error_m);
         all.insert(all.end(), e.error_m.begin(), e.error_m.end());
         all_sigma.insert(all_sigma.end(), e.sigma_m.begin(), e.sigma_m.end());

@@ -50,3 +50,34 @@ run(1 ${TOOL} field --map ${WORK}/nothere.json ${rec})
 if(NOT err MATCHES "nothere\\.json")
   message(FATAL_ERROR "the error must name the missing map: ${err}")
 endif()
+
+# wifi: a map whose four fingerprints lie on the truth's path, scans that repeat them exactly at the
+# truth's times: every fix lands on the truth (k = 1), RMS 0. A recording without scans, and a map
+# without fingerprints, are errors naming the file.
+set(ERROR_TOOL mfm_eval)
+file(COPY ${rec}/ DESTINATION ${WORK}/wrec)
+file(WRITE ${WORK}/wrec/wifi.csv "t_s,bssid,freq_MHz,rss_dBm\n0,20:23:00:00:00:01,2437,-50\n0,20:23:00:00:00:02,2437,-60\n0,20:23:00:00:00:03,2437,-70\n1,20:23:00:00:00:01,2437,-60\n1,20:23:00:00:00:02,2437,-60\n1,20:23:00:00:00:03,2437,-60\n2,20:23:00:00:00:01,2437,-70\n2,20:23:00:00:00:02,2437,-60\n2,20:23:00:00:00:03,2437,-50\n3,20:23:00:00:00:01,2437,-80\n3,20:23:00:00:00:02,2437,-70\n3,20:23:00:00:00:03,2437,-40\n")
+file(READ ${WORK}/wrec/meta.json meta)
+string(REPLACE "\"provenance\":{}" "\"provenance\":{}" meta "${meta}")
+string(REPLACE "\"landmarks\":{\"file\":\"landmarks.csv\",\"rate_hz\":0.5}}" "\"landmarks\":{\"file\":\"landmarks.csv\",\"rate_hz\":0.5},\"wifi\":{\"file\":\"wifi.csv\",\"rate_hz\":1}}" meta "${meta}")
+file(WRITE ${WORK}/wrec/meta.json "${meta}")
+set(map_head [=[{"format":"mfm-map","format_version":1,"frames":{"navigation":"ENU"},"floor":0,"origin":null,"building":"",
+ "grid":{"x0_m":0,"y0_m":0,"cell_m":1,"nx":2,"ny":1},"creation":{"interpolation_radius_m":0},"biases":[],"provenance":{},]=])
+set(map_layers [=["layers":{"bx_uT":[1,1],"by_uT":[2,2],"bz_uT":[3,3],"count":[0,0],"spread_uT":[null,null]}}]=])
+file(WRITE ${WORK}/wifi_map.json "${map_head}
+ \"wifi\":{\"access_points\":[\"20:23:00:00:00:01\",\"20:23:00:00:00:02\",\"20:23:00:00:00:03\"],\"fingerprints\":[
+  {\"x_m\":0,\"y_m\":3,\"rss_dBm\":[[0,-50],[1,-60],[2,-70]]},{\"x_m\":1,\"y_m\":3,\"rss_dBm\":[[0,-60],[1,-60],[2,-60]]},
+  {\"x_m\":2,\"y_m\":3,\"rss_dBm\":[[0,-70],[1,-60],[2,-50]]},{\"x_m\":3,\"y_m\":3,\"rss_dBm\":[[0,-80],[1,-70],[2,-40]]}]},
+ ${map_layers}
+")
+file(WRITE ${WORK}/plain_map.json "${map_head}
+ ${map_layers}
+")
+run(0 ${TOOL} wifi --map ${WORK}/wifi_map.json --k 1 --min-sigma 1 ${WORK}/wrec)
+if(NOT out MATCHES "wrec +4 +0\\.000 +0\\.000 +0\\.000 +0\\.000 +1\\.00 +1\\.000")
+  message(FATAL_ERROR "unexpected wifi table:\n${out}")
+endif()
+run(1 ${TOOL} wifi --map ${WORK}/wifi_map.json ${rec})
+expect_one_line_error("${rec}: the recording has no Wi-Fi scans")
+run(1 ${TOOL} wifi --map ${WORK}/plain_map.json ${WORK}/wrec)
+expect_one_line_error("${WORK}/plain_map.json: the map has no Wi-Fi fingerprints")
