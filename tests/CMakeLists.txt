@@ -86,7 +86,7 @@ if(MFM_BUILD_APPS AND MFM_BUILD_LIBRARY)
   add_test(NAME cli_mfm_locate
            COMMAND ${CMAKE_COMMAND} -DSIM=$<TARGET_FILE:mfm_sim> -DLOCATE=$<TARGET_FILE:mfm_locate>
                    -DEVAL=$<TARGET_FILE:mfm_eval> -DWORK=${CMAKE_CURRENT_BINARY_DIR}/cli_locate
-                   -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_mfm_locate.cmake)
+                   -DSANITIZED=${MFM_SANITIZE} -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_mfm_locate.cmake)
   set_tests_properties(cli_mfm_locate PROPERTIES TIMEOUT 600 COST 300)
 endif()
 

@@ -39,8 +39,14 @@ run(0 ${LOCATE} ${rec} --out ${WORK}/t.csv --mode pdr --force --heading-source m
 run(0 ${EVAL} traj --rec ${rec} --traj ${WORK}/t.csv)
 
 # Matching modes on the scenario's true-field map: every epoch says what the matching did, and
-# the attempts are logged.
-foreach(mode mfm mfm-pdr amfm-pdr)
+# the attempts are logged. Under the sanitizers (SANITIZED, CI's second stage) the default mode
+# only: the other two run there in Locator.LocatesASimulatedWalkInEveryMode, and each full walk
+# costs ~45 s under ASan.
+set(modes mfm mfm-pdr amfm-pdr)
+if(SANITIZED)
+  set(modes amfm-pdr)
+endif()
+foreach(mode ${modes})
   run(0 ${LOCATE} ${rec} --out ${WORK}/m_${mode}.csv --mode ${mode} --map ${WORK}/scen/truth_map.json
       --init 10,20,90 --init-time 4 --threads 2 --match-log ${WORK}/m_${mode}_log.csv)
   if(NOT err MATCHES "matching attempts")
