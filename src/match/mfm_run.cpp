@@ -48,9 +48,6 @@ LocateMode parse_locate_mode(const std::string& name) {
 
 namespace {
 
-/// The recording's streams merged in time order into `loc` (a RunLocator or a RunBank), as a phone
-/// delivers them (at equal times: magnetometer, accelerometer, gyroscope, so that an epoch finds
-/// the magnetometer samples up to its time); epochs and events collected.
 /// A position observation for the bank (the Wi-Fi fixes after the start's).
 struct PositionObservation {
   double t_s;
@@ -58,6 +55,10 @@ struct PositionObservation {
   double sigma_m;
 };
 
+/// The recording's streams merged in time order into `loc` (a RunLocator or a RunBank), as a phone
+/// delivers them (at equal times: magnetometer, accelerometer, gyroscope, so that an epoch finds
+/// the magnetometer samples up to its time), and a bank's position observations at their times;
+/// epochs and events collected.
 template <class Loc, class Event>
 void push_recording(const io::Recording& rec, Loc& loc, std::vector<LocatorEpoch<double>>* epochs,
                     std::vector<Event>* events, const std::vector<PositionObservation>& observations = {}) {
