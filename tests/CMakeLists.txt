@@ -80,7 +80,8 @@ if(MFM_BUILD_APPS AND MFM_BUILD_LIBRARY)
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_mfm_eval.cmake)
   add_test(NAME cli_mfm_sim
            COMMAND ${CMAKE_COMMAND} -DSIM=$<TARGET_FILE:mfm_sim> -DEVAL=$<TARGET_FILE:mfm_eval>
-                   -DMAP=$<TARGET_FILE:mfm_map> -DWORK=${CMAKE_CURRENT_BINARY_DIR}/cli_sim -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_mfm_sim.cmake)
+                   -DMAP=$<TARGET_FILE:mfm_map> -DWORK=${CMAKE_CURRENT_BINARY_DIR}/cli_sim
+                   -DSANITIZED=${MFM_SANITIZE} -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_mfm_sim.cmake)
   # COST: the two longest tests start first, so that a parallel run does not end on them alone.
   set_tests_properties(cli_mfm_sim PROPERTIES TIMEOUT 900 COST 200)
   add_test(NAME cli_mfm_locate

@@ -110,6 +110,12 @@ endif()
 
 # No --init in a matching mode: anywhere on the map (a bank seeded by a search of the first
 # profile); without a heading either, the rows before the seeds have none (empty columns).
+# Not under the sanitizers: the whole-map search takes 165 s there (13 s here); the bank's seeding
+# runs there in HypothesisBank.SeedsAStartAnywhereOnTheMap, run_mfm's bank in
+# MfmRun.RealWalkWithoutAHeadingIsFoundByTheBank.
+if(SANITIZED)
+  return()
+endif()
 run(0 ${LOCATE} ${rec} --out ${WORK}/anywhere.csv --map ${WORK}/scen/truth_map.json --init-time 4
     --heading-source none --threads 2)
 if(NOT err MATCHES "seeded [0-9]+ hypotheses at [0-9.]+ s from a search of [0-9]+ tiles")
