@@ -36,19 +36,22 @@ if(MFM_TEST_ONE_SCALAR)
 endif()
 gtest_discover_tests(mfm_core_tests DISCOVERY_TIMEOUT 60)
 
-# Every core header compiles on its own with Eigen only and without exceptions.
-file(GLOB MFM_CORE_HEADERS RELATIVE ${PROJECT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/include/mfm/*.hpp)
-set(_standalone_sources)
-foreach(h ${MFM_CORE_HEADERS})
-  string(MAKE_C_IDENTIFIER ${h} id)
-  set(src ${CMAKE_CURRENT_BINARY_DIR}/standalone/${id}.cpp)
-  file(WRITE ${src}.in "#include \"${h}\"\n#include \"${h}\"\nint ${id}_anchor() { return 0; }\n")
-  configure_file(${src}.in ${src} COPYONLY)
-  list(APPEND _standalone_sources ${src})
-endforeach()
-add_library(mfm_core_standalone OBJECT ${_standalone_sources})
-target_link_libraries(mfm_core_standalone PRIVATE mfm::core)
-target_compile_options(mfm_core_standalone PRIVATE -fno-exceptions ${MFM_WARNINGS} ${MFM_TEST_DEBUG_INFO})
+# Every core header compiles on its own with Eigen only and without exceptions (a compile-time
+# check: not repeated in the sanitizer build).
+if(NOT MFM_SANITIZE)
+  file(GLOB MFM_CORE_HEADERS RELATIVE ${PROJECT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/include/mfm/*.hpp)
+  set(_standalone_sources)
+  foreach(h ${MFM_CORE_HEADERS})
+    string(MAKE_C_IDENTIFIER ${h} id)
+    set(src ${CMAKE_CURRENT_BINARY_DIR}/standalone/${id}.cpp)
+    file(WRITE ${src}.in "#include \"${h}\"\n#include \"${h}\"\nint ${id}_anchor() { return 0; }\n")
+    configure_file(${src}.in ${src} COPYONLY)
+    list(APPEND _standalone_sources ${src})
+  endforeach()
+  add_library(mfm_core_standalone OBJECT ${_standalone_sources})
+  target_link_libraries(mfm_core_standalone PRIVATE mfm::core)
+  target_compile_options(mfm_core_standalone PRIVATE -fno-exceptions ${MFM_WARNINGS} ${MFM_TEST_DEBUG_INFO})
+endif()
 
 add_test(NAME core_headers_have_no_io
          COMMAND ${CMAKE_COMMAND} -DINCLUDE_DIR=${PROJECT_SOURCE_DIR}/include/mfm
