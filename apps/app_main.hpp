@@ -10,11 +10,15 @@
 #include <string>
 
 #include "mfm/io/error.hpp"
+#include "mfm/io/text_file.hpp"
 
 namespace mfm::app {
 
+// SIGINT, SIGTERM and SIGHUP remove the run's temporaries before the tool ends (outputs are all
+// or nothing: io::OutputSet).
 template <class Run>
 int guarded_main(const char* tool, CLI::App& cli, int argc, char** argv, Run&& run) {
+  mfm::io::remove_temporaries_on_signals(tool);
   try {
     cli.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -98,9 +98,6 @@ int main(int argc, char** argv) {
   wific->add_option("recordings", wifi_recs, "Recordings with wifi.csv and truth.csv or landmarks.csv")->required();
 
   return mfm::app::guarded_main("mfm_eval", cli, argc, argv, [&] {
-    auto check_out = [&](const std::string& p) {
-      if (!p.empty()) mfm::io::check_can_write(p, force);
-    };
     if (*wific) {
       const auto m = mfm::map::read_map(wifi_map);
       if (m.meta.wifi.empty())
@@ -115,10 +112,10 @@ int main(int argc, char** argv) {
         double mean_sd = 0;
         std::size_t in = 0;
         for (std::size_t i = 0; i < e.size(); ++i) {
-          mean_sd += sd[i] / e.size();
+          mean_sd += sd[i] / static_cast<double>(e.size());
           in += e[i] <= 2.45 * sd[i];
         }
-        std::printf("%s %8.2f %8.3f %9.2f\n", row(name, s).c_str(), mean_sd, e.empty() ? 0.0 : double(in) / e.size(), f);
+        std::printf("%s %8.2f %8.3f %9.2f\n", row(name, s).c_str(), mean_sd, e.empty() ? 0.0 : static_cast<double>(in) / static_cast<double>(e.size()), f);
       };
       for (const auto& r : wifi_recs) {
         const auto rec = mfm::io::read_recording(r);
@@ -145,8 +142,21 @@ int main(int argc, char** argv) {
       if (recs.size() != trajs.size())
         throw std::runtime_error("traj: give one --rec per --traj (" + std::to_string(recs.size()) + " vs " +
                                  std::to_string(trajs.size()) + ")");
-      check_out(cdf_csv);
-      if (!plot_dir.empty()) fs::create_directories(plot_dir);
+      // All outputs or none; none may replace an input.
+      std::vector<fs::path> inputs(recs.begin(), recs.end());
+      inputs.insert(inputs.end(), trajs.begin(), trajs.end());
+      mfm::io::OutputSet outputs(force, inputs);
+      if (!cdf_csv.empty()) outputs.declare(cdf_csv, mfm::io::OutputKind::kCdfCsv);
+      auto plot_of = [&](const std::string& rec_dir) {
+        std::string file = name_of(rec_dir);
+        for (char& c : file)
+          if (c == '/') c = '_';
+        return fs::path(plot_dir) / (file + ".png");
+      };
+      if (!plot_dir.empty()) {
+        for (const auto& r : recs) outputs.declare(plot_of(r), mfm::io::OutputKind::kPng);
+        outputs.declare(fs::path(plot_dir) / "cdf.png", mfm::io::OutputKind::kPng);
+      }
       std::vector<double> all;
       std::vector<mfm::plot::Series> cdfs;
       double rms_sum = 0;
@@ -201,12 +211,7 @@ int main(int argc, char** argv) {
           o.xlabel = "east [m]";
           o.ylabel = "north [m]";
           o.equal_aspect = true;
-          std::string file = name;
-          for (char& c : file)
-            if (c == '/') c = '_';
-          const fs::path png = fs::path(plot_dir) / (file + ".png");
-          check_out(png.string());
-          mfm::plot::save_xy_plot(ser, o, png);
+          outputs.stage(plot_of(recs[i]), [&](const fs::path& tmp) { mfm::plot::save_xy_plot(ser, o, tmp); });
         }
       }
       const auto s_all = mfm::eval::error_stats(all);
@@ -219,17 +224,16 @@ int main(int argc, char** argv) {
           std::snprintf(buf, sizeof buf, "%.6f,%.6f\n", x, f);
           text += buf;
         }
-        mfm::io::write_file_atomic(cdf_csv, text);
+        outputs.stage_file(cdf_csv, text);
       }
       if (!plot_dir.empty()) {
         mfm::plot::XyPlotOptions o;
         o.title = "CDF of position errors";
         o.xlabel = "error [m]";
         o.ylabel = "fraction";
-        const fs::path png = fs::path(plot_dir) / "cdf.png";
-        check_out(png.string());
-        mfm::plot::save_xy_plot(cdfs, o, png);
+        outputs.stage(fs::path(plot_dir) / "cdf.png", [&](const fs::path& tmp) { mfm::plot::save_xy_plot(cdfs, o, tmp); });
       }
+      outputs.commit();
     } else if (*fieldc) {
       const auto m = mfm::map::read_map(field_map);
       std::vector<mfm::io::FieldSample> all;

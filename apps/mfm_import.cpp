@@ -2,6 +2,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -10,6 +11,7 @@
 #include "mfm/io/getsensordata.hpp"
 #include "mfm/map/wifi_fingerprints.hpp"
 #include "mfm/io/recording.hpp"
+#include "mfm/io/text_file.hpp"
 #include "mfm/version.hpp"
 
 int main(int argc, char** argv) {
@@ -43,9 +45,12 @@ int main(int argc, char** argv) {
       mfm::io::GetSensorDataOptions opt;
       std::sscanf(origin.c_str(), "%lf,%lf", &opt.origin.lat_deg, &opt.origin.lon_deg);  // checked above
       opt.origin.height_m = height_m;
+      mfm::io::OutputSet out(force, {logfile});
+      out.declare(outdir, mfm::io::OutputKind::kRecording);
       mfm::io::GetSensorDataReport rep;
       const mfm::io::Recording rec = mfm::io::import_getsensordata(logfile, opt, &rep);
-      mfm::io::write_recording(rec, outdir, force);
+      out.stage(outdir, [&](const std::filesystem::path& tmp) { mfm::io::write_recording(rec, tmp, false); });
+      out.commit();
       const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       auto rate = [](const auto& s) { return mfm::io::median_rate_hz(mfm::io::times_of(s)); };
       char line[512];

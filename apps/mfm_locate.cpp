@@ -268,11 +268,15 @@ int main(int argc, char** argv) {
                        : heading_source == "none"         ? mfm::pdr::HeadingSource::None
                                                           : mfm::pdr::HeadingSource::Auto;
     mo.locator.output_rate_hz = rate_hz;
-    mfm::io::check_can_write(out, force);
-    if (!match_log.empty()) mfm::io::check_can_write(match_log, force);
     if (!dump_searches.empty() && mo.locator.mode == mfm::match::LocateMode::kPdr)
       throw std::runtime_error("--dump-searches: the pdr mode searches nothing");
-    if (!dump_searches.empty()) mfm::io::check_can_write(dump_searches, force);
+    // All outputs or none; none may replace an input.
+    std::vector<std::filesystem::path> inputs{rec_dir};
+    if (!map_file.empty()) inputs.emplace_back(map_file);
+    mfm::io::OutputSet outputs(force, inputs);
+    outputs.declare(out, mfm::io::OutputKind::kTrackCsv);
+    if (!match_log.empty()) outputs.declare(match_log, mfm::io::OutputKind::kMatchLog);
+    if (!dump_searches.empty()) outputs.declare(dump_searches, mfm::io::OutputKind::kSearchDump);
     mo.record_searches = !dump_searches.empty();
 
     const auto rec = mfm::io::read_recording(rec_dir);
@@ -286,16 +290,19 @@ int main(int argc, char** argv) {
     const auto res = mfm::match::run_mfm(rec, map ? &*map : nullptr, mo);
     const double run_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     const auto& track = res.track;
-    mfm::io::write_track_csv(track.epochs, out, mode, rec.meta.origin, force);
-    if (!match_log.empty()) mfm::io::write_match_log_csv(res.events, match_log, force);
+    using Path = std::filesystem::path;
+    outputs.stage(out, [&](const Path& tmp) { mfm::io::write_track_csv(track.epochs, tmp, mode, rec.meta.origin, false); });
+    if (!match_log.empty())
+      outputs.stage(match_log, [&](const Path& tmp) { mfm::io::write_match_log_csv(res.events, tmp, false); });
     if (!dump_searches.empty()) {
       mfm::io::SearchDump dump;
       dump.recording = rec_dir;
       dump.map_file = std::filesystem::absolute(map_file).string();
       dump.params = mo.locator.match;
       dump.searches = res.searches;
-      mfm::io::write_search_dump(dump, dump_searches, force);
+      outputs.stage(dump_searches, [&](const Path& tmp) { mfm::io::write_search_dump(dump, tmp, false); });
     }
+    outputs.commit();
 
     double dist = 0;
     for (std::size_t i = 1; i < track.epochs.size(); ++i)

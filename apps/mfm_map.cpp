@@ -150,11 +150,11 @@ int main(int argc, char** argv) {
   aalto->add_flag("--force", force, "Replace --out if it exists");
 
   return mfm::app::guarded_main("mfm_map", cli, argc, argv, [&] {
-    auto check_out = [&](const std::string& p) {
-      if (!p.empty()) mfm::io::check_can_write(p, force);
-    };
+    using Path = std::filesystem::path;
+    using mfm::io::OutputKind;
     if (*build) {
-      check_out(out_map);
+      mfm::io::OutputSet outputs(force, std::vector<Path>(recs.begin(), recs.end()));
+      outputs.declare(out_map, OutputKind::kMap);
       const auto t0 = std::chrono::steady_clock::now();
       bopt.poses.source = mfm::map::parse_pose_source(poses);
       bopt.bias = bias == "calibrate" ? mfm::map::BiasMode::kCalibrate : mfm::map::BiasMode::kZero;
@@ -168,7 +168,8 @@ int main(int argc, char** argv) {
       for (const auto& r : recs) surveys.push_back({name_of(r), mfm::io::read_recording(r)});
       mfm::map::BuildMapReport rep;
       const mfm::map::MagneticMap m = mfm::map::build_map(surveys, bopt, &rep);
-      mfm::map::write_map(m, out_map, force);
+      outputs.stage(out_map, [&](const Path& tmp) { mfm::map::write_map(m, tmp, false); });
+      outputs.commit();
       const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
       std::printf("%zu recording(s), %s poses, %zu field samples pooled\n", rep.recordings.size(), poses.c_str(),
@@ -195,7 +196,8 @@ int main(int argc, char** argv) {
       }
       std::printf("wrote %s in %.2f s\n", out_map.c_str(), secs);
     } else if (*diff) {
-      check_out(diff_png);
+      mfm::io::OutputSet outputs(force, {map_a, map_b});
+      if (!diff_png.empty()) outputs.declare(diff_png, OutputKind::kPng);
       const auto a = mfm::map::read_map(map_a);
       const auto b = mfm::map::read_map(map_b);
       const auto d = mfm::eval::compare_maps(a, b);
@@ -213,14 +215,23 @@ int main(int argc, char** argv) {
         std::printf("%s\n", stats_row(std::string("Vertical") + suffix, st.up).c_str());
         std::printf("%s\n", stats_row(std::string("Magnitude") + suffix, st.magnitude).c_str());
       }
-      if (!diff_png.empty())
-        mfm::plot::save_map_diff_png(d, a.geometry(), name_of(map_b) + " - " + name_of(map_a), diff_png);
+      if (!diff_png.empty()) {
+        outputs.stage(diff_png, [&](const Path& tmp) {
+          mfm::plot::save_map_diff_png(d, a.geometry(), name_of(map_b) + " - " + name_of(map_a), tmp);
+        });
+        outputs.commit();
+      }
     } else if (*render) {
-      check_out(render_png);
+      mfm::io::OutputSet outputs(force, {render_map});
+      outputs.declare(render_png, OutputKind::kPng);
       const auto m = mfm::map::read_map(render_map);
-      mfm::plot::save_map_png(m, title.empty() ? name_of(render_map) : title, render_png);
+      outputs.stage(render_png, [&](const Path& tmp) {
+        mfm::plot::save_map_png(m, title.empty() ? name_of(render_map) : title, tmp);
+      });
+      outputs.commit();
     } else if (*aalto) {
-      check_out(aalto_out);
+      mfm::io::OutputSet outputs(force, {aalto_dir});
+      if (!aalto_out.empty()) outputs.declare(aalto_out, OutputKind::kMap);
       const auto t0 = std::chrono::steady_clock::now();
       std::vector<mfm::io::FieldSample> pooled;
       for (int s : train) {
@@ -254,7 +265,10 @@ int main(int argc, char** argv) {
           std::printf("%s\n", stats_row(std::string(name) + " |B|", st->magnitude).c_str());
         }
       }
-      if (!aalto_out.empty()) mfm::map::write_map(m, aalto_out, force);
+      if (!aalto_out.empty()) {
+        outputs.stage(aalto_out, [&](const Path& tmp) { mfm::map::write_map(m, tmp, false); });
+        outputs.commit();
+      }
       const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       std::printf("\ndone in %.2f s\n", secs);
     }

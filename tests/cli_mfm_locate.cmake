@@ -35,6 +35,11 @@ if(NOT first MATCHES "^4[.0-9]*,10,20,")
   message(FATAL_ERROR "the first epoch is not the start given: ${first}")
 endif()
 run(1 ${LOCATE} ${rec} --out ${WORK}/t.csv --mode pdr)  # exists, no --force
+# Outputs are all or nothing, never an input, never the same file twice.
+run(1 ${LOCATE} ${rec} --out ${WORK}/t.csv --mode pdr --force --match-log ${WORK}/t.csv)
+expect_one_line_error(".*t\\.csv: given for two outputs")
+run(1 ${LOCATE} ${rec} --out ${rec}/truth.csv --mode pdr --force)
+expect_one_line_error(".*truth\\.csv: is part of the input")
 run(0 ${LOCATE} ${rec} --out ${WORK}/t.csv --mode pdr --force --heading-source magnetometer --rate 2)
 run(0 ${EVAL} traj --rec ${rec} --traj ${WORK}/t.csv)
 

@@ -128,6 +128,18 @@ if(NOT EXISTS ${WORK}/flat.png)
 endif()
 run(1 render ${WORK}/flat.json --png ${WORK}/flat.png)              # exists, no --force
 run(0 render ${WORK}/flat.json --png ${WORK}/flat.png --force --title "flat map")
+# An output never replaces an input, nor, with --force, a file of another kind.
+file(SHA256 ${WORK}/flat.json flat_sha)
+run(1 render ${WORK}/flat.json --png ${WORK}/flat.json --force)
+expect_one_line_error(".*flat\\.json: is an input of this command")
+run(1 build --out ${WORK}/flat.png --bias zero --force ${WORK}/flat)
+expect_one_line_error(".*flat\\.png: exists and is not a map file")
+run(1 build --out ${WORK} --bias zero --force ${WORK}/flat)
+expect_one_line_error(".*: holds the input")
+file(SHA256 ${WORK}/flat.json flat_sha2)
+if(NOT flat_sha STREQUAL flat_sha2 OR NOT EXISTS ${WORK}/flat.png)
+  message(FATAL_ERROR "an input or another kind of file was replaced")
+endif()
 
 # --- errors: one line, exit 1, no output ----------------------------------------------------------
 # The flat recording never turns: its bias is not observable.

@@ -368,7 +368,7 @@ void write_recording(const Recording& rec, const fs::path& dir, bool overwrite) 
   if (!j["provenance"].is_object()) throw std::runtime_error("write_recording: provenance must be a JSON object");
   files.emplace_back("meta.json", j.dump(2) + "\n");
 
-  write_directory_atomic(dir, overwrite, [&](const fs::path& tmp) {
+  write_directory_atomic(dir, overwrite, OutputKind::kRecording, [&](const fs::path& tmp) {
     for (const auto& [name, text] : files) write_file_atomic(tmp / name, text);
   });
 }

@@ -59,7 +59,7 @@ MatchParams<double> params_from(const json& j) {
 }  // namespace
 
 void write_search_dump(const SearchDump& dump, const std::filesystem::path& path, bool overwrite) {
-  check_can_write(path, overwrite);
+  check_can_write(path, overwrite, OutputKind::kSearchDump);
   json searches = json::array();
   for (const RecordedSearch& s : dump.searches) {
     json points = json::array();

@@ -80,7 +80,7 @@ Trajectory read_track_csv(const std::filesystem::path& csv) {
 
 void write_track_csv(const std::vector<LocatorEpoch<double>>& epochs, const std::filesystem::path& path,
                      const std::string& mode_name, const std::optional<GeodeticOrigin>& origin, bool overwrite) {
-  check_can_write(path, overwrite);
+  check_can_write(path, overwrite, OutputKind::kTrackCsv);
   std::ostringstream out;
   out << std::setprecision(10);
   out << "t_s,x_m,y_m,";
@@ -114,7 +114,7 @@ void write_track_csv(const std::vector<LocatorEpoch<double>>& epochs, const std:
 
 void write_match_log_csv(const std::vector<LocatorEvent<double>>& events, const std::filesystem::path& path,
                          bool overwrite) {
-  check_can_write(path, overwrite);
+  check_can_write(path, overwrite, OutputKind::kMatchLog);
   auto sigma = [](const Eigen::Matrix2d& P) {
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(0.5 * (P + P.transpose()), Eigen::EigenvaluesOnly);
     return std::sqrt(std::max(0.0, es.eigenvalues().maxCoeff()));

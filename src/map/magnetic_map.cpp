@@ -341,9 +341,7 @@ void write_map(const MagneticMap& map, const fs::path& path, bool overwrite) {
   const std::string text = format_map(map);
   // Everything written must read back: the writer checks its output with the reader.
   parse_map(text, path.string());
-  std::error_code ec;
-  if (!overwrite && fs::exists(path, ec))
-    throw std::runtime_error(path.string() + ": already exists (write_map replaces a file only when asked to overwrite)");
+  io::check_can_write(path, overwrite, io::OutputKind::kMap);
   io::write_file_atomic(path, text);
 }
 

@@ -309,7 +309,7 @@ void write_scenario(const ScenarioOptions& opt, const fs::path& out_dir, bool ov
   for (const auto& j : jobs) recs.push_back(j.name);
   scen["recordings"] = recs;
 
-  io::write_directory_atomic(out_dir, overwrite, [&](const fs::path& tmp) {
+  io::write_directory_atomic(out_dir, overwrite, io::OutputKind::kScenario, [&](const fs::path& tmp) {
     fs::create_directories(tmp / "tests");
     std::mutex mu;
     std::size_t next = 0;
