@@ -3,6 +3,7 @@
 #include <array>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <optional>
 
 #include "mfm/io/error.hpp"
@@ -92,6 +93,19 @@ void split(std::string_view line, std::vector<std::string_view>& out) {
 
 }  // namespace
 
+double physical_limit(Quantity q) {
+  switch (q) {
+    case Quantity::Time: return 1e10;
+    case Quantity::Acceleration: return 2000.0;
+    case Quantity::AngularRate: return 100.0;
+    case Quantity::MagneticField: return 1e4;
+    case Quantity::Length: return 1e7;
+    case Quantity::Angle: return 1e4;
+    case Quantity::Dimensionless: return 1e9;
+  }
+  return 0;
+}
+
 std::string_view canonical_unit(Quantity q) {
   const UnitList u = units_of(q);
   return u.size ? u.begin[0].token : std::string_view();
@@ -123,6 +137,16 @@ Table parse_csv(std::string_view text, const std::vector<ColumnSpec>& schema,
   std::vector<std::string_view> fields;
   std::vector<int> file_col_of(ncol, -1);
   std::vector<double> factor(ncol, 1.0);
+  std::vector<double> limit(ncol);
+  std::vector<std::string> limit_text(ncol);
+  for (std::size_t c = 0; c < ncol; ++c) {
+    limit[c] = physical_limit(schema[c].quantity);
+    char buf[48];
+    std::snprintf(buf, sizeof buf, "%g", limit[c]);
+    limit_text[c] = buf;
+    const std::string_view u = canonical_unit(schema[c].quantity);
+    if (!u.empty()) limit_text[c] += " " + std::string(u);
+  }
   std::vector<std::string> names;
   std::size_t pos = 0;
   std::size_t line_no = 0;
@@ -214,6 +238,9 @@ Table parse_csv(std::string_view text, const std::vector<ColumnSpec>& schema,
       if (!std::isfinite(v))
         throw InputError(file_label, line_no, names[f], "expected a finite number, got '" + std::string(s) + "'");
       v *= factor[c];
+      if (!(std::abs(v) <= limit[c]))
+        throw InputError(file_label, line_no, names[f],
+                         "'" + std::string(s) + "' is outside the physical range (magnitude at most " + limit_text[c] + ")");
       if (timed && c == 0) {
         if (table.values.size() > 0 && !(v > prev_t))
           throw InputError(file_label, line_no, names[f],

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "mfm/frames.hpp"
+#include "mfm/io/csv.hpp"
 #include "mfm/io/error.hpp"
 #include "mfm/io/text_file.hpp"
 #include "mfm/io/wifi_csv.hpp"
@@ -47,6 +48,9 @@ struct RawStream {
   std::string name;
   std::vector<RawSample> s;
   std::size_t last_line = 0;
+  std::string_view last_record;  // the previous record's text (in the file's buffer)
+  std::size_t duplicates = 0;    // byte-identical repeats of the previous record, dropped
+  std::size_t clock_outliers = 0;  // samples whose App time is far off the others' (not used for the offset)
   std::map<int, std::size_t> accuracy_counts;            // Android's accuracy flag (0 unreliable .. 3 high)
   std::vector<std::pair<double, int>> accuracy_changes;   // (App time, new flag), from the first sample
 };
@@ -55,9 +59,10 @@ class Parser {
  public:
   Parser(std::string label) : label_(std::move(label)) {}
 
-  // Splits a record at ';' (dropping the record type) into fields_.
+  // Splits a record at ';' (dropping the record type) into fields_; keeps the record's text.
   void split(std::string_view line) {
     fields_.clear();
+    record_ = line;
     std::size_t start = line.find(';');
     while (start != std::string_view::npos) {
       const std::size_t next = line.find(';', start + 1);
@@ -84,10 +89,29 @@ class Parser {
     return v;
   }
 
+  // A value beyond the physical range of its quantity (csv.hpp) is refused like a non-number.
+  double bounded(double v, std::size_t i, std::string_view name, Quantity q) const {
+    if (!(std::abs(v) <= physical_limit(q)))
+      throw InputError(label_, line_, std::string(name),
+                       "'" + std::string(fields_[i]) + "' is outside the physical range (magnitude at most " +
+                           std::to_string(static_cast<long long>(physical_limit(q))) + " " +
+                           std::string(canonical_unit(q)) + ")");
+    return v;
+  }
+
+  // `q`: the quantity of the values (acceleration, angular rate, field; dimensionless for AHRS).
+  // A record byte-identical to the stream's previous one (loggers write such repeats) is dropped
+  // and counted; a repeated sensor time with other values is an error.
   template <std::size_t N>
-  void sample(RawStream& st, const std::string_view (&names)[N]) {
-    RawSample r{number(0, names), number(1, names), {0, 0, 0, 0, 0, 0}};
-    for (std::size_t k = 2; k < N; ++k) r.v[k - 2] = number(k, names);
+  void sample(RawStream& st, const std::string_view (&names)[N], Quantity q) {
+    if (!st.s.empty() && record_ == st.last_record) {
+      ++st.duplicates;
+      return;
+    }
+    RawSample r{bounded(number(0, names), 0, names[0], Quantity::Time),
+                bounded(number(1, names), 1, names[1], Quantity::Time),
+                {0, 0, 0, 0, 0, 0}};
+    for (std::size_t k = 2; k < N; ++k) r.v[k - 2] = bounded(number(k, names), k, names[k], q);
     if (!st.s.empty() && !(r.sensor_s > st.s.back().sensor_s))
       throw InputError(label_, line_, "SensorTimestamp",
                        std::string(st.name) + " sensor time " + std::string(fields_[1]) +
@@ -95,6 +119,7 @@ class Parser {
                            " (previous " + st.name + " record at line " + std::to_string(st.last_line) + ")");
     st.s.push_back(r);
     st.last_line = line_;
+    st.last_record = record_;
     if (fields_.size() > N) {  // the optional Accuracy(integer) column
       int acc = -1;
       const std::string_view a = fields_[N];
@@ -109,6 +134,7 @@ class Parser {
   std::string label_;
   std::size_t line_ = 0;
   std::vector<std::string_view> fields_;
+  std::string_view record_;
 };
 
 std::string header_value(std::string_view line, std::string_view key) {
@@ -175,7 +201,7 @@ Recording import_getsensordata(const std::filesystem::path& logfile, const GetSe
         throw InputError(label, p.line_, "", "WIFI record has " + std::to_string(p.fields_.size()) + " fields (expected 6)");
       const std::size_t n = p.fields_.size();
       WifiReading r;
-      r.t_s = p.number(0, kWifiFields);
+      r.t_s = p.bounded(p.number(0, kWifiFields), 0, kWifiFields[0], Quantity::Time);
       const auto b = parse_bssid(p.fields_[n - 3]);
       if (!b)
         throw InputError(label, p.line_, "MAC_BSSID", "expected six hex pairs separated by ':', got '" +
@@ -199,12 +225,12 @@ Recording import_getsensordata(const std::filesystem::path& logfile, const GetSe
       rec.wifi.push_back(r);
     } else if (type == "ACCE" || type == "GYRO" || type == "MAGN" || type == "AHRS" || type == "POSI") {
       p.split(line);
-      if (type == "ACCE") p.sample(acce, kAcceFields);
-      else if (type == "GYRO") p.sample(gyro, kGyroFields);
-      else if (type == "MAGN") p.sample(magn, kMagnFields);
-      else if (type == "AHRS") p.sample(ahrs, kAhrsFields);
+      if (type == "ACCE") p.sample(acce, kAcceFields, Quantity::Acceleration);
+      else if (type == "GYRO") p.sample(gyro, kGyroFields, Quantity::AngularRate);
+      else if (type == "MAGN") p.sample(magn, kMagnFields, Quantity::MagneticField);
+      else if (type == "AHRS") p.sample(ahrs, kAhrsFields, Quantity::Dimensionless);
       else {
-        Posi x{p.number(0, kPosiFields), p.number(2, kPosiFields), p.number(3, kPosiFields), 0, "", p.line_};
+        Posi x{p.bounded(p.number(0, kPosiFields), 0, kPosiFields[0], Quantity::Time), p.number(2, kPosiFields), p.number(3, kPosiFields), 0, "", p.line_};
         const double fl = p.number(4, kPosiFields);
         if (fl != std::round(fl))
           throw InputError(label, p.line_, "floor ID", "expected an integer, got '" + std::string(p.fields_[4]) + "'");
@@ -234,19 +260,35 @@ Recording import_getsensordata(const std::filesystem::path& logfile, const GetSe
   }
 
   // Map the accurate sensor clocks onto the common App clock.
-  auto to_app_clock = [&](const RawStream& st) -> double {
+  // The offset is the smallest App - Sensor difference (delivery latency is never negative), among
+  // the samples whose difference is within kClockTolerance below the median: one glitched App
+  // timestamp (seconds early) does not move the whole stream. Those left out are counted.
+  auto to_app_clock = [&](RawStream& st) -> double {
     if (st.s.empty()) return 0;
+    std::vector<double> d(st.s.size());
+    for (std::size_t i = 0; i < st.s.size(); ++i) d[i] = st.s[i].app_s - st.s[i].sensor_s;
+    std::vector<double> sorted = d;
+    std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2), sorted.end());
+    const double median = sorted[sorted.size() / 2];
+    constexpr double kClockTolerance = 0.5;  // [s]: far more than any delivery jitter seen
     double off = std::numeric_limits<double>::infinity();
-    for (const auto& r : st.s) off = std::min(off, r.app_s - r.sensor_s);
+    st.clock_outliers = 0;
+    for (const double x : d) {
+      if (x < median - kClockTolerance) {
+        ++st.clock_outliers;
+        continue;
+      }
+      off = std::min(off, x);
+    }
     double gap = 0;
     for (std::size_t i = 1; i < st.s.size(); ++i) gap = std::max(gap, st.s[i].sensor_s - st.s[i - 1].sensor_s);
     rep.clock_offset_s[st.name] = off;
     rep.max_gap_s[st.name] = gap;
     return off;
   };
-  for (const RawStream* st : {&acce, &gyro, &magn})
+  for (RawStream* st : {&acce, &gyro, &magn})
     if (st->s.empty()) throw InputError(label, 0, st->name, "no " + st->name + " records (required stream)");
-  auto vec3 = [&](const RawStream& st, std::vector<Vec3Sample>& out) {
+  auto vec3 = [&](RawStream& st, std::vector<Vec3Sample>& out) {
     const double off = to_app_clock(st);
     out.resize(st.s.size());
     for (std::size_t i = 0; i < st.s.size(); ++i)
@@ -277,8 +319,18 @@ Recording import_getsensordata(const std::filesystem::path& logfile, const GetSe
 
   rec.meta.origin = options.origin;
   prov["clock"] =
-      "AppTimestamp; sensor samples at SensorTimestamp + per-stream offset min(AppTimestamp - SensorTimestamp)";
+      "AppTimestamp; sensor samples at SensorTimestamp + per-stream offset min(AppTimestamp - SensorTimestamp) "
+      "over the samples within 0.5 s below its median";
   prov["clock_offset_s"] = rep.clock_offset_s;
+  nlohmann::json dups = nlohmann::json::object(), outl = nlohmann::json::object();
+  for (const RawStream* st : {&acce, &gyro, &magn, &ahrs}) {
+    if (st->duplicates) dups[st->name] = st->duplicates;
+    if (st->clock_outliers) outl[st->name] = st->clock_outliers;
+    rep.duplicates[st->name] = st->duplicates;
+    rep.clock_outliers[st->name] = st->clock_outliers;
+  }
+  prov["duplicate_records_dropped"] = dups;
+  prov["clock_outliers"] = outl;
   prov["skipped_records"] = rep.skipped_records;
   prov["wifi_readings"] = rec.wifi.size();
   // GetSensorData's MAGN is Android's TYPE_MAGNETIC_FIELD: the OS removes its own hard-iron

@@ -60,7 +60,7 @@ TEST(Csv, ToleratesCrlfAndSpaces) {
 TEST(Csv, WriteReadRoundTripIsExact) {
   mfm::io::Table t;
   t.cols = 4;
-  t.values = {0.1, 1.0 / 3.0, -2.5e-300, 48.123456789012345, 0.30000000000000004, 1e300, -0.0, 7};
+  t.values = {0.1, 1.0 / 3.0, -2.5e-300, 48.123456789012345, 0.30000000000000004, 9999.999999999998, -0.0, 7};
   const std::string text = mfm::io::format_csv(t, kMag);
   EXPECT_EQ(text.substr(0, kHeader.size()), kHeader);
   const auto back = mfm::io::parse_csv(text, kMag, "mag.csv");
@@ -115,6 +115,13 @@ TEST(CsvBadInput, NotANumber) { expect_error(kHeader + "1,2,3,4\n2,2,x3,4\n", 3,
 TEST(CsvBadInput, EmptyField) { expect_error(kHeader + "1,,3,4\n", 2, "mx_uT", "expected a number, got ''"); }
 TEST(CsvBadInput, NaN) { expect_error(kHeader + "1,2,nan,4\n", 2, "my_uT", "finite"); }
 TEST(CsvBadInput, Inf) { expect_error(kHeader + "1,2,3,-inf\n", 2, "mz_uT", "finite"); }
+// Beyond a quantity's physical limit (a glitch or a wrong unit), in the canonical unit after conversion.
+TEST(CsvBadInput, BeyondThePhysicalRange) {
+  expect_error(kHeader + "1,2,50000,4\n", 2, "my_uT", "outside the physical range (magnitude at most 10000 uT)");
+  expect_error("t_s,mx_nT,my_nT,mz_nT\n1,2e3,-3e10,4\n", 2, "my_nT", "outside the physical range");
+  expect_error(kHeader + "1,2,3,4\n1.7976931348623157e308,2,3,4\n", 3, "t_s", "outside the physical range");
+  EXPECT_NO_THROW(mfm::io::parse_csv(kHeader + "1,9999,-9999,4\n", kMag, "mag.csv"));
+}
 TEST(CsvBadInput, BackwardTimestamp) { expect_error(kHeader + "1,2,3,4\n0.9,2,3,4\n", 3, "t_s", "backward timestamp"); }
 TEST(CsvBadInput, RepeatedTimestamp) { expect_error(kHeader + "1,2,3,4\n1,2,3,4\n", 3, "t_s", "repeated timestamp"); }
 TEST(CsvBadInput, EmptyStream) { expect_error(kHeader, 2, "", "empty stream"); }

@@ -161,6 +161,48 @@ TEST(GetSensorDataBadInput, WifiRecords) {
                       kLogHeader + "WIFI;0.3;1000.2;A;20:23:00:00:00:01;2437;-60\nWIFI;0.2;1000.2;B;20:23:00:00:00:02;2437;-61\n",
                       7, "AppTimestamp", "backwards");
 }
+TEST(GetSensorDataBadInput, ValueBeyondThePhysicalRange) {
+  expect_import_error("acc_huge", kLogHeader + "ACCE;0.1;1000.1;0.1;1e308;6.0;3\n", 6, "Acc_Y", "outside the physical range");
+  expect_import_error("gyro_huge", kLogHeader + "GYRO;0.1;1000.1;0.1;0.2;-500;3\n", 6, "Gyr_Z", "outside the physical range");
+  expect_import_error("mag_nT", kLogHeader + "MAGN;0.1;1000.1;-2100;-34100;-45400;3\n", 6, "Mag_Y", "outside the physical range");
+  expect_import_error("time_huge", kLogHeader + "ACCE;0.1;1.7e308;0.1;8;6.0;3\n", 6, "SensorTimestamp",
+                      "outside the physical range");
+  expect_import_error("wifi_time", kLogHeader + "WIFI;1e300;1000.2;SSID;20:23:00:00:00:01;2437;-60\n", 6, "AppTimestamp",
+                      "outside the physical range");
+}
+// Real loggers write byte-identical repeats of a record: dropped and counted, not refused. A repeat
+// of the sensor time with other values stays an error (SensorTimeRepeats).
+TEST(GetSensorData, ByteIdenticalRepeatsAreDroppedAndCounted) {
+  const std::string dup = "ACCE;0.123;1000.120;0.2;8.1;6.1;3\n";
+  const std::string body = kLogBody.substr(0, kLogBody.find(dup) + dup.size()) + dup + dup +
+                           kLogBody.substr(kLogBody.find(dup) + dup.size());
+  mfm::io::GetSensorDataReport rep;
+  const auto rec = mfm::io::import_getsensordata(write_log("dup", kLogHeader + body), ipin_origin(), &rep);
+  ASSERT_EQ(rec.acc_mps2.size(), 2u);
+  EXPECT_EQ(rep.duplicates.at("ACCE"), 2u);
+  EXPECT_EQ(rep.duplicates.at("GYRO"), 0u);
+  const auto prov = nlohmann::json::parse(rec.meta.provenance_json);
+  EXPECT_EQ(prov["duplicate_records_dropped"]["ACCE"], 2);
+}
+// The clock offset is the least delivery latency, but one record whose App time is seconds early
+// (a glitch) does not move the stream: it is left out of the offset and counted.
+TEST(GetSensorData, OneGlitchedAppTimeDoesNotShiftTheStream) {
+  std::string body;
+  char line[128];
+  for (int i = 0; i < 50; ++i) {
+    const double sensor = 1000.0 + 0.01 * i, app = sensor - 1000.0 + 0.003 + 0.001 * (i % 3);
+    const double app_rec = i == 20 ? app - 4.0 : app;  // the glitch
+    std::snprintf(line, sizeof line, "ACCE;%.3f;%.3f;0.1;8.0;6.0;3\nGYRO;%.3f;%.3f;0.01;0.02;0.03;3\nMAGN;%.3f;%.3f;-2;-34;-45;3\n",
+                  app_rec, sensor, app, sensor, app, sensor);
+    body += line;
+  }
+  mfm::io::GetSensorDataReport rep;
+  const auto rec = mfm::io::import_getsensordata(write_log("glitch", kLogHeader + body), ipin_origin(), &rep);
+  EXPECT_NEAR(rep.clock_offset_s.at("ACCE"), -1000.0 + 0.003, 1e-9);
+  EXPECT_NEAR(rec.acc_mps2.front().t_s, rec.gyro_radps.front().t_s, 1e-9);  // the streams stay together
+  EXPECT_EQ(rep.clock_outliers.at("ACCE"), 1u);
+  EXPECT_EQ(rep.clock_outliers.at("GYRO"), 0u);
+}
 TEST(GetSensorDataBadInput, LandmarkOutsideTheGlobe) {
   expect_import_error("lat", kLogHeader + "POSI;0.15;1;95.0;11.1;0;100\n", 6, "Latitude", "outside");
 }

@@ -6,7 +6,7 @@
 /// columns) followed by one row per sample, comma-separated, each line ending in '\n'. The first
 /// column is time and must increase strictly. Units named in the header are converted to the
 /// canonical unit of their quantity on reading; an unknown unit, a missing or extra column, a
-/// non-number, NaN or Inf, a repeated or backward timestamp, an empty stream and a truncated last
+/// non-number, NaN or Inf, a value beyond its quantity's physical_limit, a repeated or backward timestamp, an empty stream and a truncated last
 /// line are errors naming file, line and field.
 
 #include <cstddef>
@@ -25,6 +25,12 @@ struct ColumnSpec {
   std::string_view name;
   Quantity quantity;
 };
+
+/// The largest magnitude a value of quantity `q` may have, in its canonical unit: time 1e10 s,
+/// acceleration 2000 m/s^2 (about 200 g), angular rate 100 rad/s, magnetic field 10 000 uT, length
+/// 1e7 m, angle 1e4 rad, dimensionless 1e9. Beyond it a value is not a measurement (a glitch, a
+/// wrong unit): the readers refuse it, naming file, line and field (docs/formats.md).
+double physical_limit(Quantity q);
 
 /// Canonical unit token of a quantity ("s", "mps2", "radps", "uT", "m", "rad"; "" dimensionless).
 std::string_view canonical_unit(Quantity q);

@@ -22,12 +22,17 @@ struct GetSensorDataReport {
   std::map<std::string, std::size_t> skipped_records;  ///< record type -> count (BLE4, GNSS, PRES, ...)
   std::map<std::string, double> clock_offset_s;        ///< stream -> AppTimestamp - SensorTimestamp
   std::map<std::string, double> max_gap_s;              ///< stream -> largest sample spacing
+  std::map<std::string, std::size_t> duplicates;       ///< stream -> byte-identical repeated records dropped
+  std::map<std::string, std::size_t> clock_outliers;   ///< stream -> samples left out of the clock offset
 };
 
 /// Imports a GetSensorData logfile (plain or gzip). ACCE, GYRO, MAGN and AHRS samples are put on
 /// the common AppTimestamp clock through their accurate SensorTimestamp: t = SensorTimestamp +
 /// offset, with the per-stream offset = min(AppTimestamp - SensorTimestamp) (delivery latency is
-/// never negative). POSI landmarks keep their AppTimestamp and are converted from WGS-84 to the
+/// never negative) over the samples within 0.5 s below the median difference (a glitched App time
+/// is left out and counted). A record byte-identical to its stream's previous one is dropped and
+/// counted (provenance `duplicate_records_dropped`); a value beyond the physical range of its
+/// quantity (io/csv.hpp physical_limit) is an error. POSI landmarks keep their AppTimestamp and are converted from WGS-84 to the
 /// local ENU frame about `options.origin` (GeographicLib::LocalCartesian); their floor is kept.
 /// WIFI readings keep their AppTimestamp (the scan's time; every reading of a scan shares it) and
 /// become the recording's wifi stream; SSIDs are not kept. Other record types are skipped and counted. Throws InputError naming file, line and field.
