@@ -51,7 +51,7 @@ int main(int argc, char** argv) {
   traj->add_option("--reference", reference, "truth (simulation), landmarks (real logs) or auto")
       ->check(CLI::IsMember({"auto", "truth", "landmarks"}))
       ->capture_default_str();
-  traj->add_option("--start", t_start, "Score only from this time on [s]");
+  traj->add_option("--start", t_start, "Score only from this time on [s]")->check(mfm::app::Within(-1e10, 1e10));
   traj->add_option("--cdf", cdf_csv, "Write the CDF of all errors (error_m,fraction) to this CSV");
   traj->add_option("--plot-dir", plot_dir, "Write <name>.png (trajectory over its reference) and cdf.png here");
   traj->add_flag("--force", force, "Replace output files that exist");

@@ -34,7 +34,7 @@ int main(int argc, char** argv) {
         if (std::abs(lat) > 90 || std::abs(lon) > 180) return std::string("latitude must be in [-90, 90], longitude in [-180, 180]");
         return std::string();
       });
-  gsd->add_option("--height", height_m, "Ellipsoidal height of the origin [m]")->capture_default_str();
+  gsd->add_option("--height", height_m, "Ellipsoidal height of the origin [m]")->check(mfm::app::Within(-1e5, 1e5))->capture_default_str();
   gsd->add_flag("--force", force, "Replace OUTDIR if it exists");
   gsd->add_option("logfile", logfile, "GetSensorData logfile")->required();
   gsd->add_option("outdir", outdir, "Recording directory to create")->required();

@@ -69,10 +69,10 @@ int main(int argc, char** argv) {
   cli.add_option("--dump-searches", dump_searches,
                  "Also write every candidate search's input to this JSON file, for bench/ replays (docs/formats.md)");
   cli.add_option("--threads", mo.threads, "Threads of the candidate search (0: the machine's)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(CLI::Range(0, 256))
       ->capture_default_str();
   cli.add_option("--match-interval", mo.locator.match_interval_m, "Walking between matching attempts [m]")
-      ->check(CLI::PositiveNumber)
+      ->check(mfm::app::Within(0.1, 1000.0))
       ->capture_default_str();
   cli.add_option("--profile-length", mo.locator.profile.length_m, "Length of the matched profile [m]")
       ->check(CLI::Range(2.0, 19.0))
@@ -82,15 +82,15 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   double translation_step = mo.locator.match.translation_step_m, rotation_step_deg = mo.locator.match.rotation_step_rad * mfm::kRadToDeg<double>;
   cli.add_option("--search-step", translation_step, "Translation step of the candidate grid [m]")
-      ->check(CLI::PositiveNumber)
+      ->check(mfm::app::Within(0.01, 10.0))
       ->capture_default_str();
   cli.add_option("--search-rotation-step", rotation_step_deg, "Rotation step of the candidate grid [deg]")
-      ->check(CLI::PositiveNumber)
+      ->check(mfm::app::Within(0.05, 90.0))
       ->capture_default_str();
   double max_rotation_deg = mo.locator.match.max_rotation_halfwidth_rad * mfm::kRadToDeg<double>;
   cli.add_option("--max-window", mo.locator.match.max_halfwidth_m,
                  "Largest translation half-width of the search window [m] (it is 3 sigma of the position, at least 1 m)")
-      ->check(CLI::PositiveNumber)
+      ->check(mfm::app::PositiveUpTo(1e4))
       ->capture_default_str();
   cli.add_option("--max-rotation", max_rotation_deg,
                  "Largest rotation half-width of the search window [deg] (3 sigma of the heading, at least 2 deg)")
@@ -101,31 +101,31 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.1, 1.0))
       ->capture_default_str();
   cli.add_option("--fixed-sigma", mo.locator.fixed_sigma_m, "mfm-pdr: the fixed noise of a match [m]")
-      ->check(CLI::PositiveNumber)
+      ->check(mfm::app::PositiveUpTo(1e4))
       ->capture_default_str();
   cli.add_option("--min-sigma", mo.locator.min_sigma_m, "amfm-pdr: floor of the adaptive match noise [m]")
-      ->check(CLI::PositiveNumber)
+      ->check(mfm::app::PositiveUpTo(1e4))
       ->capture_default_str();
   cli.add_option("--noise-scale", mo.locator.adaptive_noise_scale, "amfm-pdr: factor on the Eqs. 23-26 match sigma")
-      ->check(CLI::PositiveNumber)
+      ->check(mfm::app::PositiveUpTo(1e3))
       ->capture_default_str();
   bool no_refine_scale = false;
   cli.add_flag("--no-scale-refinement", no_refine_scale,
                "Refine a match's translation and rotation only, not the profile's scale (the paper's xi)");
   double min_heading_sigma_deg = mo.locator.min_heading_sigma_rad * mfm::kRadToDeg<double>;
   cli.add_option("--min-heading-sigma", min_heading_sigma_deg, "amfm-pdr: floor of a heading fix's sigma [deg]")
-      ->check(CLI::PositiveNumber)
+      ->check(mfm::app::PositiveUpTo(180.0))
       ->capture_default_str();
   bool no_heading_feedback = false;
   cli.add_flag("--no-heading-feedback", no_heading_feedback,
                "amfm-pdr: feed the match's position alone, not its rotation as a heading (the paper's scheme)");
   cli.add_option("--gate", mo.locator.gate_nis, "Reject a match whose normalised innovation squared exceeds this (0: no gate)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(mfm::app::Within(0.0, 1e9))
       ->capture_default_str();
   cli.add_option("--pose-gate", mo.locator.gate_pose_nis,
                  "amfm-pdr with heading feedback: also reject a match whose pose (position and heading) NIS exceeds "
                  "this (0: the position gate alone)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(mfm::app::Within(0.0, 1e9))
       ->capture_default_str();
   cli.add_option("--confirm", mo.locator.confirm_matches,
                  "Consistent successive matches required before the first fix (1: use the first match)")
@@ -151,12 +151,12 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   cli.add_option("--chain-tolerance", mo.locator.chain_tolerance_m,
                  "Successive matches agree when the later is within this of the earlier carried by the PDR [m]")
-      ->check(CLI::PositiveNumber)
+      ->check(mfm::app::PositiveUpTo(1e4))
       ->capture_default_str();
   double chain_tolerance_deg = mo.locator.chain_tolerance_rad * mfm::kRadToDeg<double>;
   cli.add_option("--chain-rotation-tolerance", chain_tolerance_deg,
                  "... and their rotations within this [deg]")
-      ->check(CLI::PositiveNumber)
+      ->check(mfm::app::PositiveUpTo(180.0))
       ->capture_default_str();
   cli.add_option("--init", init,
                  "Start X,Y[,HEADING]: position [m, x east, y north] and optionally the walking heading [deg, "
@@ -168,26 +168,26 @@ int main(int argc, char** argv) {
   bool wifi_start_only = false;
   cli.add_flag("--wifi-start-only", wifi_start_only,
                "Without --init: Wi-Fi fixes the start only; the later scans do not weigh the hypotheses");
-  cli.add_option("--init-time", init_time, "Time [s] at which --init holds (default: as soon as the phone is aligned)");
-  cli.add_option("--init-sigma", init_sigma, "Standard deviation of the start position [m]")->capture_default_str();
+  cli.add_option("--init-time", init_time, "Time [s] at which --init holds (default: as soon as the phone is aligned)")->check(mfm::app::Within(-1e10, 1e10));
+  cli.add_option("--init-sigma", init_sigma, "Standard deviation of the start position [m]")->check(mfm::app::Within(0.0, 1e4))->capture_default_str();
   cli.add_option("--heading-sigma", heading_sigma_deg, "Standard deviation of a heading given in --init [deg]")
-      ->capture_default_str();
+      ->check(mfm::app::Within(0.0, 180.0))->capture_default_str();
   cli.add_option("--heading-source", heading_source,
                  "Without a heading in --init: auto (orientation stream, else magnetometer), orientation, magnetometer, "
                  "none (unknown: for --hypotheses)")
       ->check(CLI::IsMember({"auto", "orientation", "magnetometer", "none"}))
       ->capture_default_str();
   cli.add_option("--heading-prior-sigma", prior_sigma_deg, "Standard deviation of the phone's own heading [deg]")
-      ->capture_default_str();
+      ->check(mfm::app::Within(0.0, 180.0))->capture_default_str();
   cli.add_option("--declination", declination_deg, "Magnetic declination, east positive [deg], for the phone's heading")
-      ->capture_default_str();
+      ->check(mfm::app::Within(-180.0, 180.0))->capture_default_str();
   cli.add_option("--scale-sigma", mo.locator.pdr.init_scale_sigma,
                  "Prior standard deviation of the step-length scale (the fixes estimate it)")
-      ->check(CLI::PositiveNumber)
+      ->check(mfm::app::PositiveUpTo(10.0))
       ->capture_default_str();
   cli.add_option("--gyro-bias-sigma", gyro_bias_sigma_dps,
                  "Prior standard deviation of the gyro bias per axis [deg/s] (still periods and fixes estimate it)")
-      ->check(CLI::PositiveNumber)
+      ->check(mfm::app::PositiveUpTo(100.0))
       ->capture_default_str();
   cli.add_option("--step-model", step_model, "Step-length model L = A + B f: A,B [m, m/Hz] (default 0.20,0.25)");
   cli.add_option("--hypotheses", mo.hypotheses,
@@ -224,7 +224,7 @@ int main(int argc, char** argv) {
                  "Hypotheses: drop those this far below the best in log weight")
       ->check(CLI::Range(1e-3, 1e3))
       ->capture_default_str();
-  cli.add_option("--rate", rate_hz, "Output rate [Hz]")->check(CLI::PositiveNumber)->capture_default_str();
+  cli.add_option("--rate", rate_hz, "Output rate [Hz]")->check(mfm::app::PositiveUpTo(1000.0))->capture_default_str();
   cli.add_flag("--force", force, "Replace the output file if it exists");
 
   return mfm::app::guarded_main("mfm_locate", cli, argc, argv, [&] {
@@ -242,7 +242,9 @@ int main(int argc, char** argv) {
       throw std::runtime_error("--mode " + mode + " needs --map MAP (or --mode pdr)");
     if (!init.empty()) {
       const auto v = parse_numbers(init, "--init");
-      if (v.size() != 2 && v.size() != 3) throw std::runtime_error("--init: give X,Y or X,Y,HEADING");
+      if (v.size() != 2 && v.size() != 3) throw CLI::ValidationError("--init", "give X,Y or X,Y,HEADING");
+      if (std::abs(v[0]) > 1e7 || std::abs(v[1]) > 1e7 || (v.size() == 3 && std::abs(v[2]) > 3600))
+        throw CLI::ValidationError("--init", "'" + init + "': X and Y within 1e7 m, the heading within 3600 deg");
       o.start_xy_m = Eigen::Vector2d(v[0], v[1]);
       if (v.size() == 3) o.start_heading_rad = mfm::compass_from_enu_yaw(v[2] * mfm::kDegToRad<double>);
     } else if (mo.locator.mode != mfm::match::LocateMode::kPdr) {
@@ -252,11 +254,10 @@ int main(int argc, char** argv) {
     mo.wifi_weighs_hypotheses = !wifi_start_only;
     if (!step_model.empty()) {
       const auto v = parse_numbers(step_model, "--step-model");
-      if (v.size() != 2) throw std::runtime_error("--step-model: give A,B");
+      if (v.size() != 2) throw CLI::ValidationError("--step-model", "give A,B");
       mo.locator.pdr.step_length.a_m = v[0];
       mo.locator.pdr.step_length.b_m_per_hz = v[1];
     }
-    if (!(init_sigma >= 0)) throw std::runtime_error("--init-sigma must not be negative");
     mo.locator.pdr.init_gyro_bias_sigma_radps = gyro_bias_sigma_dps * mfm::kDegToRad<double>;
     o.start_time_s = init_time;
     o.start_sigma_m = init_sigma;

@@ -87,9 +87,9 @@ int main(int argc, char** argv) {
   std::optional<double> vertical_uT;
   mfm::map::BuildMapOptions bopt;
   build->add_option("--out", out_map, "Map file to write (JSON)")->required();
-  build->add_option("--cell", bopt.raster.cell_m, "Cell size [m]")->check(CLI::PositiveNumber)->capture_default_str();
+  build->add_option("--cell", bopt.raster.cell_m, "Cell size [m]")->check(mfm::app::Within(0.05, 10.0))->capture_default_str();
   build->add_option("--radius", bopt.raster.interpolation_radius_m,
-                    "Search radius of the empty-cell interpolation (Eq. 6) [m]; 0: none")
+                    "Search radius of the empty-cell interpolation (Eq. 6) [m]->check(mfm::app::Within(0.0, 100.0)); 0: none")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   build->add_option("--poses", poses,
@@ -105,10 +105,10 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   build->add_option("--vertical-uT", vertical_uT,
                     "calibrate: the known up component of the mean field [uT] (makes a survey that only turned "
-                    "about the vertical observable)");
+                    "about the vertical observable)")->check(mfm::app::Within(-1e4, 1e4));
   build->add_option("--max-pose-gap", bopt.bias_options.max_pose_gap_s,
                     "Magnetometer samples in a gap between poses longer than this are dropped [s]")
-      ->check(CLI::PositiveNumber)
+      ->check(mfm::app::PositiveUpTo(1e4))
       ->capture_default_str();
   build->add_option("--floor", bopt.raster.floor, "Floor number of the map")->capture_default_str();
   bool no_wifi = false;
@@ -142,8 +142,8 @@ int main(int argc, char** argv) {
   aalto->add_option("--data", aalto_dir, "Sensor folder (e.g. .../aalto_magnetic/invensense)")->required();
   aalto->add_option("--train", train, "Training sequences")->delimiter(',')->check(CLI::PositiveNumber)->capture_default_str();
   aalto->add_option("--test", test, "Test sequences (each scored on its own)")->delimiter(',')->check(CLI::PositiveNumber)->capture_default_str();
-  aalto->add_option("--cell", aopt.cell_m, "Cell size [m]")->check(CLI::PositiveNumber)->capture_default_str();
-  aalto->add_option("--radius", aopt.interpolation_radius_m, "Eq. 6 search radius [m]; 0: none")
+  aalto->add_option("--cell", aopt.cell_m, "Cell size [m]")->check(mfm::app::Within(0.05, 10.0))->capture_default_str();
+  aalto->add_option("--radius", aopt.interpolation_radius_m, "Eq. 6 search radius [m]->check(mfm::app::Within(0.0, 100.0)); 0: none")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   aalto->add_option("--out", aalto_out, "Also write the training map here");

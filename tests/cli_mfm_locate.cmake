@@ -12,8 +12,14 @@ set(rec ${WORK}/scen/tests/pixel2_walk1)
 run(0 ${LOCATE} --help)
 run(2 ${LOCATE})
 run(2 ${LOCATE} ${rec} --out ${WORK}/t.csv --mode teleport)
-run(1 ${LOCATE} ${rec} --out ${WORK}/t.csv --mode pdr --init 1,2,3,4)
-run(1 ${LOCATE} ${rec} --out ${WORK}/t.csv --mode pdr --init 1,abc)
+run(2 ${LOCATE} ${rec} --out ${WORK}/t.csv --mode pdr --init 1,2,3,4)
+run(2 ${LOCATE} ${rec} --out ${WORK}/t.csv --mode pdr --init 1,abc)
+run(2 ${LOCATE} ${rec} --out ${WORK}/t.csv --mode pdr --init 1e300,0)
+# NaN, inf and absurd values of any number option are usage errors (exit 2), before any work.
+foreach(bad "--rate;nan" "--rate;1e308" "--rate;inf" "--init-time;nan" "--init-sigma;-1" "--declination;1e9"
+            "--search-step;1e-9" "--match-interval;nan" "--threads;100000" "--heading-sigma;inf")
+  run(2 ${LOCATE} ${rec} --out ${WORK}/t.csv --mode pdr ${bad})
+endforeach()
 run(1 ${LOCATE} ${WORK}/no_such_recording --out ${WORK}/t.csv --mode pdr)
 run(1 ${LOCATE} ${rec} --out ${WORK}/t.csv)  # the default mode (amfm-pdr) needs a map
 expect_one_line_error("--mode amfm-pdr needs --map")

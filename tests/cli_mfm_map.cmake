@@ -79,6 +79,9 @@ run(2 build --out ${WORK}/x.json --poses teleport ${WORK}/flat)     # unknown po
 run(2 build --out ${WORK}/x.json --bias maybe ${WORK}/flat)
 run(2 build --out ${WORK}/x.json --cell 0 ${WORK}/flat)
 run(2 build --out ${WORK}/x.json --radius -1 ${WORK}/flat)
+run(2 build --out ${WORK}/x.json --cell nan ${WORK}/flat)
+run(2 build --out ${WORK}/x.json --cell 1e-6 ${WORK}/flat)        # a grid of 10^12 cells
+run(2 build --out ${WORK}/x.json --vertical-uT inf ${WORK}/flat)
 run(2 diff ${WORK}/a.json)
 run(2 render ${WORK}/a.json)                                        # --png is required
 expect_no(${WORK}/x.json)
