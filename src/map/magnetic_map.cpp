@@ -389,6 +389,16 @@ MagneticMap parse_map(const std::string& text, const std::string& file) {
   g.ny = static_cast<int>(as_integer(grid["ny"], 1, kMaxCells, "grid.ny", file));
   if (static_cast<long long>(g.nx) * g.ny > kMaxCells)
     fail(file, "grid", "nx * ny = " + std::to_string(static_cast<long long>(g.nx) * g.ny) + " cells is too many");
+  // The layers must hold nx * ny entries each; checked before the grid is allocated, so that a
+  // header asking for many more cells than the file holds costs nothing.
+  const json& layers = object_member(j, "layers", "", file);
+  check_keys(layers, {kLayerField[kEast], kLayerField[kNorth], kLayerField[kUp], kLayerCount, kLayerSpread}, "layers",
+             file);
+  const auto cells = static_cast<std::size_t>(g.cell_count());
+  const json* field[kFieldComponents];
+  for (int k = kEast; k <= kUp; ++k) field[k] = &layer(layers, kLayerField[k], cells, file);
+  const json& count = layer(layers, kLayerCount, cells, file);
+  const json& spread = layer(layers, kLayerSpread, cells, file);
   MagneticMap map(g);
   MagneticMapMeta& meta = map.meta;
 
@@ -474,14 +484,6 @@ MagneticMap parse_map(const std::string& text, const std::string& file) {
     }
   }
 
-  const json& layers = object_member(j, "layers", "", file);
-  check_keys(layers, {kLayerField[kEast], kLayerField[kNorth], kLayerField[kUp], kLayerCount, kLayerSpread}, "layers",
-             file);
-  const auto cells = static_cast<std::size_t>(g.cell_count());
-  const json* field[kFieldComponents];
-  for (int k = kEast; k <= kUp; ++k) field[k] = &layer(layers, kLayerField[k], cells, file);
-  const json& count = layer(layers, kLayerCount, cells, file);
-  const json& spread = layer(layers, kLayerSpread, cells, file);
   const std::string field_path[kFieldComponents] = {join("layers", kLayerField[kEast]),
                                                     join("layers", kLayerField[kNorth]),
                                                     join("layers", kLayerField[kUp])};

@@ -1,9 +1,11 @@
 // The owning magnetic map and its file: exact round trip, gzip, overwrite refusal, and every kind of
 // bad file rejected with an InputError naming the JSON path of the field.
 #include <gtest/gtest.h>
+#include <sys/resource.h>
 #include <zlib.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <functional>
 #include <limits>
@@ -11,6 +13,7 @@
 #include <string>
 
 #include "mfm/io/error.hpp"
+#include "mfm/io/text_file.hpp"
 #include "mfm/map/magnetic_map.hpp"
 #include "test_data.hpp"
 
@@ -195,6 +198,38 @@ TEST(MapFile, RefusesToOverwriteAndReplacesWhenAsked) {
   EXPECT_EQ(mfm::map::read_map(path).meta.building, "other");
   // No temporary files are left beside it.
   EXPECT_EQ(std::distance(fs::directory_iterator(dir), fs::directory_iterator()), 1);
+}
+
+// A header asking for far more cells than the file holds is refused before the grid is allocated:
+// 20 000 x 20 000 cells (about 15 GB, which the reader used to allocate first) under a 1 GiB
+// address-space limit.
+TEST(MapFile, AHeaderAskingForBillionsOfCellsAllocatesNothing) {
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "an address-space limit does not mix with AddressSanitizer's shadow memory";
+#endif
+  const fs::path dir = mfm::test::scratch_dir("map_huge_header");
+  json j = json::parse(mfm::map::format_map(sample_map()));
+  j["grid"]["nx"] = 20000;
+  j["grid"]["ny"] = 20000;
+  const fs::path path = dir / "huge.json";
+  mfm::io::write_file_atomic(path, j.dump());
+  GTEST_FLAG_SET(death_test_style, "threadsafe");
+  EXPECT_EXIT(
+      {
+        rlimit limit;
+        limit.rlim_cur = limit.rlim_max = 1ul << 30;
+        setrlimit(RLIMIT_AS, &limit);
+        int code = 5;
+        try {
+          (void)mfm::map::read_map(path);
+        } catch (const mfm::io::InputError& e) {
+          code = std::string(e.what()).find("layers.bx_uT") != std::string::npos ? 0 : 3;
+        } catch (...) {
+          code = 4;  // std::bad_alloc: it allocated first
+        }
+        std::_Exit(code);
+      },
+      testing::ExitedWithCode(0), "");
 }
 
 TEST(MapFile, WriterRejectsUnwritableMetadataAndWritesNothing) {
