@@ -7,6 +7,7 @@
 #include "mfm/io/csv.hpp"
 #include "mfm/io/error.hpp"
 #include "mfm/io/text_file.hpp"
+#include "json_text.hpp"
 #include "mfm/io/wifi_csv.hpp"
 
 namespace mfm::io {
@@ -211,8 +212,10 @@ Recording read_recording(const fs::path& dir) {
   if (!fs::exists(meta_file, ec)) throw InputError(meta_file, 0, "", "missing (every recording has a meta.json)");
   json j;
   try {
-    j = json::parse(read_text_file(meta_file));
-  } catch (const json::parse_error& e) {
+    j = detail::parse_json(read_text_file(meta_file));
+  } catch (const InputError&) {
+    throw;
+  } catch (const std::runtime_error& e) {
     meta_error(meta_file, "", std::string("not valid JSON: ") + e.what());
   }
   if (!j.is_object()) meta_error(meta_file, "", "expected a JSON object");

@@ -6,6 +6,7 @@
 
 #include "mfm/io/error.hpp"
 #include "mfm/io/text_file.hpp"
+#include "json_text.hpp"
 
 namespace mfm::io {
 
@@ -95,7 +96,7 @@ SearchDump read_search_dump(const std::filesystem::path& path) {
   SearchDump d;
   std::string field;
   try {
-    const json j = json::parse(text);
+    const json j = detail::parse_json(text);
     field = "format";
     if (j.at("format").get<std::string>() != kFormat) throw InputError(file, 0, field, "not an mfm search dump");
     field = "format_version";
@@ -131,8 +132,12 @@ SearchDump read_search_dump(const std::filesystem::path& path) {
       }
       d.searches.push_back(std::move(r));
     }
-  } catch (const json::exception& e) {
-    throw InputError(file, 0, field, std::string("not a valid search dump (") + e.what() + ")");
+  } catch (const InputError&) {
+    throw;
+  } catch (const std::exception& e) {  // nlohmann's type and range errors, or parse_json's message
+    std::string m = e.what();
+    if (!m.empty() && m.front() == '[' && m.find("] ") != std::string::npos) m.erase(0, m.find("] ") + 2);
+    throw InputError(file, 0, field, "not a valid search dump (" + m + ")");
   }
   return d;
 }

@@ -12,6 +12,7 @@
 
 #include "mfm/io/error.hpp"
 #include "mfm/io/text_file.hpp"
+#include "../io/json_text.hpp"
 #include "mfm/io/wifi_csv.hpp"
 
 namespace mfm::map {
@@ -160,10 +161,7 @@ struct JsonPathTracker {
   bool number_float(json::number_float_t, const std::string&) { return done(); }
   bool string(std::string&) { return done(); }
   bool binary(json::binary_t&) { return done(); }
-  bool start_object(std::size_t) {
-    stack.push_back({false, 0, ""});
-    return true;
-  }
+  bool start_object(std::size_t) { return push({false, 0, ""}); }
   bool key(std::string& k) {
     stack.back().key = k;
     return true;
@@ -172,8 +170,14 @@ struct JsonPathTracker {
     stack.pop_back();
     return done();
   }
-  bool start_array(std::size_t) {
-    stack.push_back({true, 0, ""});
+  bool start_array(std::size_t) { return push({true, 0, ""}); }
+  // Deeper than the parser allows: stop there, and report it at this path.
+  bool push(Level l) {
+    if (stack.size() >= static_cast<std::size_t>(io::detail::kMaxJsonDepth)) {
+      error_path = path();
+      return false;
+    }
+    stack.push_back(std::move(l));
     return true;
   }
   bool end_array() {
@@ -350,8 +354,8 @@ void write_map(const MagneticMap& map, const fs::path& path, bool overwrite) {
 MagneticMap parse_map(const std::string& text, const std::string& file) {
   json j;
   try {
-    j = json::parse(text);
-  } catch (const json::exception& e) {
+    j = io::detail::parse_json(text);
+  } catch (const std::runtime_error& e) {
     // Parse again, only to find where: the path of the value at which parsing stopped.
     JsonPathTracker where;
     json::sax_parse(text, &where);

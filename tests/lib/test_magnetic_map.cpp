@@ -373,6 +373,21 @@ TEST(MapFile, BadJsonTextIsAnInputErrorAtItsField) {
   expect_rejected(dir / "garbage.json", "", "not valid JSON", "garbage");
   write_text(dir / "array.json", "[1, 2]");
   expect_rejected(dir / "array.json", "", "JSON object", "array");
+  // Nesting deeper than any map needs (a hostile file): refused at its path, the parser's own
+  // message without nlohmann's "[json.exception...]" prefix.
+  write_text(dir / "deep.json", "{\"building\": " + std::string(200000, '[') + std::string(200000, ']') + "}");
+  try {
+    mfm::map::read_map(dir / "deep.json");
+    ADD_FAILURE() << "deep file accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.field().rfind("building[0][0]", 0), 0u) << e.what();
+    EXPECT_NE(e.message().find("nested deeper than 32 levels"), std::string::npos) << e.what();
+  }
+  try {
+    mfm::map::read_map(dir / "garbage.json");
+  } catch (const InputError& e) {
+    EXPECT_EQ(std::string(e.what()).find("json.exception"), std::string::npos) << e.what();
+  }
   // A number that is not finite (JSON has no NaN or Inf; 1e999 overflows): named at its path.
   json j = json::parse(good);
   j["layers"]["bx_uT"][7] = 987654321.5;

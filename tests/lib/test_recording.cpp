@@ -169,6 +169,11 @@ TEST(RecordingBadInput, MissingMeta) {
 TEST(RecordingBadInput, MetaNotJson) {
   expect_read_error("notjson", [](const fs::path& d) { std::ofstream(d / "meta.json") << "{\"format\": \n"; },
                     "meta.json", "", "not valid JSON");
+  expect_read_error("deep",
+                    [](const fs::path& d) {
+                      std::ofstream(d / "meta.json") << "{\"provenance\": " << std::string(100000, '[') << std::string(100000, ']') << "}";
+                    },
+                    "meta.json", "", "nested deeper than 32 levels");
 }
 TEST(RecordingBadInput, ForeignFormat) {
   expect_read_error("foreign", [](const fs::path& d) { edit_meta(d, [](auto& j) { j["format"] = "geojson"; }); },
