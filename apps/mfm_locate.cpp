@@ -328,6 +328,16 @@ int main(int argc, char** argv) {
                    mode.c_str(), m.attempts, m.fixes, m.reseats, m.pending, m.rejected_gate, m.rejected_edge,
                    m.no_valid_candidate, m.widened, m.not_observable, m.profile_too_short, m.other_failures,
                    m.candidates, m.search_s, run_s, span, run_s > 0 ? span / run_s : 0.0);
+      if (res.mag_first_bad != mfm::MagVerdict::Unknown && m.mag_fault_s > 0) {
+        std::fprintf(stderr,
+                     "mfm_locate: warning: %s: the magnetometer is implausible (%s: %s) from %.2f s, %ld blocks of %.0f s; "
+                     "no matching for %.1f s of the walk: PDR only there (match column 'mag-fault')\n",
+                     rec_dir.c_str(), mfm::mag_verdict_name(res.mag_first_bad),
+                     res.mag_first_bad == mfm::MagVerdict::Stuck
+                         ? "it does not move while the phone turns"
+                         : "its field magnitude is not the Earth's: dead, or in other units than uT",
+                     res.mag_first_bad_s, res.mag_bad_blocks, mo.locator.mag_sanity.block_s, m.mag_fault_s);
+      }
     }
     if (!o.position_known && mo.wifi) {
       if (res.wifi_fix)

@@ -67,6 +67,7 @@
 #include "mfm/heading_prior.hpp"
 #include "mfm/imu_sync.hpp"
 #include "mfm/mag_profile.hpp"
+#include "mfm/mag_sanity.hpp"
 #include "mfm/matcher.hpp"
 #include "mfm/pdr.hpp"
 #include "mfm/search_executor.hpp"
@@ -109,6 +110,11 @@ struct LocatorParams {
   Scalar chain_tolerance_m = Scalar(1);                          ///< position agreement of successive matches [m]
   Scalar chain_tolerance_rad = Scalar(20) * kDegToRad<Scalar>;   ///< rotation agreement of successive matches
   double output_rate_hz = 10.0;  ///< rate of the queued output epochs (at most the IMU rate)
+  /// The magnetometer's plausibility (mag_sanity.hpp): while it is dead, stuck or in other units
+  /// no match is attempted (MatchState::MagFault), and after it recovers only once the profile
+  /// holds none of its faulty samples. False: matched whatever it reads.
+  bool check_magnetometer = true;
+  MagSanityParams<Scalar> mag_sanity;
 
   /// The first parameter that is out of range, or nullptr if all are valid.
   const char* invalid_reason() const {
@@ -124,6 +130,7 @@ struct LocatorParams {
              "widen_factor >= 1";
     if (!(output_rate_hz > 0) || !isfinite(output_rate_hz)) return "output rate must be positive";
     if (!(first_match_m >= 0) || !isfinite(first_match_m)) return "first_match_m must be >= 0";
+    if (!mag_sanity.is_valid()) return "invalid magnetometer plausibility parameters";
     return nullptr;
   }
   bool is_valid() const { return invalid_reason() == nullptr; }
@@ -155,7 +162,8 @@ enum class MatchState : std::uint8_t {
   Rejected,  ///< a match was refused (gate or window edge)
   OffMap,    ///< every candidate left the valid map
   Flat,      ///< the map's gradients did not fix the position
-  Failed     ///< the profile or the update refused the input
+  Failed,    ///< the profile or the update refused the input
+  MagFault   ///< no matching: the magnetometer is implausible (dead, stuck, other units; mag_sanity.hpp)
 };
 
 /// What was done with a matching attempt whose status is Ok.
@@ -236,6 +244,7 @@ struct LocatorCounters {
   long candidates = 0;          ///< scored over all attempts
   double search_s = 0;          ///< wall time in the search and refinement (0 without a clock) [s]
   long mag_dropped = 0;         ///< magnetometer samples dropped unmatched (no IMU epoch came for them)
+  double mag_fault_s = 0;       ///< time after the start without matching for an implausible magnetometer [s]
   long events_dropped = 0;      ///< events overwritten before pop_event()
   long epochs_dropped = 0;      ///< output epochs overwritten before pop_epoch()
 };
@@ -295,7 +304,7 @@ class Locator {
   Locator(const LocatorParams<Scalar>& params, const GridMapView<Scalar>& map, const LocatorStart<Scalar>& start,
           SearchExecutor* executor = nullptr)
       : p_(params), map_(map), start_(start), executor_(executor), pdr_(params.pdr), sync_(params.pdr.max_gap_s),
-        profile_(params.profile) {
+        profile_(params.profile), mag_sanity_(params.mag_sanity) {
     invalid_reason_ = p_.invalid_reason();
     if (!invalid_reason_ && p_.mode != LocateMode::kPdr && (map.geometry().nx < 2 || map.geometry().ny < 2))
       invalid_reason_ = "the map has fewer than 2 x 2 cells";
@@ -398,6 +407,8 @@ class Locator {
   const LocatorCounters& counters() const { return counters_; }
   const ImuSyncCounters& sync_counters() const { return sync_.counters(); }
   const MagProfileBuffer<Scalar, 0, ProfileCapacity>& profile() const { return profile_; }
+  /// The magnetometer's plausibility as judged so far.
+  const MagSanity<Scalar>& mag_sanity() const { return mag_sanity_; }
 
   /// The next matching event, oldest first; false if none.
   bool pop_event(Event* e) {
@@ -497,6 +508,11 @@ class Locator {
   Pdr<Scalar> pdr_;
   ImuSynchronizer<Scalar> sync_;
   MagProfileBuffer<Scalar, 0, ProfileCapacity> profile_;
+  MagSanity<Scalar> mag_sanity_;
+  /// The profile's walked length when the magnetometer was last judged implausible (-inf: never).
+  Scalar mag_fault_walked_m_ = -std::numeric_limits<Scalar>::max();
+  double prev_epoch_t_s_ = std::numeric_limits<double>::quiet_NaN();
+  double epoch_dt_s_ = 0;
   Matcher matcher_;
   std::array<Workspace, MaxWorkers> workspaces_{};
   std::array<MagProfilePoint<Scalar>, ProfileCapacity> points_{};
@@ -551,12 +567,17 @@ auto Locator<Scalar_, ProfileCapacity, MaxWorkers>::push_mag(double t_s, const V
     result = SamplePush::Overflow;
   }
   mag_.push_back(s);
+  mag_sanity_.push_mag(t_s, m_b_uT);
   return result;
 }
 
 template <class Scalar_, int ProfileCapacity, std::size_t MaxWorkers>
 void Locator<Scalar_, ProfileCapacity, MaxWorkers>::on_epoch(const ImuEpoch<Scalar>& e) {
   const double t = e.t_s;
+  using std::isfinite;
+  epoch_dt_s_ = isfinite(prev_epoch_t_s_) && t > prev_epoch_t_s_ ? t - prev_epoch_t_s_ : 0.0;
+  if (epoch_dt_s_ < 1.0) mag_sanity_.push_rotation(e.w_b_radps.norm() * static_cast<Scalar>(epoch_dt_s_));
+  prev_epoch_t_s_ = t;
   // 1. The magnetometer up to the epoch feeds the rest gyro bias.
   for (; mag_rest_ < mag_.size() && mag_.at(mag_rest_).t_s <= t; ++mag_rest_)
     pdr_.push_magnetometer(mag_.at(mag_rest_).t_s, mag_.at(mag_rest_).m_b_uT);
@@ -649,7 +670,15 @@ void Locator<Scalar_, ProfileCapacity, MaxWorkers>::match_epoch(double t) {
     if (mag_rest_ > 0) --mag_rest_;
     if (m.t_s >= t - kMagPairing_s) (void)profile_.push(m.t_s, p_odo, C_b_odo, m.m_b_uT);  // refusals counted there
   }
-  if (attempts_on_ && profile_long_enough() && profile_.walked_length_m() - last_attempt_walked_m_ >= p_.match_interval_m) {
+  // An implausible magnetometer: no attempt until it has recovered and the profile holds none of
+  // its samples from before.
+  if (p_.check_magnetometer && mag_sanity_.bad()) mag_fault_walked_m_ = profile_.walked_length_m();
+  const bool mag_fault = p_.check_magnetometer && profile_.walked_length_m() - mag_fault_walked_m_ < p_.profile.length_m;
+  if (mag_fault) {
+    note_.match = MatchState::MagFault;
+    counters_.mag_fault_s += epoch_dt_s_;
+  } else if (attempts_on_ && profile_long_enough() &&
+             profile_.walked_length_m() - last_attempt_walked_m_ >= p_.match_interval_m) {
     last_attempt_walked_m_ = profile_.walked_length_m();
     attempt(t, p_now);
   } else {

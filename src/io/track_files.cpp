@@ -35,6 +35,7 @@ const char* match_state_name(MatchState s) {
     case MatchState::OffMap: return "off-map";
     case MatchState::Flat: return "flat";
     case MatchState::Failed: return "failed";
+    case MatchState::MagFault: return "mag-fault";
   }
   return "unknown";
 }

@@ -108,6 +108,11 @@ void finish_run(const RunLocator& locator, const LocatorStart<double>& start, Mf
   track.start_time_s = locator.start_time_s();
   track.start_heading_rad = start.heading_rad;
   res->counters = locator.counters();
+  const MagSanity<double>& ms = locator.mag_sanity();
+  res->mag_first_bad = ms.first_bad();
+  res->mag_first_bad_s = ms.first_bad_s();
+  res->mag_bad_blocks = ms.bad_blocks();
+  res->mag_last_median_uT = ms.last_median_uT();
 }
 
 }  // namespace

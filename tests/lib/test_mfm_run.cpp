@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <functional>
 #include <memory>
 #include <string>
 #include <utility>
@@ -126,6 +127,62 @@ TEST(MfmRun, MatchingOnTheTrueFieldBeatsThePdr) {
                   1e-9);
     }
   }
+}
+
+// A magnetometer that cannot be matched gives no fix, never a confident wrong one: dead (zeros), in
+// Gauss read as uT, or stuck at one reading while the phone turns: the matching is off (every epoch
+// after the first judged block says mag-fault) and the output is the PDR's. A 10 s dropout to
+// zeros in the middle stops the matching there, and it resumes once the profile has refilled.
+TEST(MfmRun, AnImplausibleMagnetometerTurnsTheMatchingOff) {
+  const SimCase c = sim_case(5);
+  const auto opt = options_from_truth(c, match::LocateMode::kAmfmPdr);
+  const auto clean = match::run_mfm(c.rec, c.map, opt);
+  EXPECT_EQ(clean.mag_first_bad, MagVerdict::Unknown);
+  EXPECT_EQ(clean.counters.mag_fault_s, 0.0);
+  ASSERT_GT(clean.counters.fixes, 10);
+  const Eigen::Vector3d m0 = c.rec.mag_uT.front().v;
+  const std::pair<const char*, std::function<Eigen::Vector3d(const Eigen::Vector3d&)>> faults[] = {
+      {"dead", [](const Eigen::Vector3d&) { return Eigen::Vector3d::Zero(); }},
+      {"gauss", [](const Eigen::Vector3d& m) { return Eigen::Vector3d(0.01 * m); }},
+      {"stuck", [m0](const Eigen::Vector3d&) { return m0; }}};
+  for (const auto& [name, f] : faults) {
+    io::Recording rec = c.rec;
+    for (auto& s : rec.mag_uT) s.v = f(s.v);
+    const auto r = match::run_mfm(rec, c.map, opt);
+    // The PDR of the same recording (its rest gyro bias reads the magnetometer too).
+    const auto pdr = match::run_mfm(rec, c.map, options_from_truth(c, match::LocateMode::kPdr));
+    EXPECT_EQ(r.counters.attempts, 0) << name;
+    EXPECT_EQ(r.counters.fixes, 0) << name;
+    EXPECT_EQ(r.mag_first_bad, std::string(name) == "stuck" ? MagVerdict::Stuck : MagVerdict::Magnitude) << name;
+    ASSERT_EQ(r.track.epochs.size(), pdr.track.epochs.size()) << name;
+    long fault = 0;
+    for (std::size_t i = 0; i < r.track.epochs.size(); ++i) {
+      const auto& e = r.track.epochs[i];
+      EXPECT_NE(e.match, MatchState::Matched) << name;
+      fault += e.match == MatchState::MagFault;
+      EXPECT_LT((e.p_n_m - pdr.track.epochs[i].p_n_m).norm(), 1e-9) << name << ": the output is the PDR's";
+    }
+    EXPECT_GT(fault, static_cast<long>(r.track.epochs.size()) * 9 / 10) << name;
+  }
+  // A dropout to zeros from 40 to 50 s.
+  io::Recording rec = c.rec;
+  for (auto& s : rec.mag_uT)
+    if (s.t_s >= 40 && s.t_s < 50) s.v.setZero();
+  const auto r = match::run_mfm(rec, c.map, opt);
+  EXPECT_EQ(r.mag_first_bad, MagVerdict::Magnitude);
+  EXPECT_GT(r.counters.mag_fault_s, 10.0);
+  long before = 0, during = 0, after = 0;
+  for (const auto& e : r.events) {
+    if (!e.accepted) continue;
+    before += e.t_s < 40;
+    during += e.t_s >= 40 && e.t_s < 50;
+    after += e.t_s >= 50;
+  }
+  EXPECT_GT(before, 3);
+  EXPECT_EQ(during, 0);
+  EXPECT_GT(after, 3);
+  std::printf("[ info     ] dropout 40-50 s: %.1f s without matching; fixes before %ld, during %ld, after %ld\n",
+              r.counters.mag_fault_s, before, during, after);
 }
 
 // The Wi-Fi start on simulation: no position, no heading; the floor's access points surveyed on a

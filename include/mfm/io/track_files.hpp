@@ -18,7 +18,8 @@ namespace mfm::io {
 
 /// "aligning", "still", "walking", "moving".
 const char* motion_name(PdrMotion m);
-/// "none", "waiting", "coasting", "matched", "pending", "rejected", "off-map", "flat", "failed".
+/// "none", "waiting", "coasting", "matched", "pending", "rejected", "off-map", "flat", "failed",
+/// "mag-fault".
 const char* match_state_name(MatchState s);
 /// "" (not an Ok match), "fix", "reseat", "pending", "rejected", "edge".
 const char* match_decision_name(MatchDecision d);

@@ -92,6 +92,12 @@ struct MfmRunResult {
   double wifi_scan_t_s = std::numeric_limits<double>::quiet_NaN();
   std::string wifi_none_reason;
   int wifi_observations = 0;  ///< later scans' fixes that weighed the bank's hypotheses
+  /// The magnetometer's plausibility (mag_sanity.hpp): the first implausible verdict and when
+  /// (Unknown / NaN: never), blocks judged bad, and the median magnitude of the last block [uT].
+  MagVerdict mag_first_bad = MagVerdict::Unknown;
+  double mag_first_bad_s = std::numeric_limits<double>::quiet_NaN();
+  long mag_bad_blocks = 0;
+  double mag_last_median_uT = std::numeric_limits<double>::quiet_NaN();
   std::vector<io::RecordedSearch> searches;  ///< with MfmRunOptions::record_searches
 };
 
