@@ -18,43 +18,29 @@
 
 namespace mfm::app {
 
-/// A number option's range check, [lo, hi]: unlike CLI::Range it refuses NaN.
-inline CLI::Validator Within(double lo, double hi) {
+/// A number option's range check: [lo, hi], or (lo, hi] when `open_below`. Unlike CLI::Range it
+/// refuses NaN.
+inline CLI::Validator NumberIn(double lo, double hi, bool open_below) {
   char desc[96];
-  std::snprintf(desc, sizeof desc, "[%g - %g]", lo, hi);
+  std::snprintf(desc, sizeof desc, "%s%g - %g]", open_below ? "(" : "[", lo, hi);
   return CLI::Validator(
-      [lo, hi](std::string& s) -> std::string {
+      [lo, hi, open_below](std::string& s) -> std::string {
         char* end = nullptr;
         const double v = std::strtod(s.c_str(), &end);
         if (s.empty() || end != s.c_str() + s.size()) return "'" + s + "' is not a number";
-        if (!(v >= lo && v <= hi)) {
-          char buf[96];
-          std::snprintf(buf, sizeof buf, "%s is outside [%g, %g]", s.c_str(), lo, hi);
+        if (!((open_below ? v > lo : v >= lo) && v <= hi)) {
+          char buf[128];
+          std::snprintf(buf, sizeof buf, "%s is outside %s%g, %g]", s.c_str(), open_below ? "(" : "[", lo, hi);
           return buf;
         }
         return {};
       },
       desc);
 }
-
-/// (0, hi]: a positive number up to hi (NaN refused).
-inline CLI::Validator PositiveUpTo(double hi) {
-  char desc[64];
-  std::snprintf(desc, sizeof desc, "(0 - %g]", hi);
-  return CLI::Validator(
-      [hi](std::string& s) -> std::string {
-        char* end = nullptr;
-        const double v = std::strtod(s.c_str(), &end);
-        if (s.empty() || end != s.c_str() + s.size()) return "'" + s + "' is not a number";
-        if (!(v > 0 && v <= hi)) {
-          char buf[96];
-          std::snprintf(buf, sizeof buf, "%s is outside (0, %g]", s.c_str(), hi);
-          return buf;
-        }
-        return {};
-      },
-      desc);
-}
+/// [lo, hi].
+inline CLI::Validator Within(double lo, double hi) { return NumberIn(lo, hi, false); }
+/// (0, hi]: a positive number up to hi.
+inline CLI::Validator PositiveUpTo(double hi) { return NumberIn(0.0, hi, true); }
 
 namespace detail {
 // Every floating-point option given (each element of a list too) must be a finite number: NaN and
