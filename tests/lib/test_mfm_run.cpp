@@ -185,6 +185,40 @@ TEST(MfmRun, AnImplausibleMagnetometerTurnsTheMatchingOff) {
               r.counters.mag_fault_s, before, during, after);
 }
 
+// Measurement (run by hand: --gtest_also_run_disabled_tests; docs/results.md, 4/6 Done when 5): the
+// consistency of the reported covariance on simulated walks (located on their floor's true field
+// from the true pose at 4 s, amfm-pdr, one hypothesis and the default): the share of output epochs
+// whose horizontal error lies inside the 95 % ellipse of P_xy (e^T P^-1 e <= 5.991).
+TEST(MfmRun, DISABLED_MeasureNeesOnSimulatedWalks) {
+  for (int hyp : {1, 0}) {
+    long in = 0, n = 0;
+    double nees_sum = 0;
+    for (std::uint64_t seed = 1; seed <= 8; ++seed) {
+      const SimCase c = sim_case(seed);
+      auto o = options_from_truth(c, match::LocateMode::kAmfmPdr);
+      o.hypotheses = hyp;
+      const auto r = match::run_mfm(c.rec, c.map, o);
+      long in_w = 0, n_w = 0;
+      std::size_t j = 0;
+      for (const auto& e : r.track.epochs) {
+        while (j + 1 < c.rec.truth.size() && c.rec.truth[j + 1].t_s <= e.t_s) ++j;
+        const Eigen::Vector2d err = e.p_n_m.head<2>() - c.rec.truth[j].p_n_m.head<2>();
+        const Eigen::Matrix2d P = e.P_xy_m2 + Eigen::Matrix2d::Identity() * 1e-12;
+        const double nees = err.dot(P.ldlt().solve(err));
+        in_w += nees <= 5.991;
+        ++n_w;
+        nees_sum += nees;
+      }
+      std::printf("[ info     ] hypotheses %d seed %d: %ld of %ld epochs inside the 95 %% ellipse (%.1f %%), RMS %.2f m\n", hyp,
+                  int(seed), in_w, n_w, 100.0 * double(in_w) / double(n_w), rms_error(r.track, c.rec));
+      in += in_w;
+      n += n_w;
+    }
+    std::printf("[ info     ] hypotheses %d: %ld of %ld epochs inside (%.1f %%), mean NEES %.2f (2 expected)\n", hyp, in, n,
+                100.0 * double(in) / double(n), nees_sum / double(n));
+  }
+}
+
 // The Wi-Fi start on simulation: no position, no heading; the floor's access points surveyed on a
 // 2 m grid (the sim's own model: a survey with every cell visited) as the map's fingerprints, the
 // walk's own scans (sim/wifi.hpp: another phone offset, noise, shadowing) fix its start, and the
