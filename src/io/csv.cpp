@@ -106,6 +106,14 @@ double physical_limit(Quantity q) {
   return 0;
 }
 
+std::string physical_range_message(std::string_view text, Quantity q) {
+  char buf[48];
+  std::snprintf(buf, sizeof buf, "%g", physical_limit(q));
+  std::string limit = buf;
+  if (const std::string_view u = canonical_unit(q); !u.empty()) limit += " " + std::string(u);
+  return "'" + std::string(text) + "' is outside the physical range (magnitude at most " + limit + ")";
+}
+
 std::string_view canonical_unit(Quantity q) {
   const UnitList u = units_of(q);
   return u.size ? u.begin[0].token : std::string_view();
@@ -138,15 +146,7 @@ Table parse_csv(std::string_view text, const std::vector<ColumnSpec>& schema,
   std::vector<int> file_col_of(ncol, -1);
   std::vector<double> factor(ncol, 1.0);
   std::vector<double> limit(ncol);
-  std::vector<std::string> limit_text(ncol);
-  for (std::size_t c = 0; c < ncol; ++c) {
-    limit[c] = physical_limit(schema[c].quantity);
-    char buf[48];
-    std::snprintf(buf, sizeof buf, "%g", limit[c]);
-    limit_text[c] = buf;
-    const std::string_view u = canonical_unit(schema[c].quantity);
-    if (!u.empty()) limit_text[c] += " " + std::string(u);
-  }
+  for (std::size_t c = 0; c < ncol; ++c) limit[c] = physical_limit(schema[c].quantity);
   std::vector<std::string> names;
   std::size_t pos = 0;
   std::size_t line_no = 0;
@@ -239,8 +239,7 @@ Table parse_csv(std::string_view text, const std::vector<ColumnSpec>& schema,
         throw InputError(file_label, line_no, names[f], "expected a finite number, got '" + std::string(s) + "'");
       v *= factor[c];
       if (!(std::abs(v) <= limit[c]))
-        throw InputError(file_label, line_no, names[f],
-                         "'" + std::string(s) + "' is outside the physical range (magnitude at most " + limit_text[c] + ")");
+        throw InputError(file_label, line_no, names[f], physical_range_message(s, schema[c].quantity));
       if (timed && c == 0) {
         if (table.values.size() > 0 && !(v > prev_t))
           throw InputError(file_label, line_no, names[f],

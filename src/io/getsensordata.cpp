@@ -92,10 +92,7 @@ class Parser {
   // A value beyond the physical range of its quantity (csv.hpp) is refused like a non-number.
   double bounded(double v, std::size_t i, std::string_view name, Quantity q) const {
     if (!(std::abs(v) <= physical_limit(q)))
-      throw InputError(label_, line_, std::string(name),
-                       "'" + std::string(fields_[i]) + "' is outside the physical range (magnitude at most " +
-                           std::to_string(static_cast<long long>(physical_limit(q))) + " " +
-                           std::string(canonical_unit(q)) + ")");
+      throw InputError(label_, line_, std::string(name), physical_range_message(fields_[i], q));
     return v;
   }
 

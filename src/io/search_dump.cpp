@@ -135,9 +135,7 @@ SearchDump read_search_dump(const std::filesystem::path& path) {
   } catch (const InputError&) {
     throw;
   } catch (const std::exception& e) {  // nlohmann's type and range errors, or parse_json's message
-    std::string m = e.what();
-    if (!m.empty() && m.front() == '[' && m.find("] ") != std::string::npos) m.erase(0, m.find("] ") + 2);
-    throw InputError(file, 0, field, "not a valid search dump (" + m + ")");
+    throw InputError(file, 0, field, "not a valid search dump (" + detail::json_message(e) + ")");
   }
   return d;
 }

@@ -32,6 +32,10 @@ struct ColumnSpec {
 /// wrong unit): the readers refuse it, naming file, line and field (docs/formats.md).
 double physical_limit(Quantity q);
 
+/// The readers' message for `text`, a value of quantity `q` beyond physical_limit(q):
+/// "'<text>' is outside the physical range (magnitude at most 10000 uT)".
+std::string physical_range_message(std::string_view text, Quantity q);
+
 /// Canonical unit token of a quantity ("s", "mps2", "radps", "uT", "m", "rad"; "" dimensionless).
 std::string_view canonical_unit(Quantity q);
 
