@@ -4,7 +4,7 @@
 #include <cmath>
 #include <unordered_map>
 
-#include "mfm/map/survey_poses.hpp"
+#include "mfm/map/pose_interpolator.hpp"
 
 namespace mfm::map {
 

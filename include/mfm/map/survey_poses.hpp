@@ -1,7 +1,7 @@
 #pragma once
 /// @file map/survey_poses.hpp
-/// Where the poses of a survey walk come from (the "survey poses" box of docs/architecture.md),
-/// and the interpolation of a pose stream at the magnetometer's times.
+/// Where the poses of a survey walk come from (the "survey poses" box of docs/architecture.md);
+/// a pose stream is read at any time by pose_interpolator.hpp.
 ///
 /// A pose source is one function from a recording to a pose stream q_b_n, p_n_m (ENU, the phone's
 /// body origin). Map building (build_map.hpp) only ever calls survey_poses(); a new source (the
@@ -17,6 +17,7 @@
 
 #include "mfm/io/recording.hpp"
 #include "mfm/map/pdr_smoother.hpp"
+#include "mfm/map/pose_interpolator.hpp"
 #include "mfm/map/ppos.hpp"
 #include "mfm/pdr/pdr_run.hpp"
 
@@ -77,30 +78,5 @@ struct SurveyPoseReport {
 /// not hold what the source needs (e.g. "survey01: no reference poses (reference_poses.csv)").
 std::vector<io::PoseSample> survey_poses(const io::Recording& rec, const SurveyPoseOptions& options,
                                          const std::string& recording_name, SurveyPoseReport* report = nullptr);
-
-/// Interpolation of a pose stream at arbitrary times: position linearly, attitude by slerp
-/// (shortest arc) between the two poses around t.
-class PoseInterpolator {
- public:
-  enum class Status {
-    kOk,           ///< pose written
-    kOutsideSpan,  ///< t before the first or after the last pose (or not finite)
-    kInGap,        ///< the two poses around t are more than max_gap_s apart
-  };
-
-  /// `poses` must outlive the interpolator. Throws std::invalid_argument if there are fewer than
-  /// two poses, a time does not increase strictly, a value is not finite, or max_gap_s is not > 0.
-  PoseInterpolator(const std::vector<io::PoseSample>& poses, double max_gap_s);
-
-  /// The pose at t_s. A time equal to a pose's time returns that pose, whatever the gaps around it.
-  Status at(double t_s, Eigen::Vector3d* p_n_m, Eigen::Quaterniond* q_b_n) const;
-
-  double t_begin_s() const { return poses_.front().t_s; }
-  double t_end_s() const { return poses_.back().t_s; }
-
- private:
-  const std::vector<io::PoseSample>& poses_;
-  double max_gap_s_;
-};
 
 }  // namespace mfm::map
