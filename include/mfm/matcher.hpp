@@ -801,7 +801,7 @@ void MagMatcher<Scalar_, PointCapacity>::prefilter_row(int iy, Workspace& ws) co
           const std::uint64_t* row = planes + (std::size_t(ws.al_corners[sj]) * std::size_t(g.ny) + std::size_t(cy)) * wpr;
           x = detail::row_bits(row, wpr, std::int64_t(ws.al_cell_x[sj]) + 64 * q);
         }
-        for (int b = 0; b < kB && x != 0; ++b) {
+        for (int b = 0; b < kB; ++b) {  // every bit, without a branch: a zero carry adds nothing
           const std::uint64_t carry = c[b] & x;
           c[b] ^= x;
           x = carry;
