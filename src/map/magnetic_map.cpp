@@ -98,18 +98,16 @@ long long as_integer(const json& v, long long lo, long long hi, const std::strin
 
 // Element i of the array at `path`: the number (integer) checked as as_number (as_integer), its
 // field name spelled out only for an error (a map has 3 x 10^5 values or more).
-double number_at(const json& v, const std::string& path, std::size_t i, const std::string& file) {
-  if (v.is_number()) {
-    const double d = v.get<double>();
-    if (std::isfinite(d)) return d;
-  }
-  return as_number(v, at_index(path, i), file);
+double number_at(const io::detail::JsonScalar& v, const std::string& path, std::size_t i, const std::string& file) {
+  using Kind = io::detail::JsonScalar::Kind;
+  if ((v.kind == Kind::kFloat || v.kind == Kind::kUnsigned || v.kind == Kind::kInteger) && std::isfinite(v.value))
+    return v.value;
+  return as_number(v.to_json(), at_index(path, i), file);
 }
 
-int count_at(const json& v, const std::string& path, std::size_t i, const std::string& file) {
-  if (v.is_number_unsigned() && v.get<std::uint64_t>() <= static_cast<std::uint64_t>(INT_MAX))
-    return static_cast<int>(v.get<std::uint64_t>());
-  return static_cast<int>(as_integer(v, 0, INT_MAX, at_index(path, i), file));
+int count_at(const io::detail::JsonScalar& v, const std::string& path, std::size_t i, const std::string& file) {
+  if (v.kind == io::detail::JsonScalar::Kind::kUnsigned && v.value <= double(INT_MAX)) return static_cast<int>(v.value);
+  return static_cast<int>(as_integer(v.to_json(), 0, INT_MAX, at_index(path, i), file));
 }
 
 std::string string_member(const json& obj, const char* key, const std::string& path, const std::string& file) {
@@ -118,15 +116,17 @@ std::string string_member(const json& obj, const char* key, const std::string& p
   return v.get<std::string>();
 }
 
-// A per-cell layer: an array of exactly nx * ny entries.
-const json& layer(const json& layers, const char* key, std::size_t cells, const std::string& file) {
+// A per-cell layer: an array of exactly nx * ny entries, read into `column` by the parser (the
+// tree holds the array empty).
+using Column = std::vector<io::detail::JsonScalar>;
+const Column& layer(const json& layers, const char* key, const Column& column, std::size_t cells, const std::string& file) {
   const std::string field = join("layers", key);
   const json& v = member(layers, key, "layers", file);
   if (!v.is_array()) fail(file, field, "expected an array of one entry per cell");
-  if (v.size() != cells)
+  if (column.size() != cells)
     fail(file, field,
-         "has " + std::to_string(v.size()) + " entries, expected nx * ny = " + std::to_string(cells));
-  return v;
+         "has " + std::to_string(column.size()) + " entries, expected nx * ny = " + std::to_string(cells));
+  return column;
 }
 
 json origin_json(const std::optional<io::GeodeticOrigin>& o) {
@@ -353,8 +353,11 @@ void write_map(const MagneticMap& map, const fs::path& path, bool overwrite) {
 
 MagneticMap parse_map(const std::string& text, const std::string& file) {
   json j;
+  const std::vector<std::string> layer_names = {kLayerField[kEast], kLayerField[kNorth], kLayerField[kUp], kLayerCount,
+                                                kLayerSpread};
+  std::vector<Column> columns;
   try {
-    j = io::detail::parse_json(text);
+    j = io::detail::parse_json_columns(text, "layers", layer_names, &columns);
   } catch (const std::runtime_error& e) {
     // Parse again, only to find where: the path of the value at which parsing stopped.
     JsonPathTracker where;
@@ -399,10 +402,10 @@ MagneticMap parse_map(const std::string& text, const std::string& file) {
   check_keys(layers, {kLayerField[kEast], kLayerField[kNorth], kLayerField[kUp], kLayerCount, kLayerSpread}, "layers",
              file);
   const auto cells = static_cast<std::size_t>(g.cell_count());
-  const json* field[kFieldComponents];
-  for (int k = kEast; k <= kUp; ++k) field[k] = &layer(layers, kLayerField[k], cells, file);
-  const json& count = layer(layers, kLayerCount, cells, file);
-  const json& spread = layer(layers, kLayerSpread, cells, file);
+  const Column* field[kFieldComponents];
+  for (int k = kEast; k <= kUp; ++k) field[k] = &layer(layers, kLayerField[k], columns[static_cast<std::size_t>(k)], cells, file);
+  const Column& count = layer(layers, kLayerCount, columns[3], cells, file);
+  const Column& spread = layer(layers, kLayerSpread, columns[4], cells, file);
   MagneticMap map(g);
   MagneticMapMeta& meta = map.meta;
 
@@ -495,11 +498,12 @@ MagneticMap parse_map(const std::string& text, const std::string& file) {
 
   for (std::size_t i = 0; i < cells; ++i) {
     // A cell is valid if its east component has a value; the other components must agree.
-    const bool valid = !(*field[kEast])[i].is_null();
+    using Kind = io::detail::JsonScalar::Kind;
+    const bool valid = (*field[kEast])[i].kind != Kind::kNull;
     Eigen::Vector3d B = Eigen::Vector3d::Zero();
     for (int k = kEast; k <= kUp; ++k) {
-      const json& v = (*field[k])[i];
-      if (v.is_null() != !valid)
+      const io::detail::JsonScalar& v = (*field[k])[i];
+      if ((v.kind == Kind::kNull) != !valid)
         fail(file, at_index(field_path[k], i),
              valid ? "null in a valid cell (" + at_index(field_path[kEast], i) + " has a value)"
                    : "value in an invalid cell (" + at_index(field_path[kEast], i) + " is null)");
@@ -507,12 +511,12 @@ MagneticMap parse_map(const std::string& text, const std::string& file) {
     }
     const int n = count_at(count[i], count_path, i, file);
     if (!valid && n != 0) fail(file, at_index(count_path, i), "nonzero sample count in an invalid cell");
-    const json& s = spread[i];
+    const io::detail::JsonScalar& s = spread[i];
     double spread_uT = 0;
     if (n == 0) {
-      if (!s.is_null()) fail(file, at_index(spread_path, i), "expected null (the cell has no samples)");
+      if (s.kind != Kind::kNull) fail(file, at_index(spread_path, i), "expected null (the cell has no samples)");
     } else {
-      if (s.is_null()) fail(file, at_index(spread_path, i), "missing (null) in a cell with samples");
+      if (s.kind == Kind::kNull) fail(file, at_index(spread_path, i), "missing (null) in a cell with samples");
       spread_uT = number_at(s, spread_path, i, file);
       if (spread_uT < 0) fail(file, at_index(spread_path, i), "spread must be >= 0");
     }

@@ -309,6 +309,16 @@ TEST(MapFile, EveryBadFileIsAnInputErrorNamingTheField) {
       {"x0 as text", [](json& j) { j["grid"]["x0_m"] = "0"; }, "grid.x0_m", "number"},
       {"layer not an array", [](json& j) { j["layers"]["bx_uT"] = json::object(); }, "layers.bx_uT", "array"},
       {"value as text", [](json& j) { j["layers"]["by_uT"][1] = "a"; }, "layers.by_uT[1]", "number"},
+      // (the layers are read outside the tree: an element that is an array, an object or a
+      // boolean is one element, and the ones after it keep their indices)
+      {"value as an array", [](json& j) { j["layers"]["by_uT"][1] = json::array({1.0, json::array({2.0})}); },
+       "layers.by_uT[1]", "expected a number"},
+      {"value as an object", [](json& j) { j["layers"]["bx_uT"][0] = json{{"a", json::array({1})}}; },
+       "layers.bx_uT[0]", "expected a number"},
+      {"count as a boolean", [](json& j) { j["layers"]["count"][0] = true; }, "layers.count[0]", "expected an integer"},
+      {"huge count", [](json& j) { j["layers"]["count"][0] = ~std::uint64_t(0); }, "layers.count[0]", "integer in [0,"},
+      {"a nested array shifts nothing", [](json& j) { j["layers"]["bz_uT"][4] = json::array({1.0, 2.0}); },
+       "layers.bz_uT[4]", "expected a number"},
       {"building as number", [](json& j) { j["building"] = 3; }, "building", "string"},
       {"fractional floor", [](json& j) { j["floor"] = 1.5; }, "floor", "integer"},
       {"biases not an array", [](json& j) { j["biases"] = json::object(); }, "biases", "array"},
