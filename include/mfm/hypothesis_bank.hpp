@@ -823,7 +823,7 @@ class HypothesisBank {
   Scalar next_scout_search_walked_m_ = Scalar(0);  ///< the scout's next search at this walking
   double (*clock_)() = nullptr;
   typename Hypothesis::Matcher seed_matcher_;
-  std::array<typename Hypothesis::Workspace, MaxWorkers> seed_ws_{};
+  LazyWorkspaces<typename Hypothesis::Workspace, MaxWorkers> seed_ws_;
   std::array<MagProfilePoint<Scalar>, ProfileCapacity> seed_points_{}, tile_points_{};
   std::array<SeedCandidate, kSeedKeep> seed_list_{};
   SeedScan scan_;

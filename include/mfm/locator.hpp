@@ -514,7 +514,7 @@ class Locator {
   double prev_epoch_t_s_ = std::numeric_limits<double>::quiet_NaN();
   double epoch_dt_s_ = 0;
   Matcher matcher_;
-  std::array<Workspace, MaxWorkers> workspaces_{};
+  LazyWorkspaces<Workspace, MaxWorkers> workspaces_;  // scratch: made when a search first needs it, not copied
   std::array<MagProfilePoint<Scalar>, ProfileCapacity> points_{};
   RingQueue<MagSample, kMagCapacity> mag_;
   bool have_mag_ = false;

@@ -13,7 +13,9 @@
 
 #include <algorithm>
 #include <array>
+#include <cstddef>
 #include <cstdint>
+#include <new>
 
 #include "mfm/matcher.hpp"
 
@@ -44,13 +46,67 @@ inline constexpr int kMinCandidatesPerWorker = 256;
 /// Pieces of the candidate range per worker (at most one per workspace).
 inline constexpr int kPiecesPerWorker = 4;
 
+/// N search workspaces, each made (value-initialised, as one made by value) when first used: an
+/// object that holds them (a Locator) costs the memory of the pieces its searches run (one on one
+/// thread, 70 kB in double), not of all N, and a copy of it none (scratch is not copied: the copy
+/// makes its own when it first searches; a bank copies its hypotheses). Different indices may be
+/// used from different threads at once.
+template <class Workspace, std::size_t N>
+class LazyWorkspaces {
+ public:
+  LazyWorkspaces() = default;
+  LazyWorkspaces(const LazyWorkspaces&) noexcept {}
+  LazyWorkspaces& operator=(const LazyWorkspaces&) noexcept { return *this; }
+  ~LazyWorkspaces() {
+    for (std::size_t i = 0; i < N; ++i)
+      if (made_[i]) slot(i)->~Workspace();
+  }
+  static constexpr std::size_t size() { return N; }
+  Workspace& operator[](std::size_t i) {
+    if (!made_[i]) {
+      ::new (static_cast<void*>(storage_[i].bytes)) Workspace();
+      made_[i] = true;
+    }
+    return *slot(i);
+  }
+  /// How many have been made (memory in use).
+  std::size_t made() const {
+    std::size_t n = 0;
+    for (bool m : made_) n += m ? 1u : 0u;
+    return n;
+  }
+
+ private:
+  Workspace* slot(std::size_t i) { return std::launder(reinterpret_cast<Workspace*>(storage_[i].bytes)); }
+  struct alignas(Workspace) Slot {
+    unsigned char bytes[sizeof(Workspace)];
+  };
+  std::array<Slot, N> storage_;  // not initialised: untouched until used
+  std::array<bool, N> made_{};
+};
+
+namespace detail {
+/// Number of workspaces of a workspace set (std::array or LazyWorkspaces).
+template <class W>
+struct workspace_slots;
+template <class T, std::size_t N>
+struct workspace_slots<std::array<T, N>> {
+  static constexpr std::size_t value = N;
+};
+template <class T, std::size_t N>
+struct workspace_slots<LazyWorkspaces<T, N>> {
+  static constexpr std::size_t value = N;
+};
+}  // namespace detail
+
 /// The candidate search of a prepared matcher on `executor` (nullptr: the calling thread), with
-/// one workspace per piece from `workspaces` (at most MaxWorkers pieces). Returns the merged
+/// one workspace per piece from `workspaces` (a std::array or LazyWorkspaces; at most as many
+/// pieces as it holds). Returns the merged
 /// result, independent of the number of workers.
-template <class Scalar, int PointCapacity, std::size_t MaxWorkers>
+template <class Scalar, int PointCapacity, class Workspaces>
 MatchSearchResult<Scalar> search_candidates(const MagMatcher<Scalar, PointCapacity>& matcher,
-                                            SearchExecutor* executor,
-                                            std::array<MatchWorkspace<Scalar, PointCapacity>, MaxWorkers>& workspaces) {
+                                            SearchExecutor* executor, Workspaces& workspaces) {
+  constexpr std::size_t MaxWorkers = detail::workspace_slots<Workspaces>::value;
   static_assert(MaxWorkers >= 1, "at least one workspace");
   const int count = matcher.candidate_count();
   const int available = executor ? std::max(1, executor->workers()) : 1;
@@ -62,17 +118,17 @@ MatchSearchResult<Scalar> search_candidates(const MagMatcher<Scalar, PointCapaci
   if (t == 1) return matcher.search(0, count, workspaces[0]);
   struct Job {
     const MagMatcher<Scalar, PointCapacity>* matcher;
-    MatchWorkspace<Scalar, PointCapacity>* workspaces;
+    Workspaces* workspaces;
     std::array<MatchSearchResult<Scalar>, MaxWorkers> part;
     int count, t;
-  } job{&matcher, workspaces.data(), {}, count, t};
+  } job{&matcher, &workspaces, {}, count, t};
   executor->run(
       t,
       [](void* context, int i) {
         Job& j = *static_cast<Job*>(context);
         const int b = static_cast<int>(static_cast<std::int64_t>(j.count) * i / j.t);
         const int e = static_cast<int>(static_cast<std::int64_t>(j.count) * (i + 1) / j.t);
-        j.part[static_cast<std::size_t>(i)] = j.matcher->search(b, e, j.workspaces[i]);
+        j.part[static_cast<std::size_t>(i)] = j.matcher->search(b, e, (*j.workspaces)[static_cast<std::size_t>(i)]);
       },
       &job);
   MatchSearchResult<Scalar> r = job.part[0];
