@@ -62,7 +62,6 @@
 #include <array>
 #include <cmath>
 #include <limits>
-#include <optional>
 
 #include "mfm/locator.hpp"
 
@@ -804,7 +803,7 @@ class HypothesisBank {
   bool converged_ = false;
   Scalar respread_radius_ = Scalar(1);
   double converged_at_s_ = std::numeric_limits<double>::quiet_NaN();
-  std::array<std::optional<Hypothesis>, MaxHypotheses> slot_;
+  std::array<LazyOptional<Hypothesis>, MaxHypotheses> slot_;  // untouched until a hypothesis is made
   std::array<Slot, MaxHypotheses> info_;
   std::array<LocatorEpoch<Scalar>, MaxHypotheses> epoch_scratch_;  ///< one output time's epochs
   RingQueue<Event, kEventCapacity> events_;

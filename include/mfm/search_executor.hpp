@@ -15,7 +15,6 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
-#include <new>
 
 #include "mfm/matcher.hpp"
 
@@ -57,32 +56,14 @@ class LazyWorkspaces {
   LazyWorkspaces() = default;
   LazyWorkspaces(const LazyWorkspaces&) noexcept {}
   LazyWorkspaces& operator=(const LazyWorkspaces&) noexcept { return *this; }
-  ~LazyWorkspaces() {
-    for (std::size_t i = 0; i < N; ++i)
-      if (made_[i]) slot(i)->~Workspace();
-  }
   static constexpr std::size_t size() { return N; }
   Workspace& operator[](std::size_t i) {
-    if (!made_[i]) {
-      ::new (static_cast<void*>(storage_[i].bytes)) Workspace();
-      made_[i] = true;
-    }
-    return *slot(i);
-  }
-  /// How many have been made (memory in use).
-  std::size_t made() const {
-    std::size_t n = 0;
-    for (bool m : made_) n += m ? 1u : 0u;
-    return n;
+    if (!slot_[i]) slot_[i].emplace();
+    return *slot_[i];
   }
 
  private:
-  Workspace* slot(std::size_t i) { return std::launder(reinterpret_cast<Workspace*>(storage_[i].bytes)); }
-  struct alignas(Workspace) Slot {
-    unsigned char bytes[sizeof(Workspace)];
-  };
-  std::array<Slot, N> storage_;  // not initialised: untouched until used
-  std::array<bool, N> made_{};
+  std::array<LazyOptional<Workspace>, N> slot_;
 };
 
 namespace detail {

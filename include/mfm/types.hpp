@@ -7,6 +7,8 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <new>
+#include <utility>
 
 namespace mfm {
 
@@ -104,6 +106,45 @@ struct SparseRows {
     }
     return res;
   }
+};
+
+/// An optional T whose storage is not touched until a value is made: std::optional's default
+/// constructor zero-fills its storage here (GCC 12), which for an array of large objects (a bank's
+/// hypotheses, 24 x 650 kB) touches all their memory up front. emplace(), reset(), has_value(),
+/// * and ->; not copyable.
+template <class T>
+class LazyOptional {
+ public:
+  LazyOptional() noexcept {}
+  LazyOptional(const LazyOptional&) = delete;
+  LazyOptional& operator=(const LazyOptional&) = delete;
+  ~LazyOptional() { reset(); }
+  /// Destroys the value held, if any, then makes one from `args` (which must not refer to it).
+  template <class... Args>
+  T& emplace(Args&&... args) {
+    reset();
+    T* p = ::new (static_cast<void*>(bytes_)) T(std::forward<Args>(args)...);
+    engaged_ = true;
+    return *p;
+  }
+  void reset() noexcept {
+    if (engaged_) {
+      get()->~T();
+      engaged_ = false;
+    }
+  }
+  bool has_value() const noexcept { return engaged_; }
+  explicit operator bool() const noexcept { return engaged_; }
+  T& operator*() noexcept { return *get(); }
+  const T& operator*() const noexcept { return *get(); }
+  T* operator->() noexcept { return get(); }
+  const T* operator->() const noexcept { return get(); }
+
+ private:
+  T* get() noexcept { return std::launder(reinterpret_cast<T*>(bytes_)); }
+  const T* get() const noexcept { return std::launder(reinterpret_cast<const T*>(bytes_)); }
+  alignas(T) unsigned char bytes_[sizeof(T)];
+  bool engaged_ = false;
 };
 
 /// Mathematical and physical constants, as templates so that float code stays float.

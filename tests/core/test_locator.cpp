@@ -279,3 +279,75 @@ TYPED_TEST(Locator, OutputDoesNotDependOnTheNumberOfSearchThreads) {
 }
 
 }  // namespace
+
+namespace {
+
+// A copy made mid-walk (as a bank copies its hypotheses) continues exactly as the original: the
+// search workspaces, which a copy does not carry (LazyWorkspaces), are scratch only.
+TYPED_TEST(Locator, ACopyMidWalkContinuesAsTheOriginal) {
+  using T = TypeParam;
+  const SimWalk w;
+  const auto samples = w.samples();
+  const TestMap<T> map;
+  const auto first = std::vector<Sample>(samples.begin(), samples.begin() + static_cast<std::ptrdiff_t>(samples.size() / 2));
+  const auto rest = std::vector<Sample>(samples.begin() + static_cast<std::ptrdiff_t>(samples.size() / 2), samples.end());
+  auto a = std::make_unique<Loc<T>>(params<T>(mfm::LocateMode::kAmfmPdr), map.view(), start_of<T>(w));
+  const RunOutput before = run(*a, w, first);
+  ASSERT_GE(before.counters.fixes, 3);  // it has searched: its workspaces hold a search's data
+  auto b = std::make_unique<Loc<T>>(*a);
+  const RunOutput ra = run(*a, w, rest);
+  const RunOutput rb = run(*b, w, rest);
+  ASSERT_GT(ra.counters.fixes, before.counters.fixes);  // and both search again after the copy
+  ASSERT_EQ(ra.p.size(), rb.p.size());
+  for (std::size_t i = 0; i < ra.p.size(); ++i) ASSERT_EQ(ra.p[i], rb.p[i]) << "epoch " << i;
+  EXPECT_EQ(ra.counters.fixes, rb.counters.fixes);
+  EXPECT_EQ(ra.counters.candidates, rb.counters.candidates);
+}
+
+struct Counted {
+  static inline int alive = 0;
+  int value;
+  explicit Counted(int v = 7) : value(v) { ++alive; }
+  Counted(const Counted& o) : value(o.value) { ++alive; }
+  ~Counted() { --alive; }
+};
+
+TEST(LazyOptional, MakesResetsAndDestroysItsValue) {
+  {
+    mfm::LazyOptional<Counted> o;
+    EXPECT_FALSE(o.has_value());
+    EXPECT_EQ(Counted::alive, 0);  // nothing made by the default constructor
+    o.emplace(3);
+    ASSERT_TRUE(o);
+    EXPECT_EQ(o->value, 3);
+    EXPECT_EQ(Counted::alive, 1);
+    o.emplace(5);  // the old value destroyed first
+    EXPECT_EQ((*o).value, 5);
+    EXPECT_EQ(Counted::alive, 1);
+    o.reset();
+    EXPECT_FALSE(o.has_value());
+    EXPECT_EQ(Counted::alive, 0);
+    o.emplace();
+    EXPECT_EQ(o->value, 7);
+  }
+  EXPECT_EQ(Counted::alive, 0);  // the destructor destroyed the last one
+}
+
+TEST(LazyWorkspaces, MakesEachOnFirstUseValueInitialisedAndCopiesNone) {
+  struct Ws {
+    std::array<double, 4> v{};
+  };
+  mfm::LazyWorkspaces<Ws, 3> a;
+  static_assert(mfm::LazyWorkspaces<Ws, 3>::size() == 3, "three slots");
+  EXPECT_EQ(a[1].v[2], 0.0);  // made value-initialised, as a workspace made by value
+  a[1].v[2] = 4.0;
+  EXPECT_EQ(a[1].v[2], 4.0);  // the same one on the next use
+  mfm::LazyWorkspaces<Ws, 3> b(a);
+  EXPECT_EQ(b[1].v[2], 0.0);  // a copy makes its own
+  b[1].v[2] = 9.0;
+  b = a;
+  EXPECT_EQ(b[1].v[2], 9.0);  // and assignment leaves it
+  EXPECT_EQ(a[1].v[2], 4.0);
+}
+
+}  // namespace
