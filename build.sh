@@ -5,6 +5,7 @@
 #   ./build.sh test        build and run the whole test suite (ctest)
 #   ./build.sh sanitize    build with ASan + UBSan in build-asan/ (typed core tests on double only, line-table
 #                          debug info) and run the test suite there
+#   ./build.sh tsan        build the threaded-search tests with ThreadSanitizer in build-tsan/ and run them
 #   ./build.sh bench       build and run the Google Benchmark programs in bench/
 #   ./build.sh import-ipin import all 36 IPIN 2023 logs into build/ipin/ and time it
 #   ./build.sh deps        only install the dependencies
@@ -142,6 +143,12 @@ case "$cmd" in
     configure_and_build build-asan -DCMAKE_BUILD_TYPE=Debug "-DCMAKE_CXX_FLAGS_DEBUG=-O1 -g1" -DMFM_SANITIZE=ON -DMFM_BUILD_BENCH=OFF \
       -DMFM_TEST_ONE_SCALAR=ON
     ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 run_tests build-asan -E "$SANITIZE_EXCLUDE" ;;
+  tsan)
+    deps
+    cmake -S "$ROOT" -B build-tsan -G Ninja -DCMAKE_BUILD_TYPE=Release -DMFM_TSAN=ON -DMFM_BUILD_BENCH=OFF \
+      -DMFM_BUILD_APPS=OFF -DMFM_PRECOMPILED_HEADERS=OFF -DMFM_DATA_DIR="$DATA_DIR" >/dev/null
+    cmake --build build-tsan -j "$JOBS" --target mfm_tsan_tests
+    TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" build-tsan/tests/mfm_tsan_tests ;;
   bench)
     deps; configure_and_build build
     for b in build/bench/mfm_bench_io build/bench/mfm_bench_matching; do "$b" --benchmark_counters_tabular=true; done

@@ -100,6 +100,17 @@ if(MFM_BUILD_APPS AND MFM_BUILD_LIBRARY)
                    -DDATA_DIR=${MFM_DATA_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_mfm_map.cmake)
 endif()
 
+# ThreadSanitizer over the threaded search: the library's thread pool driving the core's search,
+# a Locator and a seeded bank, against the serial result (tests/tsan/). Only in a tree configured
+# with MFM_TSAN, where `./build.sh tsan` builds and runs this target alone.
+if(MFM_TSAN AND MFM_BUILD_LIBRARY)
+  add_executable(mfm_tsan_tests ${CMAKE_CURRENT_SOURCE_DIR}/tsan/test_threaded_search.cpp
+                                ${PROJECT_SOURCE_DIR}/src/match/thread_pool.cpp)
+  target_include_directories(mfm_tsan_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(mfm_tsan_tests PRIVATE mfm::core GTest::gtest_main Threads::Threads)
+  target_compile_options(mfm_tsan_tests PRIVATE ${MFM_WARNINGS} -g1)
+endif()
+
 # An outside project finds the installed package and links mfm::core and mfm::mfm.
 # (Not in sanitizer builds: the consumer would have to repeat the sanitizer flags.)
 if(MFM_INSTALL AND MFM_BUILD_LIBRARY AND NOT MFM_SANITIZE)
