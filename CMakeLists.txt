@@ -16,6 +16,7 @@ option(MFM_BUILD_BENCH   "Build the Google Benchmark programs in bench/" ${MFM_T
 option(MFM_INSTALL       "Generate install rules" ${MFM_TOP_LEVEL})
 option(MFM_SANITIZE      "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(MFM_TSAN          "Build with ThreadSanitizer (./build.sh tsan: only the threaded-search tests, mfm_tsan_tests)" OFF)
+option(MFM_FUZZ          "Build the libFuzzer targets in fuzz/ (clang; ./build.sh fuzz)" OFF)
 option(MFM_EXTERN_TEMPLATES "Compile the heavy core templates (filter, PDR, foot INS, matcher, Locator) once per scalar, in src/instances/ and tests/core/instances_*.cpp, not in every unit using them" ON)
 option(MFM_PRECOMPILED_HEADERS "Precompile the Eigen, standard library and GoogleTest headers once per library and test target (build time only)" ${MFM_TOP_LEVEL})
 option(MFM_TEST_ONE_SCALAR "Typed core tests on double only (every core test, half the compiling; CI's sanitizer stage)" OFF)
@@ -105,6 +106,10 @@ endif()
 if(MFM_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+
+if(MFM_FUZZ)
+  add_subdirectory(fuzz)
 endif()
 
 if(MFM_BUILD_BENCH AND MFM_BUILD_LIBRARY)

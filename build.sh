@@ -6,6 +6,8 @@
 #   ./build.sh sanitize    build with ASan + UBSan in build-asan/ (typed core tests on double only, line-table
 #                          debug info) and run the test suite there
 #   ./build.sh tsan        build the threaded-search tests with ThreadSanitizer in build-tsan/ and run them
+#   ./build.sh fuzz        build the libFuzzer targets (clang) in build-fuzz/ and run each for FUZZ_SECONDS
+#                          (default 15) from seeds of the real logs; a crash, hang or leak fails
 #   ./build.sh bench       build and run the Google Benchmark programs in bench/
 #   ./build.sh import-ipin import all 36 IPIN 2023 logs into build/ipin/ and time it
 #   ./build.sh deps        only install the dependencies
@@ -21,19 +23,22 @@ DATA_DIR=${MFM_DATA_DIR:-$ROOT/../shared/data}
 
 PACKAGES=(g++ cmake ninja-build pkg-config libeigen3-dev libceres-dev libgtest-dev libgmock-dev
           libbenchmark-dev libcli11-dev libgeographiclib-dev nlohmann-json3-dev libstb-dev zlib1g-dev)
+# The fuzz targets' compiler and libFuzzer (./build.sh fuzz only).
+FUZZ_PACKAGES=(clang libclang-rt-14-dev)
 
 say() { printf '[build.sh] %s\n' "$*" >&2; }
 
-deps() {
+deps() {  # extra package names may be given
   [ "${MFM_SKIP_DEPS:-0}" = 1 ] && return 0
+  local wanted=("${PACKAGES[@]}" "$@")
   if ! command -v dpkg-query >/dev/null 2>&1 || ! command -v apt-get >/dev/null 2>&1; then
     say "this is not a Debian-like system (no dpkg-query/apt-get)."
-    say "install the equivalents of: ${PACKAGES[*]}"
+    say "install the equivalents of: ${wanted[*]}"
     say "then run again with MFM_SKIP_DEPS=1."
     exit 1
   fi
   local missing=()
-  for p in "${PACKAGES[@]}"; do
+  for p in "${wanted[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
   done
   [ ${#missing[@]} -eq 0 ] && return 0
@@ -149,6 +154,25 @@ case "$cmd" in
       -DMFM_BUILD_APPS=OFF -DMFM_PRECOMPILED_HEADERS=OFF -DMFM_DATA_DIR="$DATA_DIR" >/dev/null
     cmake --build build-tsan -j "$JOBS" --target mfm_tsan_tests
     TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" build-tsan/tests/mfm_tsan_tests ;;
+  fuzz)
+    deps "${FUZZ_PACKAGES[@]}"
+    CC=clang CXX=clang++ cmake -S "$ROOT" -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG=-O1 -DMFM_FUZZ=ON \
+      -DMFM_BUILD_LIBRARY=OFF -DMFM_BUILD_APPS=OFF -DMFM_BUILD_TESTS=OFF -DMFM_BUILD_BENCH=OFF -DMFM_INSTALL=OFF \
+      -DMFM_PRECOMPILED_HEADERS=OFF >/dev/null
+    cmake --build build-fuzz -j "$JOBS"
+    python3 tools/fuzz_seeds.py build-fuzz/seeds "$DATA_DIR"
+    mkdir -p build-fuzz/artifacts
+    for t in getsensordata recording map locator; do
+      mkdir -p "build-fuzz/corpus/$t"
+      len=(); [ "$t" = locator ] && len=(-max_len=8192)  # about 4 s of samples: many runs per second
+      say "fuzzing $t for ${FUZZ_SECONDS:-15} s"
+      rc=0
+      build-fuzz/fuzz/mfm_fuzz_$t -max_total_time="${FUZZ_SECONDS:-15}" -timeout=10 -rss_limit_mb=2048 "${len[@]}" \
+        -print_final_stats=1 -artifact_prefix="build-fuzz/artifacts/$t-" "build-fuzz/corpus/$t" "build-fuzz/seeds/$t" \
+        > "build-fuzz/fuzz_$t.log" 2>&1 || rc=$?
+      grep -E '^stat::(number_of_executed_units|peak_rss_mb)|ERROR|SUMMARY|deadly signal|Timeout' "build-fuzz/fuzz_$t.log" >&2 || true
+      [ "$rc" = 0 ] || { say "fuzzer $t failed (exit $rc): build-fuzz/fuzz_$t.log, build-fuzz/artifacts/"; exit 1; }
+    done ;;
   bench)
     deps; configure_and_build build
     for b in build/bench/mfm_bench_io build/bench/mfm_bench_matching; do "$b" --benchmark_counters_tabular=true; done

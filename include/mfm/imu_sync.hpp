@@ -40,6 +40,7 @@ enum class SamplePush {
   Accepted,
   NotFinite,      ///< a non-finite time or value: ignored
   NotIncreasing,  ///< time not after the stream's previous sample: ignored
+  OutOfRange,     ///< a time or value beyond its physical limit (types.hpp sensor_limits): ignored
   Overflow        ///< accepted, but the oldest pending sample of that stream had to be dropped
 };
 
@@ -48,7 +49,7 @@ struct ImuSyncCounters {
   long epochs = 0;               ///< epochs emitted
   long gyro_dropped = 0;         ///< gyroscope samples not emitted (before the first acc, acc gap, overflow)
   long acc_dropped = 0;          ///< accelerometer samples dropped by overflow
-  long rejected = 0;             ///< samples ignored as NotFinite or NotIncreasing
+  long rejected = 0;             ///< samples ignored as NotFinite, NotIncreasing or OutOfRange
 };
 
 template <class Scalar_, int kCapacity = 64>
@@ -132,6 +133,11 @@ class ImuSynchronizer {
     if (!isfinite(t_s) || !v.allFinite()) {
       ++counters_.rejected;
       return SamplePush::NotFinite;
+    }
+    const double limit = is_gyro ? sensor_limits::kAngularRate_radps : sensor_limits::kAcceleration_mps2;
+    if (!(std::abs(t_s) <= sensor_limits::kTime_s) || !(double(v.cwiseAbs().maxCoeff()) <= limit)) {
+      ++counters_.rejected;
+      return SamplePush::OutOfRange;
     }
     if (r.have_last && !(t_s > r.last_t)) {
       ++counters_.rejected;

@@ -347,7 +347,9 @@ class Locator {
   /// Queued until the IMU epoch at or after its time; then it feeds the rest gyro bias and (in
   /// the matching modes, after the start) the profile.
   /// A sample with a non-finite time, or a time before the previous one, is refused
-  /// (NotFinite / NotIncreasing); non-finite field values are refused by the profile (counted there).
+  /// (NotFinite / NotIncreasing), and so is a time or component beyond its physical limit
+  /// (OutOfRange, types.hpp sensor_limits); non-finite field values are refused by the profile
+  /// (counted there).
   SamplePush push_mag(double t_s, const Vec3& m_b_uT);
 
   /// Moves the walk onto another hypothesis of where it is: horizontal position p_xy [m] with
@@ -552,6 +554,9 @@ template <class Scalar_, int ProfileCapacity, std::size_t MaxWorkers>
 auto Locator<Scalar_, ProfileCapacity, MaxWorkers>::push_mag(double t_s, const Vec3& m_b_uT) -> SamplePush {
   using std::isfinite;
   if (!is_valid() || !isfinite(t_s)) return SamplePush::NotFinite;
+  if (!(std::abs(t_s) <= sensor_limits::kTime_s) ||
+      (m_b_uT.allFinite() && !(double(m_b_uT.cwiseAbs().maxCoeff()) <= sensor_limits::kMagneticField_uT)))
+    return SamplePush::OutOfRange;
   if (have_mag_ && t_s < last_mag_t_s_) return SamplePush::NotIncreasing;
   have_mag_ = true;
   last_mag_t_s_ = t_s;

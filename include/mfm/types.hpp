@@ -147,6 +147,16 @@ class LazyOptional {
   bool engaged_ = false;
 };
 
+/// Physical limits of a sensor sample: beyond them a value is not a measurement (a glitch, a wrong
+/// unit). The Locator's push API refuses such samples (SamplePush::OutOfRange) and the library's
+/// readers refuse such values naming file, line and field (io/csv.hpp physical_limit).
+namespace sensor_limits {
+inline constexpr double kTime_s = 1e10;              ///< |t| [s] (317 years)
+inline constexpr double kAcceleration_mps2 = 2000;  ///< |component| [m/s^2] (about 200 g)
+inline constexpr double kAngularRate_radps = 100;   ///< |component| [rad/s]
+inline constexpr double kMagneticField_uT = 1e4;    ///< |component| [uT] (Earth's field is 25-65)
+}  // namespace sensor_limits
+
 /// Mathematical and physical constants, as templates so that float code stays float.
 template <class Scalar> inline constexpr Scalar kPi = Scalar(3.141592653589793238462643383279502884L);
 template <class Scalar> inline constexpr Scalar kDegToRad = kPi<Scalar> / Scalar(180);

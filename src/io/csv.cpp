@@ -7,6 +7,7 @@
 #include <optional>
 
 #include "mfm/io/error.hpp"
+#include "mfm/types.hpp"
 #include "mfm/io/text_file.hpp"
 
 namespace mfm::io {
@@ -95,10 +96,10 @@ void split(std::string_view line, std::vector<std::string_view>& out) {
 
 double physical_limit(Quantity q) {
   switch (q) {
-    case Quantity::Time: return 1e10;
-    case Quantity::Acceleration: return 2000.0;
-    case Quantity::AngularRate: return 100.0;
-    case Quantity::MagneticField: return 1e4;
+    case Quantity::Time: return sensor_limits::kTime_s;
+    case Quantity::Acceleration: return sensor_limits::kAcceleration_mps2;
+    case Quantity::AngularRate: return sensor_limits::kAngularRate_radps;
+    case Quantity::MagneticField: return sensor_limits::kMagneticField_uT;
     case Quantity::Length: return 1e7;
     case Quantity::Angle: return 1e4;
     case Quantity::Dimensionless: return 1e9;

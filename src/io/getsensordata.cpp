@@ -144,14 +144,17 @@ std::string header_value(std::string_view line, std::string_view key) {
 
 Recording import_getsensordata(const std::filesystem::path& logfile, const GetSensorDataOptions& options,
                                GetSensorDataReport* report) {
-  const std::string label = logfile.string();
-  const std::string text = read_text_file(logfile);
+  return parse_getsensordata(read_text_file(logfile), logfile.string(), logfile.filename().string(), options, report);
+}
+
+Recording parse_getsensordata(const std::string& text, const std::string& label, const std::string& source_file,
+                              const GetSensorDataOptions& options, GetSensorDataReport* report) {
   if (text.empty()) throw InputError(label, 0, "", "empty file");
   GetSensorDataReport rep;
   Recording rec;
   nlohmann::json prov;
   prov["source_format"] = "GetSensorData";
-  prov["source_file"] = logfile.filename().string();
+  prov["source_file"] = source_file;
   prov["importer"] = std::string("mfm_import getsensordata ") + kVersionString;
 
   Parser p(label);
@@ -174,6 +177,8 @@ Recording import_getsensordata(const std::filesystem::path& logfile, const GetSe
     ++p.line_;
     if (line.empty()) continue;
     if (line.front() == '%') {
+      // Header text is kept (meta.json, provenance): well-formed UTF-8 only.
+      if (!valid_utf8(line)) throw InputError(label, p.line_, "header", "not valid UTF-8 text");
       if (auto v = header_value(line, "Manufacturer:"); !v.empty()) rec.meta.device.manufacturer = v;
       else if (auto m = header_value(line, "Model:"); !m.empty()) rec.meta.device.model = m;
       else if (auto a = header_value(line, "API Android version:"); !a.empty()) {
@@ -231,10 +236,15 @@ Recording import_getsensordata(const std::filesystem::path& logfile, const GetSe
         const double fl = p.number(4, kPosiFields);
         if (fl != std::round(fl))
           throw InputError(label, p.line_, "floor ID", "expected an integer, got '" + std::string(p.fields_[4]) + "'");
+        // (found by fuzzing: a floor of 8.5e12 was cast to int, undefined behaviour)
+        if (std::abs(fl) > 1000) throw InputError(label, p.line_, "floor ID", "outside [-1000, 1000]");
         x.floor = static_cast<int>(fl);
         if (std::abs(x.lat) > 90) throw InputError(label, p.line_, "Latitude", "outside [-90, 90] degrees");
         if (std::abs(x.lon) > 180) throw InputError(label, p.line_, "Longitude", "outside [-180, 180] degrees");
-        if (p.fields_.size() > 5) x.building = std::string(p.fields_[5]);
+        if (p.fields_.size() > 5) {
+          if (!valid_utf8(p.fields_[5])) throw InputError(label, p.line_, "building ID", "not valid UTF-8 text");
+          x.building = std::string(p.fields_[5]);
+        }
         if (!posi.empty() && !(x.t > posi.back().t))
           throw InputError(label, p.line_, "Timestamp",
                            "landmark time does not increase (previous POSI at line " + std::to_string(posi.back().line) + ")");

@@ -186,8 +186,8 @@ double get_number(const json& obj, const char* key, const std::string& path, con
 
 void check_keys(const json& obj, std::initializer_list<const char*> allowed, const std::string& path,
                 const std::string& file) {
-  for (const auto& [k, v] : obj.items()) {
-    (void)v;
+  for (const auto& item : obj.items()) {
+    const std::string& k = item.key();
     if (std::none_of(allowed.begin(), allowed.end(), [&](const char* a) { return k == a; }))
       meta_error(file, path + k, "unknown key");
   }
@@ -272,7 +272,9 @@ Recording read_recording(const fs::path& dir) {
   if (!streams.is_object()) meta_error(meta_file, "streams", "expected an object");
   std::vector<const char*> keys;
   for (const auto& s : kStreams) keys.push_back(s.key);
-  for (const auto& [k, v] : streams.items()) {
+  for (const auto& item : streams.items()) {
+    const std::string& k = item.key();
+    const json& v = item.value();
     if (std::find_if(keys.begin(), keys.end(), [&](const char* a) { return k == a; }) == keys.end())
       meta_error(meta_file, "streams." + k, "unknown stream");
     if (!v.is_object()) meta_error(meta_file, "streams." + k, "expected an object");

@@ -158,6 +158,10 @@ TYPED_TEST(Locator, RefusesBadParametersAndAnEmptyMap) {
   EXPECT_EQ(pdr_only->push_mag(std::nan(""), mfm::Vec3<T>::Zero()), mfm::SamplePush::NotFinite);
   EXPECT_EQ(pdr_only->push_mag(2.0, mfm::Vec3<T>::Zero()), mfm::SamplePush::Accepted);
   EXPECT_EQ(pdr_only->push_mag(1.0, mfm::Vec3<T>::Zero()), mfm::SamplePush::NotIncreasing);
+  EXPECT_EQ(pdr_only->push_mag(3.0, mfm::Vec3<T>(T(0), T(0), T(-1.5e4))), mfm::SamplePush::OutOfRange);
+  EXPECT_EQ(pdr_only->push_mag(-2e10, mfm::Vec3<T>::Zero()), mfm::SamplePush::OutOfRange);
+  EXPECT_EQ(pdr_only->push_acc(3.0, mfm::Vec3<T>(T(1e30), T(0), T(0))), mfm::SamplePush::OutOfRange);
+  EXPECT_EQ(pdr_only->push_mag(3.0, mfm::Vec3<T>(T(0), T(0), T(-9e3))), mfm::SamplePush::Accepted);
 }
 
 // reseed() moves a started walk onto another pose (the HypothesisBank's re-spread): before the

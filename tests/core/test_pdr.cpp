@@ -118,7 +118,13 @@ TYPED_TEST(Pdr, SynchronizerInterpolatesTheSlowerStream) {
   for (const auto& ep : out) EXPECT_LT((ep.f_b_mps2 - f_of(double(ep.t_s))).norm(), T(1e-4));
   EXPECT_EQ(sync.push_gyro(T(0.1), mfm::Vec3<T>::Zero()), mfm::SamplePush::NotIncreasing);
   EXPECT_EQ(sync.push_acc(T(NAN), mfm::Vec3<T>::Zero()), mfm::SamplePush::NotFinite);
-  EXPECT_EQ(sync.counters().rejected, 2);
+  // Beyond the physical limits (types.hpp sensor_limits; found by fuzzing: an accelerometer
+  // sample of 1e30 m/s^2 drove the filter to a position of 1e26 m with a sigma of 0 in float).
+  EXPECT_EQ(sync.push_acc(T(0.3), mfm::Vec3<T>(T(0), T(2001), T(0))), mfm::SamplePush::OutOfRange);
+  EXPECT_EQ(sync.push_gyro(T(0.3), mfm::Vec3<T>(T(-101), T(0), T(0))), mfm::SamplePush::OutOfRange);
+  EXPECT_EQ(sync.push_gyro(T(2e10), mfm::Vec3<T>::Zero()), mfm::SamplePush::OutOfRange);
+  EXPECT_EQ(sync.push_acc(T(0.3), mfm::Vec3<T>(T(0), T(1999), T(0))), mfm::SamplePush::Accepted);
+  EXPECT_EQ(sync.counters().rejected, 5);
 }
 
 TYPED_TEST(Pdr, SynchronizerDoesNotInterpolateAcrossAnAccelerometerGap) {

@@ -8,6 +8,7 @@
 
 #include "mfm/io/error.hpp"
 #include "mfm/io/getsensordata.hpp"
+#include "mfm/io/text_file.hpp"
 #include "mfm/io/wifi_csv.hpp"
 #include "test_data.hpp"
 
@@ -124,6 +125,32 @@ TEST(GetSensorDataBadInput, NonNumber) {
 }
 TEST(GetSensorDataBadInput, NotFinite) {
   expect_import_error("inf", kLogHeader + "MAGN;0.1;1000.1;0.1;inf;6.0;3\n", 6, "Mag_Y", "finite");
+}
+// Kept text (the header's device names, a landmark's building) must be UTF-8: it goes into
+// meta.json (found by fuzzing: a byte 0xFF in a header line ended the importer in a JSON library
+// exception). Valid multi-byte text is kept.
+TEST(GetSensorDataBadInput, TextThatIsNotUtf8) {
+  expect_import_error("latin1", kLogHeader + "% Model: Caf\xe9 phone\nACCE;0.1;1000.1;0;0;9.8;3\n", 6, "header",
+                      "not valid UTF-8");
+  expect_import_error("building", kLogHeader + "POSI;0.1;1;49.46;11.11;0;B\xff\n", 6, "building ID", "not valid UTF-8");
+  const fs::path f = write_log("utf8", kLogHeader + "% Model: Caf\xc3\xa9 \xe2\x82\xac phone\n" + kLogBody);
+  EXPECT_EQ(mfm::io::import_getsensordata(f, ipin_origin()).meta.device.model, "Caf\xc3\xa9 \xe2\x82\xac phone");
+}
+TEST(GetSensorDataBadInput, FloorBeyondAnyBuilding) {
+  expect_import_error("floor", kLogHeader + "POSI;0.1;1;49.46;11.11;8503330000000;100\n", 6, "floor ID", "outside");
+}
+TEST(TextFile, Utf8Validity) {
+  using mfm::io::valid_utf8;
+  EXPECT_TRUE(valid_utf8(""));
+  EXPECT_TRUE(valid_utf8("plain ASCII"));
+  EXPECT_TRUE(valid_utf8("\xc3\xa9\xe2\x82\xac\xf0\x9f\x98\x80"));  // e-acute, euro, an emoji
+  EXPECT_FALSE(valid_utf8("\xff"));
+  EXPECT_FALSE(valid_utf8("\xc3"));              // cut short
+  EXPECT_FALSE(valid_utf8("\xc0\xaf"));          // overlong
+  EXPECT_FALSE(valid_utf8("\xe0\x80\xaf"));      // overlong
+  EXPECT_FALSE(valid_utf8("\xed\xa0\x80"));      // a surrogate
+  EXPECT_FALSE(valid_utf8("\xf4\x90\x80\x80"));  // beyond U+10FFFF
+  EXPECT_FALSE(valid_utf8("a\x80" "b"));         // a lone continuation byte
 }
 TEST(GetSensorDataBadInput, MissingField) {
   expect_import_error("short", kLogHeader + "GYRO;0.1;1000.1;0.1;0.2\n", 6, "Gyr_Z", "missing field");

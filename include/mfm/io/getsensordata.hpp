@@ -40,4 +40,9 @@ Recording import_getsensordata(const std::filesystem::path& logfile,
                                const GetSensorDataOptions& options,
                                GetSensorDataReport* report = nullptr);
 
+/// The same on the log's text (already decompressed): `label` names it in errors, `source_file`
+/// goes into the provenance.
+Recording parse_getsensordata(const std::string& text, const std::string& label, const std::string& source_file,
+                              const GetSensorDataOptions& options, GetSensorDataReport* report = nullptr);
+
 }  // namespace mfm::io

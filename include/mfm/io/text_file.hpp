@@ -7,9 +7,14 @@
 #include <filesystem>
 #include <functional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace mfm::io {
+
+/// Whether `s` is well-formed UTF-8 (no overlong forms, surrogates or code points beyond
+/// U+10FFFF): text kept from an input and written into JSON must be.
+bool valid_utf8(std::string_view s);
 
 /// Reads a whole file into memory. gzip-compressed files are decompressed transparently (zlib),
 /// whatever their name. Throws InputError (line 0) if the file cannot be opened or is corrupt.
