@@ -164,10 +164,10 @@ case "$cmd" in
     mkdir -p build-fuzz/artifacts
     for t in getsensordata recording map locator; do
       mkdir -p "build-fuzz/corpus/$t"
-      len=(); [ "$t" = locator ] && len=(-max_len=8192)  # about 4 s of samples: many runs per second
+      len=(); [ "$t" = locator ] && len=(-max_len=8192)  # about 4 s of samples
       say "fuzzing $t for ${FUZZ_SECONDS:-15} s"
       rc=0
-      build-fuzz/fuzz/mfm_fuzz_$t -max_total_time="${FUZZ_SECONDS:-15}" -timeout=10 -rss_limit_mb=2048 "${len[@]}" \
+      build-fuzz/fuzz/mfm_fuzz_$t -max_total_time="${FUZZ_SECONDS:-15}" -timeout=30 -rss_limit_mb=2048 "${len[@]}" \
         -print_final_stats=1 -artifact_prefix="build-fuzz/artifacts/$t-" "build-fuzz/corpus/$t" "build-fuzz/seeds/$t" \
         > "build-fuzz/fuzz_$t.log" 2>&1 || rc=$?
       grep -E '^stat::(number_of_executed_units|peak_rss_mb)|ERROR|SUMMARY|deadly signal|Timeout' "build-fuzz/fuzz_$t.log" >&2 || true

@@ -31,6 +31,12 @@ void run(const std::uint8_t* data, std::size_t size) {
   static const TestMap<T> map;  // made once: the stream is what is fuzzed
   mfm::LocatorParams<T> params;
   params.mode = mfm::LocateMode::kAmfmPdr;
+  // Searches bounded (3 m, 15 deg): on the synthetic map every candidate is on the map, and a
+  // full-size window (about 360 000 candidates, each scored) takes some 10 s under the fuzzer's
+  // instrumentation, which libFuzzer would report as a hang; the search's cost is measured in
+  // bench/, the push API's robustness here.
+  params.match.max_halfwidth_m = T(3);
+  params.match.max_rotation_halfwidth_rad = T(15) * mfm::kDegToRad<T>;
   mfm::LocatorStart<T> start;
   start.t_s = 1.0;
   start.p_xy_m = mfm::Vec2<T>(T(15), T(15));
