@@ -24,6 +24,10 @@ target_link_libraries(mfm_fuzz_io PUBLIC mfm::core ZLIB::ZLIB GeographicLib::Geo
 
 foreach(target getsensordata recording map locator)
   add_executable(mfm_fuzz_${target} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_${target}.cpp)
+  if(target STREQUAL "locator")  # one unit per scalar: the whole Locator twice compiles side by side
+    target_sources(mfm_fuzz_${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_locator_float.cpp
+                                              ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_locator_double.cpp)
+  endif()
   target_compile_options(mfm_fuzz_${target} PRIVATE ${MFM_FUZZ_FLAGS})
   target_link_options(mfm_fuzz_${target} PRIVATE -fsanitize=fuzzer,address,undefined,float-cast-overflow)
   target_include_directories(mfm_fuzz_${target} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
