@@ -82,9 +82,14 @@ inline nlohmann::json parse_json_columns(const std::string& text, const char* ob
     int column = -1;             // the column being read (its array open at depth 3), or -1
     int skip = 0;                // inside an element of that array that is an array or object
 
-    bool open() {
+    // Opens an array or object. Inside a column it is one element (kOther) whose content is
+    // skipped: true, handled here.
+    bool open_in_column() {
       if (++depth > kMaxJsonDepth)
         throw std::runtime_error("nested deeper than " + std::to_string(kMaxJsonDepth) + " levels");
+      if (column < 0) return false;
+      if (skip == 0) add(JsonScalar::Kind::kOther, 0);
+      ++skip;
       return true;
     }
     bool add(JsonScalar::Kind kind, double v) {
@@ -105,12 +110,7 @@ inline nlohmann::json parse_json_columns(const std::string& text, const char* ob
     bool string(string_t& s) override { return column >= 0 ? add(JsonScalar::Kind::kOther, 0) : dom.string(s); }
     bool binary(binary_t& b) override { return column >= 0 ? add(JsonScalar::Kind::kOther, 0) : dom.binary(b); }
     bool start_object(std::size_t n) override {
-      open();
-      if (column >= 0) {
-        if (skip == 0) add(JsonScalar::Kind::kOther, 0);  // an element that is an array or object
-        ++skip;
-        return true;
-      }
+      if (open_in_column()) return true;
       in_key_object = depth == 2 && key1 == object_key;
       return dom.start_object(n);
     }
@@ -130,12 +130,7 @@ inline nlohmann::json parse_json_columns(const std::string& text, const char* ob
       return dom.end_object();
     }
     bool start_array(std::size_t n) override {
-      open();
-      if (column >= 0) {
-        if (skip == 0) add(JsonScalar::Kind::kOther, 0);  // an element that is an array or object
-        ++skip;
-        return true;
-      }
+      if (open_in_column()) return true;
       if (depth == 3 && in_key_object)
         for (std::size_t c = 0; c < names->size(); ++c)
           if ((*names)[c] == key2) {
