@@ -513,6 +513,8 @@ class Locator {
   MagSanity<Scalar> mag_sanity_;
   /// The profile's walked length when the magnetometer was last judged implausible (-inf: never).
   Scalar mag_fault_walked_m_ = -std::numeric_limits<Scalar>::max();
+  /// No attempt before the profile's walked length reaches this (a long IMU gap; -inf: none).
+  Scalar no_attempt_before_walked_m_ = -std::numeric_limits<Scalar>::max();
   double prev_epoch_t_s_ = std::numeric_limits<double>::quiet_NaN();
   double epoch_dt_s_ = 0;
   Matcher matcher_;
@@ -592,6 +594,12 @@ void Locator<Scalar_, ProfileCapacity, MaxWorkers>::on_epoch(const ImuEpoch<Scal
     drop_old_mag(t);
     return;
   }
+  // A gap in which the walker may have gone further than the DTW band can absorb (the band's share
+  // of the profile's length, at the PDR's gap speed) breaks the profile's geometry: no attempt
+  // until the profile holds none of its samples from before the gap.
+  if (r.status == PdrStatus::Gap &&
+      p_.pdr.gap_velocity_sigma_mps * Scalar(epoch_dt_s_) > p_.match.dtw_band_fraction * p_.profile.length_m)
+    no_attempt_before_walked_m_ = profile_.walked_length_m() + p_.profile.length_m;
   // 3. The start.
   if (!started_) {
     if (!have_aligned_) {
@@ -682,7 +690,7 @@ void Locator<Scalar_, ProfileCapacity, MaxWorkers>::match_epoch(double t) {
   if (mag_fault) {
     note_.match = MatchState::MagFault;
     counters_.mag_fault_s += epoch_dt_s_;
-  } else if (attempts_on_ && profile_long_enough() &&
+  } else if (attempts_on_ && profile_long_enough() && profile_.walked_length_m() >= no_attempt_before_walked_m_ &&
              profile_.walked_length_m() - last_attempt_walked_m_ >= p_.match_interval_m) {
     last_attempt_walked_m_ = profile_.walked_length_m();
     attempt(t, p_now);

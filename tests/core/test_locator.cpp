@@ -6,6 +6,7 @@
 
 #include "core/scalars.hpp"
 
+#include <algorithm>
 #include <atomic>
 #include <cstdlib>
 #include <memory>
@@ -306,6 +307,53 @@ TYPED_TEST(Locator, ACopyMidWalkContinuesAsTheOriginal) {
   for (std::size_t i = 0; i < ra.p.size(); ++i) ASSERT_EQ(ra.p[i], rb.p[i]) << "epoch " << i;
   EXPECT_EQ(ra.counters.fixes, rb.counters.fixes);
   EXPECT_EQ(ra.counters.candidates, rb.counters.candidates);
+}
+
+// An IMU gap (no accelerometer or gyroscope samples; the magnetometer goes on) longer than the
+// DTW band can absorb at the PDR's gap speed (1.5 m/s x 5 s = 7.5 m against 15 % of 13 m): no
+// attempt until the profile holds none of its samples from before the gap, then matching again.
+// A 1 s gap (1.5 m) keeps the profile: attempts go on within the next profile length. (Issue 4/6:
+// the first attempt after a 5 s gap matched a profile spanning it and took a wrong fix.)
+TYPED_TEST(Locator, ALongImuGapBreaksTheProfile) {
+  using T = TypeParam;
+  const SimWalk w;
+  const TestMap<T> map;
+  const mfm::LocatorParams<T> p = params<T>(mfm::LocateMode::kAmfmPdr);
+  for (const double gap_s : {5.0, 1.0}) {
+    const double t_gap = 50.0;
+    std::vector<Sample> samples = w.samples();
+    samples.erase(std::remove_if(samples.begin(), samples.end(),
+                                 [&](const Sample& s) {
+                                   return s.kind != Sample::kMag && s.t_s >= t_gap && s.t_s < t_gap + gap_s;
+                                 }),
+                  samples.end());
+    auto loc = std::make_unique<Loc<T>>(p, map.view(), start_of<T>(w));
+    typename Loc<T>::Event ev;
+    typename Loc<T>::Epoch e;
+    double walked_at_gap = -1;
+    std::vector<double> walked_at_attempts_after;  // walked length at each attempt after the gap
+    for (const Sample& s : samples) {
+      push(*loc, s);
+      while (loc->pop_epoch(&e)) {
+        ASSERT_TRUE(e.p_n_m.allFinite());
+        ASSERT_GT(e.sigma_m, T(0));
+      }
+      while (loc->pop_event(&ev))
+        if (ev.t_s > t_gap) walked_at_attempts_after.push_back(double(loc->profile().walked_length_m()));
+      if (walked_at_gap < 0 && loc->pdr().counters().gaps > 0)
+        walked_at_gap = double(loc->profile().walked_length_m());
+    }
+    ASSERT_EQ(loc->pdr().counters().gaps, 1) << gap_s;
+    ASSERT_GE(walked_at_gap, 0.0);
+    ASSERT_FALSE(walked_at_attempts_after.empty()) << gap_s;  // matching resumes
+    const double first_after = walked_at_attempts_after.front() - walked_at_gap;
+    if (gap_s > 2) {
+      EXPECT_GE(first_after, double(p.profile.length_m) - 0.5) << "an attempt on a profile spanning the gap";
+    } else {
+      EXPECT_LT(first_after, double(p.profile.length_m) - 3.0) << "a short gap kept the matching waiting";
+    }
+    EXPECT_GT(loc->counters().fixes, 10) << gap_s;
+  }
 }
 
 struct Counted {
