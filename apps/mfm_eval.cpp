@@ -81,7 +81,7 @@ int main(int argc, char** argv) {
       ->capture_default_str();
 
   // --- wifi --------------------------------------------------------------------------------
-  auto* wific = cli.add_subcommand("wifi", "How well a map's Wi-Fi fingerprints place walks' scans (against truth or landmarks)");
+  auto* wific = cli.add_subcommand("wifi", "How well a map's Wi-Fi fingerprints place walks' scans (against truth or landmarks) and how well the scans fit them (medians: nearest signal distance, share of readings on known access points, RSS offset)");
   std::string wifi_map;
   std::vector<std::string> wifi_recs;
   mfm::map::WifiFixOptions wifi_opt;
@@ -105,9 +105,16 @@ int main(int argc, char** argv) {
       wifi_opt.compensate_offset = !wifi_no_offset;
       std::vector<double> all, all_sigma, first;
       std::size_t scans = 0, unfixed = 0;
-      std::printf("%-34s %8s %8s %8s %8s %8s %8s %9s %9s\n", "recording", "fixes", "RMS_m", "68%_m", "95%_m", "max_m",
-                  "sigma_m", "in2.45sd", "first_m");
-      auto print = [](const std::string& name, const std::vector<double>& e, const std::vector<double>& sd, double f) {
+      std::printf("%-34s %8s %8s %8s %8s %8s %8s %9s %9s %8s %8s %9s\n", "recording", "fixes", "RMS_m", "68%_m", "95%_m",
+                  "max_m", "sigma_m", "in2.45sd", "first_m", "dist_dB", "known", "offset_dB");
+      std::vector<double> all_dist, all_known, all_offset;
+      auto median = [](std::vector<double> v) {
+        if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
+        std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+        return v[v.size() / 2];
+      };
+      auto print = [&](const std::string& name, const std::vector<double>& e, const std::vector<double>& sd, double f,
+                       const std::vector<double>& dist, const std::vector<double>& known, const std::vector<double>& off) {
         const auto s = mfm::eval::error_stats(e);
         double mean_sd = 0;
         std::size_t in = 0;
@@ -115,7 +122,9 @@ int main(int argc, char** argv) {
           mean_sd += sd[i] / static_cast<double>(e.size());
           in += e[i] <= 2.45 * sd[i];
         }
-        std::printf("%s %8.2f %8.3f %9.2f\n", row(name, s).c_str(), mean_sd, e.empty() ? 0.0 : static_cast<double>(in) / static_cast<double>(e.size()), f);
+        std::printf("%s %8.2f %8.3f %9.2f %8.2f %8.3f %9.2f\n", row(name, s).c_str(), mean_sd,
+                    e.empty() ? 0.0 : static_cast<double>(in) / static_cast<double>(e.size()), f, median(dist),
+                    median(known), median(off));
       };
       for (const auto& r : wifi_recs) {
         const auto rec = mfm::io::read_recording(r);
@@ -125,7 +134,10 @@ int main(int argc, char** argv) {
         } catch (const std::runtime_error& x) {
           throw std::runtime_error(r + ": " + x.what());
         }
-        print(name_of(r), e.error_m, e.sigma_m, e.first_error_m);
+        print(name_of(r), e.error_m, e.sigma_m, e.first_error_m, e.distance_dB, e.known_share, e.offset_dB);
+        all_dist.insert(all_dist.end(), e.distance_dB.begin(), e.distance_dB.end());
+        all_known.insert(all_known.end(), e.known_share.begin(), e.known_share.end());
+        all_offset.insert(all_offset.end(), e.offset_dB.begin(), e.offset_dB.end());
         all.insert(all.end(), e.error_m.begin(), e.error_m.end());
         all_sigma.insert(all_sigma.end(), e.sigma_m.begin(), e.sigma_m.end());
         if (std::isfinite(e.first_error_m)) first.push_back(e.first_error_m);
@@ -133,7 +145,7 @@ int main(int argc, char** argv) {
         unfixed += e.unfixed;
       }
       const auto fs = mfm::eval::error_stats(first);
-      print("all", all, all_sigma, fs.rms);
+      print("all", all, all_sigma, fs.rms, all_dist, all_known, all_offset);
       std::printf("%zu scans, %zu without a fix; the scans nearest the first landmark: RMS %.2f m, 68%% %.2f m, max %.2f m\n",
                   scans, unfixed, fs.rms, fs.p68, fs.max);
       return;

@@ -52,7 +52,7 @@ if(NOT err MATCHES "nothere\\.json")
 endif()
 
 # wifi: a map whose four fingerprints lie on the truth's path, scans that repeat them exactly at the
-# truth's times: every fix lands on the truth (k = 1), RMS 0. A recording without scans, and a map
+# truth's times: every fix lands on the truth (k = 1), RMS 0, at a signal distance of 0 dB. A recording without scans, and a map
 # without fingerprints, are errors naming the file.
 set(ERROR_TOOL mfm_eval)
 file(COPY ${rec}/ DESTINATION ${WORK}/wrec)
@@ -74,7 +74,8 @@ file(WRITE ${WORK}/plain_map.json "${map_head}
  ${map_layers}
 ")
 run(0 ${TOOL} wifi --map ${WORK}/wifi_map.json --k 1 --min-sigma 1 ${WORK}/wrec)
-if(NOT out MATCHES "wrec +4 +0\\.000 +0\\.000 +0\\.000 +0\\.000 +1\\.00 +1\\.000")
+# ... and the fit columns: signal distance 0 dB, every reading on a known access point, no offset.
+if(NOT out MATCHES "wrec +4 +0\\.000 +0\\.000 +0\\.000 +0\\.000 +1\\.00 +1\\.000 +0\\.00 +0\\.00 +1\\.000 +0\\.00\n")
   message(FATAL_ERROR "unexpected wifi table:\n${out}")
 endif()
 run(1 ${TOOL} wifi --map ${WORK}/wifi_map.json ${rec})

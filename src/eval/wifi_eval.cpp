@@ -31,6 +31,9 @@ WifiFixErrors wifi_fix_errors(const io::Recording& rec, const map::MagneticMap& 
     const double e = (fix->p_n_m - p.head<2>()).norm();
     out.error_m.push_back(e);
     out.sigma_m.push_back(fix->sigma_m);
+    out.distance_dB.push_back(fix->distance_dB);
+    out.known_share.push_back(static_cast<double>(fix->readings) / fix->heard);
+    out.offset_dB.push_back(fix->offset_dB);
     if (std::abs(s.t_s - t_first) < first_dt) {
       first_dt = std::abs(s.t_s - t_first);
       out.first_error_m = e;

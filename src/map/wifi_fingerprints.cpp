@@ -111,6 +111,7 @@ std::optional<WifiFix> wifi_fix(const WifiFingerprintDb& db, const WifiScan& sca
 
   std::vector<Neighbour> nb = nearest(db, q, 0, o);
   if (nb.empty()) return std::nullopt;
+  double offset_dB = 0;
   if (o.compensate_offset) {
     // The phone's RSS offset against the survey's: the mean difference over the common access
     // points of the first neighbours; then the neighbours again without it.
@@ -120,7 +121,8 @@ std::optional<WifiFix> wifi_fix(const WifiFingerprintDb& db, const WifiScan& sca
       sum += x.diff_sum;
       n += x.common;
     }
-    nb = nearest(db, q, sum / n, o);
+    offset_dB = sum / n;
+    nb = nearest(db, q, offset_dB, o);
   }
   const std::size_t k = nb.size();
   WifiFix fix;
@@ -138,6 +140,8 @@ std::optional<WifiFix> wifi_fix(const WifiFingerprintDb& db, const WifiScan& sca
   fix.neighbours = static_cast<int>(k);
   fix.distance_dB = nb[0].d;
   fix.readings = static_cast<int>(q.size());
+  fix.heard = static_cast<int>(scan.readings.size());
+  fix.offset_dB = offset_dB;
   return fix;
 }
 

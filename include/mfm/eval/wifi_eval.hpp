@@ -17,6 +17,9 @@ struct WifiFixErrors {
   std::size_t scans = 0;     ///< scans inside the reference's span
   std::size_t unfixed = 0;   ///< of those, without a fix (too few access points in common)
   std::vector<double> error_m, sigma_m;  ///< per fix: |fix - reference| and the fix's sigma
+  /// per fix: the nearest fingerprint's signal distance, the share of the scan's readings on
+  /// access points the map knows, the RSS offset removed (map/wifi_fingerprints.hpp)
+  std::vector<double> distance_dB, known_share, offset_dB;
   /// The scan nearest the first landmark (or the truth's start): its error and sigma (NaN if none).
   double first_error_m = 0, first_sigma_m = 0;
 };

@@ -68,6 +68,8 @@ struct WifiFix {
   int neighbours = 0;          ///< fingerprints averaged
   double distance_dB = 0;      ///< signal distance of the nearest one
   int readings = 0;            ///< of the scan, on access points of the database
+  int heard = 0;               ///< of the scan, all
+  double offset_dB = 0;        ///< the phone's RSS offset removed (0 without compensate_offset)
 };
 
 /// The fix of one scan; nothing if no fingerprint shares min_common access points with it.
