@@ -83,11 +83,11 @@ TEST(ThreadedSearchTsan, LocatorOnThePoolGivesTheSerialResult) {
 
 // A bank started from a displaced position without a heading: its seeding search and its
 // hypotheses' searches on the pool (copies of one scout, made and pruned while the pool runs
-// between pushes). The walk's first 35 s (the seeds and their first rounds): TSan is slow.
+// between pushes). The walk's first 25 s (the seeds at about 16 s and their first rounds): TSan is slow.
 TEST(ThreadedSearchTsan, SeededBankOnThePoolGivesTheSerialResult) {
   const SimWalk w;
   auto samples = w.samples();
-  samples.erase(std::remove_if(samples.begin(), samples.end(), [](const Sample& s) { return s.t_s > 35.0; }),
+  samples.erase(std::remove_if(samples.begin(), samples.end(), [](const Sample& s) { return s.t_s > 25.0; }),
                 samples.end());
   const TestMap<T> map;
   mfm::HypothesisBankParams<T> bp;
