@@ -33,8 +33,10 @@
 /// here). search() scores a range; merge_search_results() combines partial results so that the
 /// outcome is the same for any split: the best is the lowest score, ties to the lowest index.
 /// A candidate with too few points on valid map cells (min_valid_fraction) is skipped. Early
-/// abandon (dtw.hpp) uses the range's running second-best score as the threshold: an abandoned
-/// candidate is provably worse than two others, so best and second-best do not depend on it.
+/// abandon (dtw.hpp) uses the range's running second-best score as the threshold (and, for the
+/// pieces of one search on several threads, the lowest second-best of any piece so far:
+/// SharedAbandonThreshold): an abandoned candidate is provably worse than two others, so best and
+/// second-best do not depend on it.
 /// The second-best score is the runner-up over all other candidates, neighbours of the best
 /// included (a measure of the score's sharpness, not of a separate ambiguous match).
 /// A best candidate on the border of the translation window (|ix - nt| or |iy - nt| = nt) is
@@ -89,7 +91,9 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
+#include <cstring>
 #include <cstddef>
 #include <cstdint>
 #include <limits>
@@ -215,8 +219,44 @@ struct MatchSearchResult {
   int skipped = 0;    ///< candidates that left the valid map
   /// Of the evaluated, those abandoned early. Informative only: unlike every other field it
   /// depends on how the range was split and batched (the threshold is each piece's running
-  /// second-best, taken once per batch of DTW lanes).
+  /// second-best, taken once per batch of DTW lanes) and, on several threads, on their timing
+  /// (the pieces' shared threshold).
   int abandoned = 0;
+};
+
+/// An early-abandon threshold shared by the pieces of one search on several threads
+/// (search_executor.hpp): the lowest second-best score any piece has found so far. That piece holds
+/// two candidates at or below it, so the whole range's second-best is too, and a candidate
+/// provably above it (dtw.hpp) is in neither the best nor the second-best of the range: abandoning
+/// above it changes nothing of the result, only how much each piece computes. Without it a piece
+/// abandons only against its own second-best, which starts at +inf. Kept as the bits of a float
+/// rounded up (a 32-bit atomic is lock-free wherever the core runs; scores are >= 0, and the bits of
+/// non-negative floats order as unsigned integers).
+class SharedAbandonThreshold {
+ public:
+  template <class Scalar>
+  Scalar load() const {
+    const std::uint32_t b = bits_.load(std::memory_order_relaxed);
+    float f;
+    std::memcpy(&f, &b, sizeof f);
+    return static_cast<Scalar>(f);
+  }
+  /// Lowers the threshold to `score` (rounded up to a float) if that is lower; NaN and negative
+  /// scores are ignored.
+  template <class Scalar>
+  void lower_to(Scalar score) {
+    if (!(score >= Scalar(0))) return;
+    float f = static_cast<float>(score);
+    if (static_cast<Scalar>(f) < score) f = std::nextafter(f, std::numeric_limits<float>::infinity());
+    std::uint32_t b;
+    std::memcpy(&b, &f, sizeof b);
+    std::uint32_t cur = bits_.load(std::memory_order_relaxed);
+    while (b < cur && !bits_.compare_exchange_weak(cur, b, std::memory_order_relaxed)) {
+    }
+  }
+
+ private:
+  std::atomic<std::uint32_t> bits_{0x7f800000u};  // +inf
 };
 
 namespace detail {
@@ -478,8 +518,10 @@ class MagMatcher {
   CandidateScore<Scalar> score_candidate(int index, Workspace& ws,
                                          Scalar abandon_above = std::numeric_limits<Scalar>::infinity()) const;
 
-  /// Scores candidates [begin, end) (clamped to the candidate range) on this thread.
-  MatchSearchResult<Scalar> search(int begin, int end, Workspace& ws) const;
+  /// Scores candidates [begin, end) (clamped to the candidate range) on this thread. `shared`
+  /// (may be null): the abandon threshold of the other pieces of the same search, read and lowered
+  /// as this piece goes (the result does not depend on it, only the `abandoned` count).
+  MatchSearchResult<Scalar> search(int begin, int end, Workspace& ws, SharedAbandonThreshold* shared = nullptr) const;
 
   /// Every candidate on this thread.
   MatchSearchResult<Scalar> search(Workspace& ws) const { return search(0, count_, ws); }
@@ -545,7 +587,7 @@ class MagMatcher {
   /// With all_valid (the prefilter found every point on the map) the per-point test is skipped.
   bool gather_aligned(int ix, int iy, Workspace& ws, int* used, int* invalid, bool all_valid = false) const;
   /// Batched DTW: the pending candidates' DTW at once (a full batch) or one by one, into r.
-  void flush_lanes(Workspace& ws, MatchSearchResult<Scalar>& r) const;
+  void flush_lanes(Workspace& ws, MatchSearchResult<Scalar>& r, SharedAbandonThreshold* shared) const;
   void add_candidate(MatchSearchResult<Scalar>& r, int index, const CandidateScore<Scalar>& c) const;
   void prefilter_row(int iy, Workspace& ws) const;
   /// The differential profiles of the `used` points whose reference fields are in ws (into
@@ -962,15 +1004,20 @@ void MagMatcher<Scalar_, PointCapacity>::add_candidate(MatchSearchResult<Scalar>
 }
 
 template <class Scalar_, int PointCapacity>
-void MagMatcher<Scalar_, PointCapacity>::flush_lanes(Workspace& ws, MatchSearchResult<Scalar>& r) const {
+void MagMatcher<Scalar_, PointCapacity>::flush_lanes(Workspace& ws, MatchSearchResult<Scalar>& r,
+                                                    SharedAbandonThreshold* shared) const {
   constexpr Scalar kInf = std::numeric_limits<Scalar>::infinity();
   const int m = ws.lane_count;
   ws.lane_count = 0;
   if (m == 0) return;
+  const auto threshold = [&] {
+    if (!params_.early_abandon) return kInf;
+    return shared ? std::min(r.second_score, shared->load<Scalar>()) : r.second_score;
+  };
   if (m == kMatchLanes) {
     // A full batch at once, against the running second-best before it.
     std::array<DtwResult<Scalar>, kMatchLanes> d;
-    dtw_lanes(params_.early_abandon ? r.second_score : kInf, ws.dtw_lanes, d.data());
+    dtw_lanes(threshold(), ws.dtw_lanes, d.data());
     for (int l = 0; l < m; ++l)
       add_candidate(r, ws.lane_index[static_cast<std::size_t>(l)],
                     {d[static_cast<std::size_t>(l)].abandoned ? CandidateStatus::Abandoned : CandidateStatus::Scored,
@@ -982,15 +1029,24 @@ void MagMatcher<Scalar_, PointCapacity>::flush_lanes(Workspace& ws, MatchSearchR
     ws.dtw_lanes.get_lane(l, ws.obs_seq.data(), ws.ref_seq.data());
     const int n = ws.dtw_lanes.n[static_cast<std::size_t>(l)];
     const DtwResult<Scalar> d = dtw(ws.obs_seq.data(), n, ws.ref_seq.data(), n, ws.dtw_lanes.band[static_cast<std::size_t>(l)],
-                                    ws.dtw, params_.early_abandon ? r.second_score : kInf);
+                                    ws.dtw, threshold());
     add_candidate(r, ws.lane_index[static_cast<std::size_t>(l)],
                   {d.abandoned ? CandidateStatus::Abandoned : CandidateStatus::Scored, d.cost});
   }
 }
 
 template <class Scalar_, int PointCapacity>
-auto MagMatcher<Scalar_, PointCapacity>::search(int begin, int end, Workspace& ws) const -> MatchSearchResult<Scalar> {
+auto MagMatcher<Scalar_, PointCapacity>::search(int begin, int end, Workspace& ws,
+                                                SharedAbandonThreshold* shared) const -> MatchSearchResult<Scalar> {
   MatchSearchResult<Scalar> r;
+  Scalar published = std::numeric_limits<Scalar>::infinity();
+  // This piece's second-best to the other pieces, when it has improved.
+  const auto publish = [&] {
+    if (shared && r.second_score < published) {
+      published = r.second_score;
+      shared->lower_to(published);
+    }
+  };
   if (status_ != MatchStatus::Ok) return r;
   begin = std::max(begin, 0);
   end = std::min(end, count_);
@@ -999,7 +1055,9 @@ auto MagMatcher<Scalar_, PointCapacity>::search(int begin, int end, Workspace& w
   ws.lane_count = 0;
   int row = -1, theta = -1;  // the translation row (it * n_t + iy) and rotation whose data ws holds
   for (int i = begin; i < end; ++i) {
-    const Scalar threshold = params_.early_abandon ? r.second_score : std::numeric_limits<Scalar>::infinity();
+    const Scalar threshold = !params_.early_abandon ? std::numeric_limits<Scalar>::infinity()
+                             : shared ? std::min(r.second_score, shared->load<Scalar>())
+                                      : r.second_score;
     CandidateScore<Scalar> c;
     if (aligned_) {
       const int row_i = i / n_t_, it = row_i / n_t_, iy = row_i - it * n_t_, ix = i - row_i * n_t_;
@@ -1036,7 +1094,10 @@ auto MagMatcher<Scalar_, PointCapacity>::search(int begin, int end, Workspace& w
         const Vec3* obs = used_sequences(used, invalid, ws, &band);
         ws.dtw_lanes.set_lane(ws.lane_count, obs, ws.ref_seq.data(), ws.seq_length, band);
         ws.lane_index[static_cast<std::size_t>(ws.lane_count++)] = i;
-        if (ws.lane_count == kMatchLanes) flush_lanes(ws, r);
+        if (ws.lane_count == kMatchLanes) {
+          flush_lanes(ws, r, shared);
+          publish();
+        }
         continue;
       }
       c = score_used(used, invalid, ws, threshold);
@@ -1044,8 +1105,9 @@ auto MagMatcher<Scalar_, PointCapacity>::search(int begin, int end, Workspace& w
       c = score_candidate(i, ws, threshold);
     }
     add_candidate(r, i, c);
+    publish();
   }
-  flush_lanes(ws, r);
+  flush_lanes(ws, r, shared);
   return r;
 }
 

@@ -102,14 +102,16 @@ MatchSearchResult<Scalar> search_candidates(const MagMatcher<Scalar, PointCapaci
     Workspaces* workspaces;
     std::array<MatchSearchResult<Scalar>, MaxWorkers> part;
     int count, t;
-  } job{&matcher, &workspaces, {}, count, t};
+    SharedAbandonThreshold threshold;  // the pieces' common early-abandon bound (matcher.hpp)
+  } job{&matcher, &workspaces, {}, count, t, {}};
   executor->run(
       t,
       [](void* context, int i) {
         Job& j = *static_cast<Job*>(context);
         const int b = static_cast<int>(static_cast<std::int64_t>(j.count) * i / j.t);
         const int e = static_cast<int>(static_cast<std::int64_t>(j.count) * (i + 1) / j.t);
-        j.part[static_cast<std::size_t>(i)] = j.matcher->search(b, e, (*j.workspaces)[static_cast<std::size_t>(i)]);
+        j.part[static_cast<std::size_t>(i)] =
+            j.matcher->search(b, e, (*j.workspaces)[static_cast<std::size_t>(i)], &j.threshold);
       },
       &job);
   MatchSearchResult<Scalar> r = job.part[0];

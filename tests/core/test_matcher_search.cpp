@@ -8,6 +8,9 @@
 
 #include "core/matcher_test_world.hpp"
 
+#include <cmath>
+#include <limits>
+
 namespace {
 
 template <class T>
@@ -187,6 +190,22 @@ TYPED_TEST(MatchingSearch, ResultIsIdenticalForAnySplitOfTheCandidateRange) {
       parts.swap(next);
     }
     EXPECT_TRUE(same(parts[0], whole)) << "trial " << trial << " pairwise";
+    // The pieces sharing one abandon threshold (as on several threads), searched in a random
+    // order: the same result, with at least as much abandoned as the pieces alone.
+    {
+      std::vector<std::size_t> order(cuts.size() - 1);
+      for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+      std::shuffle(order.begin(), order.end(), rng);
+      mfm::SharedAbandonThreshold shared;
+      mfm::MatchSearchResult<T> merged, alone;
+      for (const std::size_t i : order) {
+        merged = mfm::merge_search_results(merged, m.search(cuts[i], cuts[i + 1], *s.ws, &shared));
+        alone = mfm::merge_search_results(alone, m.search(cuts[i], cuts[i + 1], *s.ws));
+      }
+      EXPECT_TRUE(same(merged, whole)) << "trial " << trial << " shared threshold";
+      EXPECT_GE(merged.abandoned, alone.abandoned) << "trial " << trial;
+      EXPECT_LE(double(whole.second_score), double(shared.load<T>())) << "the shared bound is above the second-best";
+    }
     // And the refined result from the merged search is the same fix.
     const auto a = m.finish(parts[0], *s.ws), b = m.finish(whole, *s.ws);
     EXPECT_EQ(a.xi, b.xi);
@@ -327,3 +346,24 @@ TYPED_TEST(MatchingSearch, SearchScoreAndFinishDoNotAllocate) {
 }
 
 }  // namespace
+
+// The shared threshold: starts at +inf, only ever lowers, rounds a double up to the next float
+// (never below the score it was given), ignores NaN and negative scores.
+TEST(SharedAbandonThreshold, LowersOnlyAndNeverBelowTheScore) {
+  mfm::SharedAbandonThreshold t;
+  EXPECT_EQ(t.load<double>(), std::numeric_limits<double>::infinity());
+  t.lower_to(2.5);
+  EXPECT_EQ(t.load<double>(), 2.5);
+  t.lower_to(3.0);
+  EXPECT_EQ(t.load<double>(), 2.5);
+  const double third = 1.0 / 3.0;  // not a float
+  t.lower_to(third);
+  EXPECT_GE(t.load<double>(), third);
+  EXPECT_LT(t.load<double>(), third + 1e-7);
+  EXPECT_GE(double(t.load<float>()), third);
+  t.lower_to(std::numeric_limits<double>::quiet_NaN());
+  t.lower_to(-1.0);
+  EXPECT_GE(t.load<double>(), third);
+  t.lower_to(0.0f);
+  EXPECT_EQ(t.load<float>(), 0.0f);
+}
