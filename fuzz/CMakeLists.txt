@@ -10,7 +10,11 @@ find_package(GeographicLib REQUIRED)
 find_package(nlohmann_json 3.2 REQUIRED)
 find_package(Threads REQUIRED)
 
-set(MFM_FUZZ_FLAGS -fsanitize=fuzzer-no-link,address,undefined,float-cast-overflow -fno-sanitize-recover=all
+# The sanitizers beside libFuzzer's coverage: ASan + UBSan by default (./build.sh fuzz, CI); a
+# long run of the slow Locator target may take leak,undefined,float-cast-overflow (LeakSanitizer
+# without ASan's shadow memory, several times the executions per second; docs/results.md 4/6).
+set(MFM_FUZZ_SANITIZERS "address,undefined,float-cast-overflow" CACHE STRING "Sanitizers of the fuzz targets")
+set(MFM_FUZZ_FLAGS -fsanitize=fuzzer-no-link,${MFM_FUZZ_SANITIZERS} -fno-sanitize-recover=all
                    -fno-omit-frame-pointer -g1)
 set(MFM_FUZZ_IO_SOURCES
     ${PROJECT_SOURCE_DIR}/src/io/csv.cpp ${PROJECT_SOURCE_DIR}/src/io/error.cpp
@@ -29,7 +33,7 @@ foreach(target getsensordata recording map locator)
                                               ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_locator_double.cpp)
   endif()
   target_compile_options(mfm_fuzz_${target} PRIVATE ${MFM_FUZZ_FLAGS})
-  target_link_options(mfm_fuzz_${target} PRIVATE -fsanitize=fuzzer,address,undefined,float-cast-overflow)
+  target_link_options(mfm_fuzz_${target} PRIVATE -fsanitize=fuzzer,${MFM_FUZZ_SANITIZERS})
   target_include_directories(mfm_fuzz_${target} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   if(target STREQUAL "locator")
     target_link_libraries(mfm_fuzz_${target} PRIVATE mfm::core)
