@@ -587,7 +587,13 @@ class MagMatcher {
   /// With all_valid (the prefilter found every point on the map) the per-point test is skipped.
   bool gather_aligned(int ix, int iy, Workspace& ws, int* used, int* invalid, bool all_valid = false) const;
   /// Batched DTW: the pending candidates' DTW at once (a full batch) or one by one, into r.
-  void flush_lanes(Workspace& ws, MatchSearchResult<Scalar>& r, SharedAbandonThreshold* shared) const;
+  void flush_lanes(Workspace& ws, MatchSearchResult<Scalar>& r, const SharedAbandonThreshold* shared) const;
+  /// The early-abandon threshold now: the range's running second-best, and the other pieces'
+  /// bound if they share one (+inf without early abandon).
+  Scalar abandon_threshold(const MatchSearchResult<Scalar>& r, const SharedAbandonThreshold* shared) const {
+    if (!params_.early_abandon) return std::numeric_limits<Scalar>::infinity();
+    return shared ? std::min(r.second_score, shared->template load<Scalar>()) : r.second_score;
+  }
   void add_candidate(MatchSearchResult<Scalar>& r, int index, const CandidateScore<Scalar>& c) const;
   void prefilter_row(int iy, Workspace& ws) const;
   /// The differential profiles of the `used` points whose reference fields are in ws (into
@@ -1005,19 +1011,14 @@ void MagMatcher<Scalar_, PointCapacity>::add_candidate(MatchSearchResult<Scalar>
 
 template <class Scalar_, int PointCapacity>
 void MagMatcher<Scalar_, PointCapacity>::flush_lanes(Workspace& ws, MatchSearchResult<Scalar>& r,
-                                                    SharedAbandonThreshold* shared) const {
-  constexpr Scalar kInf = std::numeric_limits<Scalar>::infinity();
+                                                    const SharedAbandonThreshold* shared) const {
   const int m = ws.lane_count;
   ws.lane_count = 0;
   if (m == 0) return;
-  const auto threshold = [&] {
-    if (!params_.early_abandon) return kInf;
-    return shared ? std::min(r.second_score, shared->load<Scalar>()) : r.second_score;
-  };
   if (m == kMatchLanes) {
     // A full batch at once, against the running second-best before it.
     std::array<DtwResult<Scalar>, kMatchLanes> d;
-    dtw_lanes(threshold(), ws.dtw_lanes, d.data());
+    dtw_lanes(abandon_threshold(r, shared), ws.dtw_lanes, d.data());
     for (int l = 0; l < m; ++l)
       add_candidate(r, ws.lane_index[static_cast<std::size_t>(l)],
                     {d[static_cast<std::size_t>(l)].abandoned ? CandidateStatus::Abandoned : CandidateStatus::Scored,
@@ -1029,7 +1030,7 @@ void MagMatcher<Scalar_, PointCapacity>::flush_lanes(Workspace& ws, MatchSearchR
     ws.dtw_lanes.get_lane(l, ws.obs_seq.data(), ws.ref_seq.data());
     const int n = ws.dtw_lanes.n[static_cast<std::size_t>(l)];
     const DtwResult<Scalar> d = dtw(ws.obs_seq.data(), n, ws.ref_seq.data(), n, ws.dtw_lanes.band[static_cast<std::size_t>(l)],
-                                    ws.dtw, threshold());
+                                    ws.dtw, abandon_threshold(r, shared));
     add_candidate(r, ws.lane_index[static_cast<std::size_t>(l)],
                   {d.abandoned ? CandidateStatus::Abandoned : CandidateStatus::Scored, d.cost});
   }
@@ -1055,9 +1056,7 @@ auto MagMatcher<Scalar_, PointCapacity>::search(int begin, int end, Workspace& w
   ws.lane_count = 0;
   int row = -1, theta = -1;  // the translation row (it * n_t + iy) and rotation whose data ws holds
   for (int i = begin; i < end; ++i) {
-    const Scalar threshold = !params_.early_abandon ? std::numeric_limits<Scalar>::infinity()
-                             : shared ? std::min(r.second_score, shared->load<Scalar>())
-                                      : r.second_score;
+    const Scalar threshold = abandon_threshold(r, shared);
     CandidateScore<Scalar> c;
     if (aligned_) {
       const int row_i = i / n_t_, it = row_i / n_t_, iy = row_i - it * n_t_, ix = i - row_i * n_t_;
