@@ -11,8 +11,9 @@ find_package(nlohmann_json 3.2 REQUIRED)
 find_package(Threads REQUIRED)
 
 # The sanitizers beside libFuzzer's coverage: ASan + UBSan by default (./build.sh fuzz, CI); a
-# long run of the slow Locator target may take leak,undefined,float-cast-overflow (LeakSanitizer
-# without ASan's shadow memory, several times the executions per second; docs/results.md 4/6).
+# long run of the slow Locator target may take undefined,float-cast-overflow alone (no ASan shadow
+# memory and no leak check: clang 14 links LeakSanitizer with UBSan only through ASan;
+# docs/results.md 4/6, session 17).
 set(MFM_FUZZ_SANITIZERS "address,undefined,float-cast-overflow" CACHE STRING "Sanitizers of the fuzz targets")
 set(MFM_FUZZ_FLAGS -fsanitize=fuzzer-no-link,${MFM_FUZZ_SANITIZERS} -fno-sanitize-recover=all
                    -fno-omit-frame-pointer -g1)
