@@ -108,10 +108,8 @@ int main(int argc, char** argv) {
       std::printf("%-34s %8s %8s %8s %8s %8s %8s %9s %9s %8s %8s %9s\n", "recording", "fixes", "RMS_m", "68%_m", "95%_m",
                   "max_m", "sigma_m", "in2.45sd", "first_m", "dist_dB", "known", "offset_dB");
       std::vector<double> all_dist, all_known, all_offset;
-      auto median = [](std::vector<double> v) {
-        if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
-        std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
-        return v[v.size() / 2];
+      auto median = [](const std::vector<double>& v) {
+        return v.empty() ? std::numeric_limits<double>::quiet_NaN() : mfm::eval::quantile(v, 0.5);
       };
       auto print = [&](const std::string& name, const std::vector<double>& e, const std::vector<double>& sd, double f,
                        const std::vector<double>& dist, const std::vector<double>& known, const std::vector<double>& off) {
