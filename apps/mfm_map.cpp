@@ -49,6 +49,26 @@ void print_cells(const mfm::map::MagneticMap& m, const mfm::map::RasterStats& c)
               c.total_cells - c.measured_cells - c.interpolated_cells, c.total_cells);
 }
 
+void print_gp(const mfm::map::FieldGpReport& r) {
+  std::printf("field model: Gaussian process over %zu samples of %d source(s) in %d pieces, %d cells; fit %.2f s, "
+              "prediction %.2f s\n",
+              r.samples, r.sources, r.pieces, r.cells_predicted, r.fit_s, r.predict_s);
+  const char* names[3] = {"east", "north", "up"};
+  if (!r.cv_rms_uT.empty()) {
+    std::printf("  cross-piece prediction RMS [uT] per bin side:");
+    for (std::size_t i = 0; i < r.bin_candidates_m.size(); ++i)
+      std::printf("  %.2f m: %.3f / %.3f / %.3f", r.bin_candidates_m[i], r.cv_rms_uT[i][0], r.cv_rms_uT[i][1], r.cv_rms_uT[i][2]);
+    std::printf("\n");
+  }
+  for (std::size_t k = 0; k < 3; ++k) {
+    const auto& h = r.hyper[k];
+    std::printf("  %-5s bins %.2f m (%zu), lengthscale %.3f m, sigma_f %.3f uT, sigma_n %.3f uT, mean %.3f uT (%d iterations%s); "
+                "%d tiles of %d functions\n",
+                names[k], h.bin_m, r.bins[k], h.lengthscale_m, h.sigma_f_uT, h.sigma_n_uT, h.mean_uT, h.iterations,
+                h.converged ? "" : ", not converged", r.tiles[k], r.basis_per_tile[k]);
+  }
+}
+
 /// Control points and pose uncertainty of the smoothed sources (foot, landmarks), one line per
 /// recording, then one line per control point the smoother could not reconcile.
 void print_pose_reports(const mfm::map::BuildMapReport& rep) {
@@ -91,6 +111,11 @@ int main(int argc, char** argv) {
   build->add_option("--radius", bopt.raster.interpolation_radius_m,
                     "Search radius of the empty-cell interpolation (Eq. 6) [m]->check(mfm::app::Within(0.0, 100.0)); 0: none")
       ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  build->add_option("--field", bopt.field_model,
+                    "Field model of the cells: cell-mean (the paper's per-cell means, Eq. 7, and Eq. 6 for empty "
+                    "cells) or gp (a Gaussian process over the same cells, with a predictive standard deviation)")
+      ->check(CLI::IsMember({mfm::map::kFieldModelCellMean, mfm::map::kFieldModelGp}))
       ->capture_default_str();
   build->add_option("--poses", poses,
                     "Survey pose source: auto (per recording the best it has: foot, else landmarks, else reference), "
@@ -148,6 +173,10 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   aalto->add_option("--out", aalto_out, "Also write the training map here");
   aalto->add_flag("--force", force, "Replace --out if it exists");
+  std::string aalto_field = mfm::map::kFieldModelCellMean;
+  aalto->add_option("--field", aalto_field, "Field model: cell-mean (Eq. 7 and Eq. 6) or gp (mfm_map build --field)")
+      ->check(CLI::IsMember({mfm::map::kFieldModelCellMean, mfm::map::kFieldModelGp}))
+      ->capture_default_str();
 
   return mfm::app::guarded_main("mfm_map", cli, argc, argv, [&] {
     using Path = std::filesystem::path;
@@ -185,6 +214,7 @@ int main(int argc, char** argv) {
       }
       print_pose_reports(rep);
       print_cells(m, rep.cells);
+      if (rep.gp) print_gp(*rep.gp);
       std::printf("area: %.1f m2 valid (%.1f m2 measured) from %.2f min of survey = %.1f m2/min\n", rep.valid_area_m2(),
                   rep.measured_area_m2(), rep.survey_duration_s / 60.0,
                   rep.survey_duration_s > 0 ? rep.valid_area_m2() / (rep.survey_duration_s / 60.0) : 0.0);
@@ -235,13 +265,16 @@ int main(int argc, char** argv) {
       const auto t0 = std::chrono::steady_clock::now();
       std::vector<mfm::io::FieldSample> pooled;
       for (int s : train) {
-        const auto seq = mfm::io::read_aalto_sequence(aalto_dir, s);
+        auto seq = mfm::io::read_aalto_sequence(aalto_dir, s);
+        for (auto& f : seq) f.source = s;
         pooled.insert(pooled.end(), seq.begin(), seq.end());
       }
       std::vector<std::vector<mfm::io::FieldSample>> tests;
       for (int s : test) tests.push_back(mfm::io::read_aalto_sequence(aalto_dir, s));
       mfm::map::RasterStats cells;
       mfm::map::MagneticMap m = mfm::map::rasterize(pooled, aopt, &cells);
+      std::optional<mfm::map::FieldGpReport> gp;
+      if (aalto_field == mfm::map::kFieldModelGp) gp = mfm::map::fit_field_gp(pooled, m);
       m.meta.building = "Aalto magnetic-data " + name_of(aalto_dir);
       m.meta.provenance_json = "{\"tool\":\"mfm_map aalto " + std::string(mfm::kVersionString) + "\",\"train\":[" +
                                join(train) + "]}";
@@ -249,6 +282,7 @@ int main(int argc, char** argv) {
       std::printf("train %s (%s): %zu samples; mean field (%.3f, %.3f, %.3f) uT\n", join(train).c_str(),
                   name_of(aalto_dir).c_str(), pooled.size(), mean.x(), mean.y(), mean.z());
       print_cells(m, cells);
+      if (gp) print_gp(*gp);
       for (std::size_t k = 0; k < test.size(); ++k) {
         const auto r = mfm::eval::evaluate_field_prediction(m, tests[k], mean);
         std::printf("\ntest %d: %zu samples, %zu covered by the map (%.1f %%); errors predicted - measured [uT]\n",

@@ -82,6 +82,7 @@ run(2 build --out ${WORK}/x.json --radius -1 ${WORK}/flat)
 run(2 build --out ${WORK}/x.json --cell nan ${WORK}/flat)
 run(2 build --out ${WORK}/x.json --cell 1e-6 ${WORK}/flat)        # a grid of 10^12 cells
 run(2 build --out ${WORK}/x.json --vertical-uT inf ${WORK}/flat)
+run(2 build --out ${WORK}/x.json --field spline ${WORK}/flat)      # unknown field model
 run(2 diff ${WORK}/a.json)
 run(2 render ${WORK}/a.json)                                        # --png is required
 expect_no(${WORK}/x.json)
@@ -98,6 +99,16 @@ endforeach()
 file(READ ${WORK}/flat.json map)
 if(NOT map MATCHES "\"by_uT\": \\[20\\.0,20\\.0,20\\.0,20\\.0,20\\.0,20\\.0\\]" OR NOT map MATCHES "\"count\": \\[1,2,1,1,2,1\\]")
   message(FATAL_ERROR "unexpected map:\n${map}")
+endif()
+# The Gaussian-process field model: the same cells, the model and a predictive sd in the file.
+run(0 build --out ${WORK}/flat_gp.json --bias zero --field gp ${WORK}/flat)
+file(READ ${WORK}/flat_gp.json map_gp)
+if(NOT out MATCHES "field model: Gaussian process over 8 samples of 1 source" OR NOT out MATCHES "cells: 6 measured" OR
+   NOT map_gp MATCHES "\"field_model\":\"gp\"" OR NOT map_gp MATCHES "\"field_sd_uT\": \[[0-9]")
+  message(FATAL_ERROR "unexpected GP build:\n${out}\n${map_gp}")
+endif()
+if(map MATCHES "field_sd_uT" OR map MATCHES "field_model")
+  message(FATAL_ERROR "the paper's map holds GP fields:\n${map}")
 endif()
 run(1 build --out ${WORK}/flat.json --bias zero ${WORK}/flat)       # exists, no --force
 expect_one_line_error(".*flat\\.json: already exists")
@@ -180,6 +191,16 @@ if(DATA_DIR AND EXISTS ${DATA_DIR}/aalto_magnetic/invensense/4-mag.csv)
   run(0 aalto --data ${DATA_DIR}/aalto_magnetic/invensense --test 4 --out ${WORK}/aalto.json)
   if(NOT out MATCHES "test 4: 7332 samples, 7332 covered" OR NOT EXISTS ${WORK}/aalto.json)
     message(FATAL_ERROR "unexpected aalto report:\n${out}")
+  endif()
+  string(REGEX MATCH "bilinear z +7332 +-?[0-9.]+ +([0-9.]+)" z_cell "${out}")
+  set(z_cell ${CMAKE_MATCH_1})
+  # The GP's vertical component along sequence 4 (3.32 uT when written) against the cell means' (4.24).
+  run(0 aalto --data ${DATA_DIR}/aalto_magnetic/invensense --test 4 --field gp)
+  string(REGEX MATCH "bilinear z +7332 +-?[0-9.]+ +([0-9.]+)" z_gp "${out}")
+  set(z_gp ${CMAKE_MATCH_1})
+  if(NOT out MATCHES "field model: Gaussian process over 27384 samples of 3 source" OR NOT z_gp OR NOT z_cell OR
+     NOT z_gp LESS z_cell)
+    message(FATAL_ERROR "the GP does not predict sequence 4's vertical field better (GP '${z_gp}', cells '${z_cell}'):\n${out}")
   endif()
 else()
   message(STATUS "Aalto data not found under '${DATA_DIR}': aalto run skipped")

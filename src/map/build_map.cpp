@@ -9,6 +9,8 @@ namespace mfm::map {
 MagneticMap build_map(const std::vector<SurveyRecording>& recordings, const BuildMapOptions& opt,
                       BuildMapReport* report) {
   if (recordings.empty()) throw std::invalid_argument("build_map: no survey recordings");
+  if (opt.field_model != kFieldModelCellMean && opt.field_model != kFieldModelGp)
+    throw std::invalid_argument("build_map: unknown field model '" + opt.field_model + "'");
   BuildMapReport rep;
   std::vector<io::FieldSample> pooled;
   WifiFingerprintDb wifi;
@@ -37,6 +39,7 @@ MagneticMap build_map(const std::vector<SurveyRecording>& recordings, const Buil
       }
       io::FieldSamples fs = field_samples_from_poses(poses, rec.mag_uT, rr.bias_b_uT, opt.bias_options.max_pose_gap_s);
       if (fs.samples.empty()) throw std::runtime_error("no magnetometer sample within the survey poses' span");
+      for (io::FieldSample& f : fs.samples) f.source = static_cast<int>(rep.recordings.size());
       rr.field_samples = fs.samples.size();
       rr.skipped_outside_span = fs.skipped_outside_span;
       rr.skipped_in_gap = fs.skipped_in_gap;
@@ -55,6 +58,7 @@ MagneticMap build_map(const std::vector<SurveyRecording>& recordings, const Buil
   rep.field_samples = pooled.size();
 
   MagneticMap map = rasterize(pooled, opt.raster, &rep.cells);
+  if (opt.field_model == kFieldModelGp) rep.gp = fit_field_gp(pooled, map, opt.gp);
   rep.wifi_fingerprints = wifi.fingerprints.size();
   rep.wifi_access_points = wifi.access_points.size();
   map.meta.wifi = std::move(wifi);
@@ -83,6 +87,13 @@ MagneticMap build_map(const std::vector<SurveyRecording>& recordings, const Buil
     if (ref == MagReference::kVertical) prov["bias_reference_vertical_uT"] = opt.bias_options.calibration.vertical_n_uT;
   }
   prov["max_pose_gap_s"] = opt.bias_options.max_pose_gap_s;
+  if (rep.gp) {
+    nlohmann::json hyper = nlohmann::json::array();
+    for (const FieldGpHyper& h : rep.gp->hyper)
+      hyper.push_back({{"lengthscale_m", h.lengthscale_m}, {"sigma_f_uT", h.sigma_f_uT}, {"sigma_n_uT", h.sigma_n_uT},
+                       {"bin_m", h.bin_m}, {"cv_rms_uT", h.cv_rms_uT}});
+    prov["field_gp"] = {{"hyper_enu", hyper}};
+  }
   prov["field_samples"] = rep.field_samples;
   prov["wifi_fingerprints"] = rep.wifi_fingerprints;
   map.meta.provenance_json = prov.dump();

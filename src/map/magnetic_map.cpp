@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdint>
 #include <initializer_list>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
@@ -33,6 +34,7 @@ constexpr long long kMaxCells = INT_MAX / kFieldComponents;
 constexpr const char* kLayerField[kFieldComponents] = {"bx_uT", "by_uT", "bz_uT"};  // east, north, up
 constexpr const char* kLayerCount = "count";
 constexpr const char* kLayerSpread = "spread_uT";
+constexpr const char* kLayerFieldSd = "field_sd_uT";  // optional: written when a cell has one
 
 void check_geometry(const GridGeometry<double>& g, const char* who) {
   if (!g.is_well_formed())
@@ -207,6 +209,7 @@ MagneticMap::MagneticMap(const GridGeometry<double>& geometry) : geometry_(geome
   valid_.assign(n, 0);
   sample_count_.assign(n, 0);
   spread_uT_.assign(n, 0.0);
+  field_sd_uT_.assign(n, std::numeric_limits<double>::quiet_NaN());
   corner_bits_.assign(grid_corner_bits_size(geometry.nx, geometry.ny), 0);
   grid_corner_bits_fill(geometry.nx, geometry.ny, valid_.data(), corner_bits_.data());
 }
@@ -241,6 +244,20 @@ std::optional<double> MagneticMap::spread_uT(int ix, int iy) const {
   return spread_uT_[i];
 }
 
+std::optional<double> MagneticMap::field_sd_uT(int ix, int iy) const {
+  const double sd = field_sd_uT_[index(ix, iy)];
+  if (std::isnan(sd)) return std::nullopt;
+  return sd;
+}
+
+void MagneticMap::set_field_sd(int ix, int iy, double sd_uT) {
+  const std::size_t i = index(ix, iy);
+  if (!valid_[i]) throw std::logic_error("MagneticMap::set_field_sd: cell has no field value");
+  if (!(std::isfinite(sd_uT) && sd_uT >= 0)) throw std::invalid_argument("MagneticMap::set_field_sd: must be finite and >= 0");
+  if (std::isnan(field_sd_uT_[i])) ++field_sd_cells_;
+  field_sd_uT_[i] = sd_uT;
+}
+
 void MagneticMap::set_cell(int ix, int iy, const Eigen::Vector3d& B_n_uT, int sample_count, double spread_uT) {
   const std::size_t i = index(ix, iy);
   if (!B_n_uT.allFinite()) throw std::invalid_argument("MagneticMap::set_cell: field is not finite");
@@ -252,6 +269,8 @@ void MagneticMap::set_cell(int ix, int iy, const Eigen::Vector3d& B_n_uT, int sa
   grid_corner_bits_update(geometry_.nx, geometry_.ny, valid_.data(), corner_bits_.data(), ix, iy);
   sample_count_[i] = sample_count;
   spread_uT_[i] = sample_count > 0 ? spread_uT : 0.0;
+  if (!std::isnan(field_sd_uT_[i])) --field_sd_cells_;
+  field_sd_uT_[i] = std::numeric_limits<double>::quiet_NaN();
 }
 
 void MagneticMap::clear_cell(int ix, int iy) {
@@ -261,6 +280,8 @@ void MagneticMap::clear_cell(int ix, int iy) {
   grid_corner_bits_update(geometry_.nx, geometry_.ny, valid_.data(), corner_bits_.data(), ix, iy);
   sample_count_[i] = 0;
   spread_uT_[i] = 0.0;
+  if (!std::isnan(field_sd_uT_[i])) --field_sd_cells_;
+  field_sd_uT_[i] = std::numeric_limits<double>::quiet_NaN();
 }
 
 // --- writing ---------------------------------------------------------------------------------
@@ -287,7 +308,7 @@ std::string format_map(const MagneticMap& map) {
   }
 
   json field[kFieldComponents] = {json::array(), json::array(), json::array()};
-  json count = json::array(), spread = json::array();
+  json count = json::array(), spread = json::array(), field_sd = json::array();
   for (int iy = 0; iy < g.ny; ++iy) {
     for (int ix = 0; ix < g.nx; ++ix) {
       const bool valid = map.valid(ix, iy);
@@ -296,6 +317,10 @@ std::string format_map(const MagneticMap& map) {
       count.push_back(map.sample_count(ix, iy));
       const auto s = map.spread_uT(ix, iy);
       spread.push_back(s ? json(*s) : json(nullptr));
+      if (map.has_field_sd()) {
+        const auto sd = map.field_sd_uT(ix, iy);
+        field_sd.push_back(sd ? json(*sd) : json(nullptr));
+      }
     }
   }
 
@@ -329,14 +354,19 @@ std::string format_map(const MagneticMap& map) {
   key("origin", origin_json(m.origin));
   key("building", m.building);
   key("grid", grid);
-  key("creation", {{"interpolation_radius_m", m.creation.interpolation_radius_m}});
+  if (m.creation.field_model != kFieldModelCellMean && m.creation.field_model != kFieldModelGp)
+    throw std::invalid_argument("format_map: unknown field model '" + m.creation.field_model + "'");
+  json creation = {{"interpolation_radius_m", m.creation.interpolation_radius_m}};
+  if (m.creation.field_model != kFieldModelCellMean) creation["field_model"] = m.creation.field_model;
+  key("creation", creation);
   key("biases", biases);
   key("provenance", provenance);
   if (!wifi.is_null()) key("wifi", wifi);
   out += "  \"layers\": {\n";
   for (int k = kEast; k <= kUp; ++k) out += "    \"" + std::string(kLayerField[k]) + "\": " + field[k].dump() + ",\n";
   out += "    \"" + std::string(kLayerCount) + "\": " + count.dump() + ",\n";
-  out += "    \"" + std::string(kLayerSpread) + "\": " + spread.dump() + "\n";
+  out += "    \"" + std::string(kLayerSpread) + "\": " + spread.dump() + (map.has_field_sd() ? ",\n" : "\n");
+  if (map.has_field_sd()) out += "    \"" + std::string(kLayerFieldSd) + "\": " + field_sd.dump() + "\n";
   out += "  }\n}\n";
   return out;
 }
@@ -354,7 +384,7 @@ void write_map(const MagneticMap& map, const fs::path& path, bool overwrite) {
 MagneticMap parse_map(const std::string& text, const std::string& file) {
   json j;
   const std::vector<std::string> layer_names = {kLayerField[kEast], kLayerField[kNorth], kLayerField[kUp], kLayerCount,
-                                                kLayerSpread};
+                                                kLayerSpread, kLayerFieldSd};
   std::vector<Column> columns;
   try {
     j = io::detail::parse_json_columns(text, "layers", layer_names, &columns);
@@ -400,12 +430,13 @@ MagneticMap parse_map(const std::string& text, const std::string& file) {
   // header asking for many more cells than the file holds costs nothing.
   const json& layers = object_member(j, "layers", "", file);
   check_keys(layers, {kLayerField[kEast], kLayerField[kNorth], kLayerField[kUp], kLayerCount, kLayerSpread}, "layers",
-             file);
+             file, {kLayerFieldSd});
   const auto cells = static_cast<std::size_t>(g.cell_count());
   const Column* field[kFieldComponents];
   for (int k = kEast; k <= kUp; ++k) field[k] = &layer(layers, kLayerField[k], columns[static_cast<std::size_t>(k)], cells, file);
   const Column& count = layer(layers, kLayerCount, columns[3], cells, file);
   const Column& spread = layer(layers, kLayerSpread, columns[4], cells, file);
+  const Column* field_sd = layers.contains(kLayerFieldSd) ? &layer(layers, kLayerFieldSd, columns[5], cells, file) : nullptr;
   MagneticMap map(g);
   MagneticMapMeta& meta = map.meta;
 
@@ -424,8 +455,13 @@ MagneticMap parse_map(const std::string& text, const std::string& file) {
   meta.building = string_member(j, "building", "", file);
 
   const json& creation = object_member(j, "creation", "", file);
-  check_keys(creation, {"interpolation_radius_m"}, "creation", file);
+  check_keys(creation, {"interpolation_radius_m"}, "creation", file, {"field_model"});
   meta.creation.interpolation_radius_m = number_member(creation, "interpolation_radius_m", "creation", file);
+  if (creation.contains("field_model")) {
+    meta.creation.field_model = string_member(creation, "field_model", "creation", file);
+    if (meta.creation.field_model != kFieldModelCellMean && meta.creation.field_model != kFieldModelGp)
+      fail(file, "creation.field_model", std::string("expected \"") + kFieldModelCellMean + "\" or \"" + kFieldModelGp + "\"");
+  }
   if (meta.creation.interpolation_radius_m < 0)
     fail(file, "creation.interpolation_radius_m", "must be >= 0");
 
@@ -495,6 +531,7 @@ MagneticMap parse_map(const std::string& text, const std::string& file) {
                                                     join("layers", kLayerField[kNorth]),
                                                     join("layers", kLayerField[kUp])};
   const std::string count_path = join("layers", kLayerCount), spread_path = join("layers", kLayerSpread);
+  const std::string field_sd_path = join("layers", kLayerFieldSd);
 
   for (std::size_t i = 0; i < cells; ++i) {
     // A cell is valid if its east component has a value; the other components must agree.
@@ -523,6 +560,12 @@ MagneticMap parse_map(const std::string& text, const std::string& file) {
     const int ix = static_cast<int>(i % static_cast<std::size_t>(g.nx));
     const int iy = static_cast<int>(i / static_cast<std::size_t>(g.nx));
     if (valid) map.set_cell(ix, iy, B, n, spread_uT);
+    if (field_sd && (*field_sd)[i].kind != Kind::kNull) {
+      if (!valid) fail(file, at_index(field_sd_path, i), "value in an invalid cell");
+      const double sd = number_at((*field_sd)[i], field_sd_path, i, file);
+      if (sd < 0) fail(file, at_index(field_sd_path, i), "standard deviation must be >= 0");
+      map.set_field_sd(ix, iy, sd);
+    }
   }
   return map;
 }

@@ -18,6 +18,9 @@ struct FieldSample {
   double t_s = 0;
   Eigen::Vector2d p_xy_m = Eigen::Vector2d::Zero();   ///< x east, y north [m]
   Eigen::Vector3d B_n_uT = Eigen::Vector3d::Zero();   ///< east, north, up [uT]
+  /// Which recording (survey walk, robot sequence) the sample is from: samples of one source share
+  /// its errors (attitude, calibration), those of different sources do not (map/field_gp.hpp).
+  int source = 0;
 };
 
 /// Field samples of one recording and what was left out.

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "mfm/io/recording.hpp"
+#include "mfm/map/field_gp.hpp"
 #include "mfm/map/magnetic_map.hpp"
 #include "mfm/map/rasterize.hpp"
 #include "mfm/map/survey_bias.hpp"
@@ -26,6 +27,11 @@ enum class BiasMode {
 
 struct BuildMapOptions {
   RasterOptions raster;
+  /// How the cells get their values: kFieldModelCellMean (Eq. 7 per-cell means, Eq. 6 for empty
+  /// cells within raster.interpolation_radius_m: the paper's) or kFieldModelGp (the same cells,
+  /// valued by the Gaussian process of field_gp.hpp, with a predictive standard deviation).
+  std::string field_model = kFieldModelCellMean;
+  FieldGpOptions gp;
   SurveyPoseOptions poses;
   BiasMode bias = BiasMode::kCalibrate;
   /// Calibration options and the largest pose gap (also used for the field samples, whatever `bias`).
@@ -73,6 +79,7 @@ struct BuildMapReport {
   double measured_area_m2() const { return cell_area_m2 * cells.measured_cells; }
   double survey_duration_s = 0;     ///< sum over the recordings of their poses' time span [s]
   std::size_t wifi_fingerprints = 0, wifi_access_points = 0;  ///< of the map's Wi-Fi database
+  std::optional<FieldGpReport> gp;  ///< with the GP field model
 };
 
 /// Builds the map of one floor from survey recordings (their fields pooled into one grid).

@@ -32,7 +32,14 @@ struct MagnetometerBias {
 struct MapCreationParams {
   /// Search radius of the empty-cell interpolation (Eq. 6) [m]; 0 if no cell was interpolated.
   double interpolation_radius_m = 0;
+  /// How the valid cells got their values: kFieldModelCellMean (the paper's per-cell means, Eq. 7,
+  /// and Eq. 6 for empty cells) or kFieldModelGp (map/field_gp.hpp: every valid cell the posterior
+  /// mean of a Gaussian process, with a predictive standard deviation per cell).
+  std::string field_model = "cell-mean";
 };
+
+inline constexpr const char* kFieldModelCellMean = "cell-mean";
+inline constexpr const char* kFieldModelGp = "gp";
 
 /// Metadata of a map.
 struct MagneticMapMeta {
@@ -74,9 +81,19 @@ class MagneticMap {
   /// Spread of the cell's samples [uT], or nothing if the cell has no samples.
   std::optional<double> spread_uT(int ix, int iy) const;
 
+  /// Predictive standard deviation of the cell's field [uT] (a field model's, map/field_gp.hpp), or
+  /// nothing if the cell has none (an invalid cell, or a map made without such a model).
+  std::optional<double> field_sd_uT(int ix, int iy) const;
+  /// Whether any cell has a predictive standard deviation.
+  bool has_field_sd() const { return field_sd_cells_ > 0; }
+  /// Gives valid cell (ix, iy) the predictive standard deviation sd_uT (finite, >= 0). Throws
+  /// std::out_of_range, std::logic_error (invalid cell) or std::invalid_argument.
+  void set_field_sd(int ix, int iy, double sd_uT);
+
   /// Makes cell (ix, iy) valid with field B_n_uT (finite) from `sample_count` >= 0 samples of
   /// spread `spread_uT` >= 0 (ignored, stored as none, when sample_count is 0). Throws
-  /// std::out_of_range or std::invalid_argument.
+  /// std::out_of_range or std::invalid_argument. The cell's predictive standard deviation, if it had
+  /// one, is dropped (it described the value replaced).
   void set_cell(int ix, int iy, const Eigen::Vector3d& B_n_uT, int sample_count = 0, double spread_uT = 0);
   /// Makes cell (ix, iy) invalid.
   void clear_cell(int ix, int iy);
@@ -97,6 +114,8 @@ class MagneticMap {
   std::vector<std::uint8_t> valid_;   // 1 per cell
   std::vector<int> sample_count_;     // 1 per cell
   std::vector<double> spread_uT_;     // 1 per cell; 0 where sample_count is 0
+  std::vector<double> field_sd_uT_;   // 1 per cell; NaN where the cell has none
+  int field_sd_cells_ = 0;            // cells with a field_sd_uT
   std::vector<std::uint64_t> corner_bits_;  // the matcher's corner planes (grid_map.hpp), kept in step with valid_
 };
 
