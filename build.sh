@@ -72,8 +72,12 @@ run_tests() {  # $1 = build dir, rest = extra ctest args
 # observations and the Wi-Fi start (PositionObservationsWeighTheHypotheses,
 # SimulatedWalkWithNoPositionStartsFromWifi; also the Wi-Fi start of
 # MfmRun.RealWalkWithoutAHeadingIsFoundByTheBank), the full scenario's generation
-# (SameSeedSameBytesAndAllRecordingsRead; also cli_mfm_sim). Keeps CI under 30 minutes.
-SANITIZE_EXCLUDE='^(MfmRun\.MatchingOnTheTrueFieldBeatsThePdr|HypothesisBank\.ConvergesFromAnUnknownHeading<.*>|HypothesisBank\.PositionObservationsWeighTheHypotheses<.*>|MfmRun\.SimulatedWalkWithNoPositionStartsFromWifi|SimScenario\.SameSeedSameBytesAndAllRecordingsRead)$'
+# (SameSeedSameBytesAndAllRecordingsRead; also cli_mfm_sim), the GP field model's fit on a known field
+# (FitOnAKnownFieldBeatsTheCellMeansAndFindsTheNoise; also TiledPosteriorIsTheExactGps... and
+# cli_mfm_map's small GP build) and the bank's re-spread for its step scale
+# (AStepScaleOutsideItsBandReSpreadsTheBest; its re-spread also in ConvergesFromACompassFortyDegreesOff's
+# code path). Keeps CI under 30 minutes.
+SANITIZE_EXCLUDE='^(FieldGp\.FitOnAKnownFieldBeatsTheCellMeansAndFindsTheNoise|HypothesisBank\.AStepScaleOutsideItsBandReSpreadsTheBest<.*>|MfmRun\.MatchingOnTheTrueFieldBeatsThePdr|HypothesisBank\.ConvergesFromAnUnknownHeading<.*>|HypothesisBank\.PositionObservationsWeighTheHypotheses<.*>|MfmRun\.SimulatedWalkWithNoPositionStartsFromWifi|SimScenario\.SameSeedSameBytesAndAllRecordingsRead)$'
 
 # The demo runs what exists of the pipeline. Today: simulate the default floor (a survey walk and
 # 8 phones x 2 test walks, with truth), draw its true field, build the map of the simulated survey

@@ -97,7 +97,7 @@ endif()
 if(MFM_BUILD_APPS AND MFM_BUILD_LIBRARY)
   add_test(NAME cli_mfm_map
            COMMAND ${CMAKE_COMMAND} -DTOOL=$<TARGET_FILE:mfm_map> -DWORK=${CMAKE_CURRENT_BINARY_DIR}/cli_map
-                   -DDATA_DIR=${MFM_DATA_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_mfm_map.cmake)
+                   -DDATA_DIR=${MFM_DATA_DIR} -DSANITIZED=${MFM_SANITIZE} -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_mfm_map.cmake)
 endif()
 
 # ThreadSanitizer over the threaded search: the library's thread pool driving the core's search,

@@ -24,9 +24,12 @@
 /// hypothesis of more than 1 % lies within `cluster_radius_m` of it.
 ///
 /// Lost and found: when the converged best has `lost_after` attempts in a row not used as fixes
-/// (refused by the gate or at the window's edge, off the map), copies of it are spread around it
-/// (Locator::reseed: four positions at the re-spread radius and its own, each at -30, 0, +30 deg)
-/// with its weight; the radius starts at `respread_radius_m` and doubles at each re-spread up to
+/// (refused by the gate or at the window's edge, off the map), or its step scale has left
+/// 1 +- `lost_scale_deviation` (the PDR's prior is 1 +- 0.1: a walk that the fixes shrink or stretch
+/// that far is taken as held to a wrong track), copies of it are spread around it
+/// (Locator::reseed: four positions at the re-spread radius and its own, each at -30, 0, +30 deg;
+/// a copy of a best whose scale has left that band starts its scale over from the prior; once per
+/// lineage) with its weight; the radius starts at `respread_radius_m` and doubles at each re-spread up to
 /// `max_respread_radius_m` until the bank has converged to one hypothesis again.
 /// With no compass the hypotheses match from `first_match_m` of profile on, before it is full.
 ///
@@ -84,6 +87,8 @@ struct HypothesisBankParams {
   /// Lost: the converged best hypothesis has this many attempts in a row not used as fixes
   /// (refused by the gate or at the window's edge, off the map); 0: never.
   int lost_after = 4;
+  /// Lost also when the converged best's step scale is farther than this from 1; 0: never.
+  Scalar lost_scale_deviation = Scalar(0.3);
   Scalar respread_radius_m = Scalar(4);      ///< first re-spread radius; it doubles while lost
   Scalar max_respread_radius_m = Scalar(32);
   /// Position seeding (see the file comment): a start whose position sigma is at least this is
@@ -112,6 +117,8 @@ struct HypothesisBankParams {
     if (!(converged_weight > Scalar(0) && converged_weight <= Scalar(1))) return "converged_weight must be in (0, 1]";
     if (!(cluster_radius_m > Scalar(0)) || !std::isfinite(cluster_radius_m)) return "cluster_radius_m must be > 0";
     if (!(first_match_m >= Scalar(0)) || !std::isfinite(first_match_m)) return "first_match_m must be >= 0";
+    if (!(lost_scale_deviation >= Scalar(0)) || !std::isfinite(lost_scale_deviation))
+      return "lost_scale_deviation must be >= 0 and finite";
     if (lost_after < 0 || !(respread_radius_m > Scalar(0)) || !(max_respread_radius_m >= respread_radius_m) ||
         !std::isfinite(max_respread_radius_m))
       return "lost_after must be >= 0, 0 < respread_radius_m <= max_respread_radius_m";
@@ -305,6 +312,7 @@ class HypothesisBank {
     int attempts = 0;                                   ///< in the current round
     Scalar cost = std::numeric_limits<Scalar>::quiet_NaN();  ///< latest Ok best cost in the round
     int unused_run = 0;                                 ///< attempts in a row not used as fixes
+    bool scale_respread = false;  ///< it, or the best it was copied from, was re-spread for its scale
   };
 
   /// A tile's best candidate as a seed: its current position and heading, and its log weight
@@ -546,12 +554,17 @@ class HypothesisBank {
 
   /// Lost and found (see the file comment).
   void maybe_respread() {
-    if (bp_.lost_after <= 0 || !converged_) return;
+    if (!converged_) return;
     const int b = best_index();
     Slot& sb = info_[static_cast<std::size_t>(b)];
-    if (sb.unused_run < bp_.lost_after) return;
     Hypothesis& best = *slot_[static_cast<std::size_t>(b)];
     const LocatorEpoch<Scalar> pose = best.pose();
+    // Once per lineage: a best whose own scale was (or whose ancestor's was) re-spread is not again
+    // for its scale, so a walker whose steps are truly that much off the model is not re-spread
+    // for ever.
+    const bool scale_off = bp_.lost_scale_deviation > Scalar(0) && !sb.scale_respread && std::isfinite(pose.step_scale) &&
+                           std::abs(pose.step_scale - Scalar(1)) > bp_.lost_scale_deviation;
+    if (!scale_off && (bp_.lost_after <= 0 || sb.unused_run < bp_.lost_after)) return;
     if (!std::isfinite(pose.heading_rad)) return;
     const Scalar r = respread_radius_;
     const Vec2 p0 = pose.p_n_m.template head<2>();
@@ -568,13 +581,16 @@ class HypothesisBank {
         slot_[static_cast<std::size_t>(k)].emplace(best);
         slot_[static_cast<std::size_t>(k)]->reseed(p0 + d, Scalar(0.5) * r, wrap_pi(pose.heading_rad + dpsi),
                                                    Scalar(15) * kDegToRad<Scalar>);
+        if (scale_off) slot_[static_cast<std::size_t>(k)]->reset_step_scale();
         Slot& s = info_[static_cast<std::size_t>(k)];
         s = Slot();
         s.live = true;
         s.log_weight = sb.log_weight;
+        s.scale_respread = sb.scale_respread || scale_off;
         count_ = std::max(count_, k + 1);
       }
     sb.unused_run = 0;
+    sb.scale_respread = sb.scale_respread || scale_off;
     converged_ = false;
     ++respreads_;
     respread_radius_ = std::min(Scalar(2) * respread_radius_, bp_.max_respread_radius_m);

@@ -369,6 +369,15 @@ class Locator {
     return true;
   }
 
+  /// Starts the step scale over from the PDR's prior (1, PdrParams::init_scale_sigma): for a
+  /// re-spread hypothesis whose scale the fixes of a wrong track had pulled away. False before the
+  /// start.
+  bool reset_step_scale() {
+    if (!started_) return false;
+    pdr_.set_step_scale(Scalar(1), pdr_.params().init_scale_sigma);
+    return true;
+  }
+
   /// False: the profile is built but no matching attempt is made (a HypothesisBank's scout,
   /// whose profile seeds the bank); true (the default): attempts as the parameters say.
   void set_attempts(bool on) { attempts_on_ = on; }

@@ -216,6 +216,13 @@ class Pdr {
     odo_last_xy_m_ = p_xy_m;  // a jump, not walking
   }
 
+  /// Resets the step scale to s with standard deviation sigma (uncorrelated with the rest of the
+  /// state), e.g. a re-spread hypothesis starting over from the walker's prior.
+  void set_step_scale(Scalar s, Scalar sigma) {
+    f_.nominal.s = s;
+    reset_states(eskf::kScale, 1, sigma);
+  }
+
   /// An external horizontal position fix (Eq. 22), e.g. from the magnetic matching: r_xy [m] with
   /// covariance R_xy [m^2]. A full update: unlike the PDR's own updates it may move every state,
   /// the step scale and the heading included (through their correlation with position).

@@ -161,6 +161,31 @@ TYPED_TEST(HypothesisBank, ConvergesFromACompassFortyDegreesOff) {
   expect_converges_onto_the_truth(o, bank->converged_at_s(), 5);
 }
 
+// Lost by the step scale: with a band of 1 % (far tighter than the default 30 %, so that the walk's
+// own scale estimate leaves it) the converged best is re-spread with copies whose scale starts over
+// at 1, once (the copies inherit that it was done), and the bank still converges onto the truth;
+// with the rule off nothing is re-spread.
+TYPED_TEST(HypothesisBank, AStepScaleOutsideItsBandReSpreadsTheBest) {
+  using T = TypeParam;
+  const SimWalk w;
+  const TestMap<T> map;
+  mfm::HypothesisBankParams<T> bp;
+  bp.lost_scale_deviation = T(0);
+  auto off = std::make_unique<Bank<T>>(amfm_params<T>(), bp, map.view(),
+                                       start_at<T>(w, w.start_heading_rad() - 40 * kDeg, 20 * kDeg));
+  ASSERT_TRUE(off->is_valid()) << off->invalid_reason();
+  const BankRun o_off = run(*off, w, w.samples());
+  EXPECT_EQ(off->respreads(), 0);
+  bp.lost_scale_deviation = T(0.01);
+  auto tight = std::make_unique<Bank<T>>(amfm_params<T>(), bp, map.view(),
+                                         start_at<T>(w, w.start_heading_rad() - 40 * kDeg, 20 * kDeg));
+  const BankRun o = run(*tight, w, w.samples());
+  EXPECT_EQ(tight->respreads(), 1);
+  expect_converges_onto_the_truth(o_off, off->converged_at_s(), 5);
+  EXPECT_TRUE(o.converged.back());
+  EXPECT_LT(rms_from(o, 55.0), 1.0);
+}
+
 /// The scout's epochs before the seeds: no hypotheses, and without a compass the start position
 /// with no heading; then the seeds, all alive at first.
 void expect_scout_then_seeds(const BankRun& o, double seeded_at_s, int seeds, const Eigen::Vector2d& start_xy) {
@@ -315,6 +340,9 @@ TYPED_TEST(HypothesisBank, RefusesBadParameters) {
   EXPECT_FALSE(valid(amfm_params<T>(), bp));
   bp = mfm::HypothesisBankParams<T>();
   bp.evidence_dof_per_m = T(0);
+  EXPECT_FALSE(valid(amfm_params<T>(), bp));
+  bp = mfm::HypothesisBankParams<T>();
+  bp.lost_scale_deviation = T(-0.1);
   EXPECT_FALSE(valid(amfm_params<T>(), bp));
   bp = mfm::HypothesisBankParams<T>();
   bp.seeds = 0;
