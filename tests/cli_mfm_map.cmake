@@ -140,6 +140,15 @@ run(0 render ${WORK}/flat.json --png ${WORK}/flat.png)
 if(NOT EXISTS ${WORK}/flat.png)
   message(FATAL_ERROR "render wrote nothing")
 endif()
+# The GP map draws its predictive sd as a fifth panel: three columns (the four of the paper's map: two).
+run(0 render ${WORK}/flat_gp.json --png ${WORK}/flat_gp.png)
+file(READ ${WORK}/flat.png w4 OFFSET 16 LIMIT 4 HEX)
+file(READ ${WORK}/flat_gp.png w5 OFFSET 16 LIMIT 4 HEX)
+math(EXPR w4 "0x${w4}")
+math(EXPR w5 "0x${w5}")
+if(NOT w5 GREATER w4)
+  message(FATAL_ERROR "the GP map's render (${w5} px wide) is not wider than the paper's map's (${w4} px)")
+endif()
 run(1 render ${WORK}/flat.json --png ${WORK}/flat.png)              # exists, no --force
 run(0 render ${WORK}/flat.json --png ${WORK}/flat.png --force --title "flat map")
 # An output never replaces an input, nor, with --force, a file of another kind.

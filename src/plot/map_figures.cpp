@@ -25,7 +25,7 @@ Grid empty_grid(const GridGeometry<double>& g) {
 
 void save_map_png(const map::MagneticMap& m, const std::string& title, const std::filesystem::path& png) {
   const auto& g = m.geometry();
-  Grid north = empty_grid(g), east = north, up = north, mag = north;
+  Grid north = empty_grid(g), east = north, up = north, mag = north, sd = north;
   for (int iy = 0; iy < g.ny; ++iy)
     for (int ix = 0; ix < g.nx; ++ix) {
       if (!m.valid(ix, iy)) continue;
@@ -35,9 +35,13 @@ void save_map_png(const map::MagneticMap& m, const std::string& title, const std
       north.values[i] = B.y();
       up.values[i] = B.z();
       mag.values[i] = B.norm();
+      if (const auto s = m.field_sd_uT(ix, iy)) sd.values[i] = *s;
     }
-  save_heatmaps({{"North", "uT", north}, {"East", "uT", east}, {"Vertical (up)", "uT", up}, {"Magnitude", "uT", mag}},
-                title, false, png);
+  std::vector<HeatmapPanel> panels = {
+      {"North", "uT", north}, {"East", "uT", east}, {"Vertical (up)", "uT", up}, {"Magnitude", "uT", mag}};
+  // A field model's predictive standard deviation (mfm_map build --field gp), beside the field.
+  if (m.has_field_sd()) panels.push_back({"Predictive sd", "uT", sd});
+  save_heatmaps(panels, title, false, png);
 }
 
 void save_map_diff_png(const eval::MapDiff& d, const GridGeometry<double>& g, const std::string& title,

@@ -10,8 +10,8 @@
 
 namespace mfm::plot {
 
-/// North, east, vertical (up) and magnitude of a map's valid cells as four heat maps [uT];
-/// invalid cells grey.
+/// North, east, vertical (up) and magnitude of a map's valid cells as four heat maps [uT], and a
+/// fifth of the predictive standard deviation when the map has one (--field gp); invalid cells grey.
 void save_map_png(const map::MagneticMap& map, const std::string& title, const std::filesystem::path& png);
 
 /// The differences of a comparison (B - A) on the reference map's grid, four panels on
