@@ -124,9 +124,11 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember(mfm::map::pose_source_names()))
       ->capture_default_str();
   build->add_option("--bias", bias,
-                    "Magnetometer bias per recording: zero (stream taken as calibrated) or calibrate (Eqs. 1-5 over "
-                    "the survey poses; an unobservable bias is an error)")
-      ->check(CLI::IsMember({"zero", "calibrate"}))
+                    "Magnetometer bias per recording: zero (stream taken as calibrated), calibrate (Eqs. 1-5 over "
+                    "the survey poses; an unobservable bias is an error) or overlap (each recording's offset against "
+                    "the other recordings' map where they overlap, their mean zero: phones calibrated by their OS, "
+                    "differently)")
+      ->check(CLI::IsMember({"zero", "calibrate", "overlap"}))
       ->capture_default_str();
   build->add_option("--vertical-uT", vertical_uT,
                     "calibrate: the known up component of the mean field [uT] (makes a survey that only turned "
@@ -186,7 +188,9 @@ int main(int argc, char** argv) {
       outputs.declare(out_map, OutputKind::kMap);
       const auto t0 = std::chrono::steady_clock::now();
       bopt.poses.source = mfm::map::parse_pose_source(poses);
-      bopt.bias = bias == "calibrate" ? mfm::map::BiasMode::kCalibrate : mfm::map::BiasMode::kZero;
+      bopt.bias = bias == "calibrate" ? mfm::map::BiasMode::kCalibrate
+                  : bias == "overlap" ? mfm::map::BiasMode::kOverlap
+                                      : mfm::map::BiasMode::kZero;
       if (vertical_uT) {
         bopt.bias_options.calibration.reference = mfm::MagReference::kVertical;
         bopt.bias_options.calibration.vertical_n_uT = *vertical_uT;

@@ -83,6 +83,8 @@ run(2 build --out ${WORK}/x.json --cell nan ${WORK}/flat)
 run(2 build --out ${WORK}/x.json --cell 1e-6 ${WORK}/flat)        # a grid of 10^12 cells
 run(2 build --out ${WORK}/x.json --vertical-uT inf ${WORK}/flat)
 run(2 build --out ${WORK}/x.json --field spline ${WORK}/flat)      # unknown field model
+run(1 build --out ${WORK}/x.json --bias overlap ${WORK}/flat)      # one recording: nothing to overlap
+expect_one_line_error(".*overlap calibration needs two recordings or more")
 run(2 diff ${WORK}/a.json)
 run(2 render ${WORK}/a.json)                                        # --png is required
 expect_no(${WORK}/x.json)

@@ -12,11 +12,13 @@ namespace mfm::map {
 
 io::FieldSamples field_samples_from_poses(const std::vector<io::PoseSample>& poses,
                                           const std::vector<io::Vec3Sample>& mag_b_uT,
-                                          const Eigen::Vector3d& bias_b_uT, double max_pose_gap_s) {
+                                          const Eigen::Vector3d& bias_b_uT, double max_pose_gap_s,
+                                          std::vector<Eigen::Matrix3d>* C_b_n) {
   if (!bias_b_uT.allFinite()) throw std::invalid_argument("field samples: the magnetometer bias is not finite");
   const PoseInterpolator track(poses, max_pose_gap_s);
   io::FieldSamples out;
   out.samples.reserve(mag_b_uT.size());
+  if (C_b_n) C_b_n->clear();
   for (std::size_t i = 0; i < mag_b_uT.size(); ++i) {
     const io::Vec3Sample& m = mag_b_uT[i];
     if (!std::isfinite(m.t_s) || !m.v.allFinite())
@@ -36,8 +38,10 @@ io::FieldSamples field_samples_from_poses(const std::vector<io::PoseSample>& pos
     io::FieldSample s;
     s.t_s = m.t_s;
     s.p_xy_m = p.head<2>();
-    s.B_n_uT = q.toRotationMatrix() * (m.v - bias_b_uT);  // Eq. 5
+    const Eigen::Matrix3d C = q.toRotationMatrix();
+    s.B_n_uT = C * (m.v - bias_b_uT);  // Eq. 5
     out.samples.push_back(s);
+    if (C_b_n) C_b_n->push_back(C);
   }
   return out;
 }

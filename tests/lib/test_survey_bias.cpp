@@ -153,6 +153,52 @@ TEST(BuildMap, SimulatedWalkMatchesTrueField) {
   EXPECT_GT(d0.magnitude.rms, 5.0);
 }
 
+// The overlap calibration: three copies of one walk whose magnetometers read it with different
+// body-frame offsets (mean zero) get those offsets back, and their map is the map of the walk.
+TEST(BuildMap, OverlapCalibrationFindsEachRecordingsOffset) {
+  const SimulatedWalk s = simulate(1, phone_profile("pixel2"));
+  const Eigen::Vector3d d[3] = {{2, -3, 1}, {-1, 2, 0.5}, {-1, 1, -1.5}};
+  std::vector<mfm::map::SurveyRecording> recs;
+  for (int r = 0; r < 3; ++r) {
+    mfm::io::Recording rec = s.rec;
+    for (auto& m : rec.mag_uT) m.v += d[r];
+    recs.push_back({"copy" + std::to_string(r), rec});
+  }
+  mfm::map::BuildMapOptions o;
+  o.poses.source = mfm::map::PoseSource::kTruth;
+  o.bias = mfm::map::BiasMode::kOverlap;
+  mfm::map::BuildMapReport rep;
+  const auto m = mfm::map::build_map(recs, o, &rep);
+  ASSERT_EQ(rep.recordings.size(), 3u);
+  for (int r = 0; r < 3; ++r) {
+    // Not exact: a cell mean averages the offset turned by several attitudes (1e-3 uT here).
+    EXPECT_LT((rep.recordings[r].bias_b_uT - d[r]).norm(), 0.01) << r << ": " << rep.recordings[r].bias_b_uT.transpose();
+    EXPECT_GT(rep.recordings[r].overlap_samples, rep.recordings[r].field_samples / 5);  // a bilinear lookup on a lone track
+    EXPECT_NE(rep.recordings[r].bias_verdict.find("overlap: "), std::string::npos);
+    EXPECT_EQ(m.meta.biases[static_cast<std::size_t>(r)].bias_b_uT, rep.recordings[r].bias_b_uT);
+  }
+  // The same walk once, taken as calibrated: the same field in every cell.
+  o.bias = mfm::map::BiasMode::kZero;
+  const auto m0 = mfm::map::build_map({{"walk", s.rec}}, o);
+  ASSERT_EQ(m0.valid_cell_count(), m.valid_cell_count());
+  double worst = 0;
+  for (int iy = 0; iy < m.geometry().ny; ++iy)
+    for (int ix = 0; ix < m.geometry().nx; ++ix)
+      if (m.valid(ix, iy)) worst = std::max(worst, (m.field_n_uT(ix, iy) - m0.field_n_uT(ix, iy)).norm());
+  EXPECT_LT(worst, 1e-6);
+  // Without the calibration the copies' offsets blur the map.
+  o.bias = mfm::map::BiasMode::kZero;
+  const auto blurred = mfm::map::build_map(recs, o);
+  double off = 0;
+  for (int iy = 0; iy < m.geometry().ny; ++iy)
+    for (int ix = 0; ix < m.geometry().nx; ++ix)
+      if (m.valid(ix, iy) && blurred.valid(ix, iy)) off = std::max(off, blurred.spread_uT(ix, iy).value_or(0) - m.spread_uT(ix, iy).value_or(0));
+  EXPECT_GT(off, 1.0);
+  // One recording has nothing to overlap with.
+  o.bias = mfm::map::BiasMode::kOverlap;
+  EXPECT_THROW((void)mfm::map::build_map({recs[0]}, o), std::invalid_argument);
+}
+
 TEST(BuildMap, ErrorsNameTheRecording) {
   const SimulatedWalk s = simulate(2, phone_profile("pixel2"));
   mfm::map::BuildMapOptions o;  // auto: a test walk has no foot IMU, landmarks or reference poses

@@ -23,6 +23,13 @@ namespace mfm::map {
 enum class BiasMode {
   kZero,       ///< nothing: the stream is taken as calibrated (e.g. by the phone's OS)
   kCalibrate,  ///< Eqs. 1-5 over the recording's own survey poses
+  /// Across the survey (needs two recordings or more): each recording's offset in its body frame
+  /// against the map of the other recordings where they overlap, b_r = mean_i C_b_n,i^T (B_n,i -
+  /// F_others(p_i)), each step relaxed by (R - 1) / R (exact where all R overlap everywhere),
+  /// iterated `overlap_iterations` times from zero, the mean over the recordings
+  /// held at zero (the survey's level is the recordings' average; the streams taken as calibrated
+  /// on average, as kZero). For phones whose OS calibrations leave different offsets (Table I).
+  kOverlap,
 };
 
 struct BuildMapOptions {
@@ -39,6 +46,7 @@ struct BuildMapOptions {
   /// With kCalibrate: a recording whose bias is not observable is an error (std::runtime_error
   /// naming it) rather than a map built on a meaningless bias.
   bool require_observable_bias = true;
+  int overlap_iterations = 4;  ///< with kOverlap
   /// Every Wi-Fi scan of a recording inside its survey poses becomes a fingerprint of the map
   /// (wifi_fingerprints.hpp), for the Wi-Fi start of a walk with no position.
   bool wifi_fingerprints = true;
@@ -63,7 +71,8 @@ struct RecordingReport {
   std::size_t skipped_in_gap = 0;        ///< in a pose gap
   Eigen::Vector3d bias_b_uT = Eigen::Vector3d::Zero();
   std::optional<MagCalibrationResult<double>> calibration;  ///< with BiasMode::kCalibrate
-  std::string bias_verdict;  ///< describe_bias_verdict(), or "zero (not calibrated)"
+  std::string bias_verdict;  ///< describe_bias_verdict(), "zero (not calibrated)", or the overlap's
+  std::size_t overlap_samples = 0;  ///< with kOverlap: samples compared with the others' map (last iteration)
   std::size_t wifi_scans = 0, wifi_fingerprints = 0;  ///< the recording's scans, and those made fingerprints
 };
 

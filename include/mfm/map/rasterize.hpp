@@ -24,9 +24,11 @@ namespace mfm::map {
 /// counted. The magnetometer stream need not be sorted; output keeps its order.
 /// Throws std::invalid_argument for fewer than two poses, pose times not strictly increasing,
 /// non-finite poses, magnetometer samples or bias, or max_pose_gap_s not > 0.
+/// If C_b_n is not null it receives, per field sample (same order), the attitude used (body to n).
 io::FieldSamples field_samples_from_poses(const std::vector<io::PoseSample>& poses,
                                           const std::vector<io::Vec3Sample>& mag_b_uT,
-                                          const Eigen::Vector3d& bias_b_uT, double max_pose_gap_s);
+                                          const Eigen::Vector3d& bias_b_uT, double max_pose_gap_s,
+                                          std::vector<Eigen::Matrix3d>* C_b_n = nullptr);
 
 /// How samples become a grid.
 struct RasterOptions {
