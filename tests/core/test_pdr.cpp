@@ -240,6 +240,24 @@ TYPED_TEST(Pdr, SetHeadingTurnsTheStateAboutTheVertical) {
   EXPECT_NEAR(double(pdr.position_covariance_xy_m2()(0, 0)), 4.0, 1e-4);
 }
 
+TYPED_TEST(Pdr, SetStepScaleStartsTheScaleOverUncorrelated) {
+  using T = TypeParam;
+  mfm::Pdr<T> pdr;
+  const mfm::Mat3<T> C = reading_pose<T>(0.3, 50 * kPiD / 180);
+  std::mt19937 gen(8);
+  feed_rest(pdr, C, 0.0, 3.0, gen);
+  ASSERT_TRUE(pdr.aligned());
+  pdr.set_step_scale(T(0.8), T(0.05));
+  EXPECT_EQ(pdr.step_scale(), T(0.8));
+  const auto& P = pdr.filter().P;
+  EXPECT_NEAR(double(P(mfm::eskf::kScale, mfm::eskf::kScale)), 0.0025, 1e-9);
+  for (int i = 0; i < mfm::eskf::kDim; ++i)
+    if (i != mfm::eskf::kScale) {
+      EXPECT_EQ(P(i, mfm::eskf::kScale), T(0)) << i;
+      EXPECT_EQ(P(mfm::eskf::kScale, i), T(0)) << i;
+    }
+}
+
 /// Aligned at rest in a reading pose (pitch 50 deg), the position reset to the origin with sigma
 /// 2 m (P_xy = 4 I): where the fix tests start.
 template <class T>
