@@ -76,8 +76,9 @@ run_tests() {  # $1 = build dir, rest = extra ctest args
 # (FitOnAKnownFieldBeatsTheCellMeansAndFindsTheNoise; also TiledPosteriorIsTheExactGps... and
 # cli_mfm_map's small GP build) and the bank's re-spread for its step scale
 # (AStepScaleOutsideItsBandReSpreadsTheBest; its re-spread also in ConvergesFromACompassFortyDegreesOff's
-# code path). Keeps CI under 30 minutes.
-SANITIZE_EXCLUDE='^(FieldGp\.FitOnAKnownFieldBeatsTheCellMeansAndFindsTheNoise|HypothesisBank\.AStepScaleOutsideItsBandReSpreadsTheBest<.*>|MfmRun\.MatchingOnTheTrueFieldBeatsThePdr|HypothesisBank\.ConvergesFromAnUnknownHeading<.*>|HypothesisBank\.PositionObservationsWeighTheHypotheses<.*>|MfmRun\.SimulatedWalkWithNoPositionStartsFromWifi|SimScenario\.SameSeedSameBytesAndAllRecordingsRead)$'
+# code path) and the bank's tracking map (MatchesOnTheTrackMapOnceConverged: three bank runs; its
+# switch is a few lines on the path every bank test drives). Keeps CI under 30 minutes.
+SANITIZE_EXCLUDE='^(FieldGp\.FitOnAKnownFieldBeatsTheCellMeansAndFindsTheNoise|HypothesisBank\.AStepScaleOutsideItsBandReSpreadsTheBest<.*>|HypothesisBank\.MatchesOnTheTrackMapOnceConverged<.*>|MfmRun\.MatchingOnTheTrueFieldBeatsThePdr|HypothesisBank\.ConvergesFromAnUnknownHeading<.*>|HypothesisBank\.PositionObservationsWeighTheHypotheses<.*>|MfmRun\.SimulatedWalkWithNoPositionStartsFromWifi|SimScenario\.SameSeedSameBytesAndAllRecordingsRead)$'
 
 # The demo runs what exists of the pipeline. Today: simulate the default floor (a survey walk and
 # 8 phones x 2 test walks, with truth), draw its true field, build the map of the simulated survey

@@ -63,6 +63,10 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"pdr", "mfm", "mfm-pdr", "amfm-pdr"}))
       ->capture_default_str();
   cli.add_option("--map", map_file, "Magnetic map (mfm_map build); needed by every mode but pdr");
+  std::string track_map_file;
+  cli.add_option("--track-map", track_map_file,
+                 "A second map of the same grid (e.g. mfm_map build --field gp of the same survey) matched on while "
+                 "the hypotheses agree; --map finds the track (a bank of hypotheses only)");
   std::string match_log;
   cli.add_option("--match-log", match_log, "Also write every matching attempt to this CSV (docs/formats.md)");
   std::string dump_searches;
@@ -274,6 +278,7 @@ int main(int argc, char** argv) {
     // All outputs or none; none may replace an input.
     std::vector<std::filesystem::path> inputs{rec_dir};
     if (!map_file.empty()) inputs.emplace_back(map_file);
+    if (!track_map_file.empty()) inputs.emplace_back(track_map_file);
     mfm::io::OutputSet outputs(force, inputs);
     outputs.declare(out, mfm::io::OutputKind::kTrackCsv);
     if (!match_log.empty()) outputs.declare(match_log, mfm::io::OutputKind::kMatchLog);
@@ -286,6 +291,12 @@ int main(int argc, char** argv) {
       map = mfm::map::read_map(map_file);
       if (rec.meta.origin && map->meta.origin && *rec.meta.origin != *map->meta.origin)
         throw std::runtime_error(map_file + ": the map's geodetic origin differs from the recording's (different local frames)");
+    }
+    std::optional<mfm::map::MagneticMap> track_map;
+    if (!track_map_file.empty()) {
+      if (!map) throw CLI::ValidationError("--track-map", "needs a matching mode and --map");
+      track_map = mfm::map::read_map(track_map_file);
+      mo.track_map = &*track_map;
     }
     const auto t0 = std::chrono::steady_clock::now();
     const auto res = mfm::match::run_mfm(rec, map ? &*map : nullptr, mo);

@@ -106,6 +106,7 @@ foreach(l ${log})
     message(FATAL_ERROR "the paper's scheme still fits a scale or feeds a heading: ${l}")
   endif()
 endforeach()
+run(2 ${LOCATE} ${rec} --out ${WORK}/x.csv --mode pdr --track-map ${WORK}/scen/truth_map.json)  # no map to acquire on
 run(2 ${LOCATE} ${rec} --out ${WORK}/x.csv --map ${WORK}/scen/truth_map.json --max-rotation 1)
 run(2 ${LOCATE} ${rec} --out ${WORK}/x.csv --map ${WORK}/scen/truth_map.json --max-window 0)
 run(2 ${LOCATE} ${rec} --out ${WORK}/x.csv --map ${WORK}/scen/truth_map.json --scale-sigma -1)

@@ -286,6 +286,19 @@ class HypothesisBank {
     return n;
   }
   int rounds() const { return rounds_; }
+  /// A second map of the same grid that the hypotheses match on while the bank has converged (the
+  /// first, the constructor's, finds the track: e.g. the paper's cell-mean map to acquire and a
+  /// Gaussian-process map of the same survey to track, docs/matching.md); back on the first when
+  /// the bank has not converged (a re-spread). False (none set) if the grids differ.
+  bool set_track_map(const GridMapView<Scalar>& track) {
+    const GridGeometry<Scalar>& a = map_.geometry();
+    const GridGeometry<Scalar>& b = track.geometry();
+    if (a.nx != b.nx || a.ny != b.ny || a.x0_m != b.x0_m || a.y0_m != b.y0_m || a.cell_m != b.cell_m) return false;
+    track_map_ = track;
+    have_track_map_ = true;
+    return true;
+  }
+
   /// Times the lost best was re-spread.
   int respreads() const { return respreads_; }
   /// Time of the first epoch at which the bank had converged (NaN: not yet).
@@ -783,6 +796,10 @@ class HypothesisBank {
     out.converged = rounds_ > 0 && out.best_weight >= bp_.converged_weight && clustered;
     if (out.converged && !converged_) respread_radius_ = out.hypotheses == 1 ? bp_.respread_radius_m : respread_radius_;
     converged_ = out.converged;
+    if (have_track_map_ && converged_ != on_track_map_) {
+      on_track_map_ = converged_;
+      for_each_live([&](Hypothesis& h, int) { h.set_map(on_track_map_ ? track_map_ : map_); });
+    }
     out.hypothesis = b;
     if (out.converged && !std::isfinite(converged_at_s_)) converged_at_s_ = out.t_s;
     return out;
@@ -809,6 +826,8 @@ class HypothesisBank {
 
   HypothesisBankParams<Scalar> bp_;
   GridMapView<Scalar> map_;
+  GridMapView<Scalar> track_map_;  // with set_track_map()
+  bool have_track_map_ = false, on_track_map_ = false;
   LocatorStart<Scalar> start_;
   SearchExecutor* executor_ = nullptr;
   const char* invalid_reason_ = nullptr;

@@ -369,6 +369,16 @@ class Locator {
     return true;
   }
 
+  /// Matches on `map` from the next attempt on (a HypothesisBank's tracking map, of the same grid).
+  /// False (nothing changed) if its geometry differs from the current map's.
+  bool set_map(const GridMapView<Scalar>& map) {
+    const GridGeometry<Scalar>& a = map_.geometry();
+    const GridGeometry<Scalar>& b = map.geometry();
+    if (a.nx != b.nx || a.ny != b.ny || a.x0_m != b.x0_m || a.y0_m != b.y0_m || a.cell_m != b.cell_m) return false;
+    map_ = map;
+    return true;
+  }
+
   /// Starts the step scale over from the PDR's prior (1, PdrParams::init_scale_sigma): for a
   /// re-spread hypothesis whose scale the fixes of a wrong track had pulled away. False before the
   /// start.

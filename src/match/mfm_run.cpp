@@ -197,6 +197,8 @@ MfmRunResult run_mfm(const io::Recording& rec, const map::MagneticMap* map, cons
     auto bank = std::make_unique<RunBank>(p, bank_params, view, start, pool.get());
     if (!bank->is_valid()) throw std::invalid_argument(std::string("hypotheses: ") + bank->invalid_reason());
     bank->set_clock(&steady_now_s);
+    if (o.track_map && !bank->set_track_map(o.track_map->view()))
+      throw std::invalid_argument("track map: its grid differs from the map's (build both from the same survey and cell size)");
     std::vector<BankEvent<double>> events;
     push_recording(rec, *bank, &track.epochs, &events, wifi_observations);
     res.wifi_observations = bank->observations_used();

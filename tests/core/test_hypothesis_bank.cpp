@@ -186,6 +186,39 @@ TYPED_TEST(HypothesisBank, AStepScaleOutsideItsBandReSpreadsTheBest) {
   EXPECT_LT(rms_from(o, 55.0), 1.0);
 }
 
+// The tracking map: the hypotheses match on it while the bank has converged. The same map as
+// both changes nothing; a flat field (same grid) as the tracking map leaves the converged best
+// without fixes, so it is lost and re-spread (and found again on the first map); another grid is
+// refused.
+TYPED_TEST(HypothesisBank, MatchesOnTheTrackMapOnceConverged) {
+  using T = TypeParam;
+  const SimWalk w;
+  const TestMap<T> map, flat(true);
+  mfm::HypothesisBankParams<T> bp;
+  const auto start = start_at<T>(w, w.start_heading_rad() - 40 * kDeg, 20 * kDeg);
+  auto plain = std::make_unique<Bank<T>>(amfm_params<T>(), bp, map.view(), start);
+  // The first 60 s: convergence (by ~40 s) and some tracking after it.
+  std::vector<Sample> samples;
+  for (const Sample& x : w.samples())
+    if (x.t_s < 60.0) samples.push_back(x);
+  const BankRun o_plain = run(*plain, w, samples);
+  ASSERT_TRUE(std::isfinite(plain->converged_at_s()));
+  auto same = std::make_unique<Bank<T>>(amfm_params<T>(), bp, map.view(), start);
+  ASSERT_TRUE(same->set_track_map(map.view()));
+  const BankRun o_same = run(*same, w, samples);
+  ASSERT_EQ(o_same.p.size(), o_plain.p.size());
+  for (std::size_t i = 0; i < o_plain.p.size(); ++i) ASSERT_EQ(o_same.p[i], o_plain.p[i]) << i;
+  EXPECT_EQ(plain->respreads(), 0);
+  auto on_flat = std::make_unique<Bank<T>>(amfm_params<T>(), bp, map.view(), start);
+  ASSERT_TRUE(on_flat->set_track_map(flat.view()));
+  run(*on_flat, w, samples);
+  EXPECT_GE(on_flat->respreads(), 1);
+  mfm::GridGeometry<T> other = map.g;
+  other.nx -= 1;
+  const mfm::GridMapView<T> other_view(other, map.field.data(), map.valid.data());
+  EXPECT_FALSE(plain->set_track_map(other_view));
+}
+
 /// The scout's epochs before the seeds: no hypotheses, and without a compass the start position
 /// with no heading; then the seeds, all alive at first.
 void expect_scout_then_seeds(const BankRun& o, double seeded_at_s, int seeds, const Eigen::Vector2d& start_xy) {

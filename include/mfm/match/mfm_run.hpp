@@ -58,6 +58,9 @@ struct MfmRunOptions {
   /// the whole map), always runs a seeded bank.
   int hypotheses = 0;
   HypothesisBankParams<double> bank;  ///< the bank's parameters (hypotheses: set from the above)
+  /// With a bank: a second map of the same grid matched on while the bank has converged
+  /// (HypothesisBank::set_track_map); null: the one map throughout.
+  const map::MagneticMap* track_map = nullptr;
   /// An unknown start position (start.position_known false) is first fixed by Wi-Fi when the map
   /// has fingerprints and the recording scans (map/wifi_fingerprints.hpp): the scan nearest the
   /// start time (the first scan, which then is the start time, if none is given), its sigma
