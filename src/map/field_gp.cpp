@@ -11,7 +11,6 @@
 #include <cmath>
 #include <future>
 #include <map>
-#include <numeric>
 #include <stdexcept>
 #include <string>
 #include <utility>

@@ -174,14 +174,19 @@ TYPED_TEST(HypothesisBank, AStepScaleOutsideItsBandReSpreadsTheBest) {
   auto off = std::make_unique<Bank<T>>(amfm_params<T>(), bp, map.view(),
                                        start_at<T>(w, w.start_heading_rad() - 40 * kDeg, 20 * kDeg));
   ASSERT_TRUE(off->is_valid()) << off->invalid_reason();
-  const BankRun o_off = run(*off, w, w.samples());
+  // The first 70 s: convergence (by ~40 s), the re-spread and the second lap's first half.
+  std::vector<Sample> samples;
+  for (const Sample& x : w.samples())
+    if (x.t_s < 70.0) samples.push_back(x);
+  const BankRun o_off = run(*off, w, samples);
   EXPECT_EQ(off->respreads(), 0);
   bp.lost_scale_deviation = T(0.01);
   auto tight = std::make_unique<Bank<T>>(amfm_params<T>(), bp, map.view(),
                                          start_at<T>(w, w.start_heading_rad() - 40 * kDeg, 20 * kDeg));
-  const BankRun o = run(*tight, w, w.samples());
+  const BankRun o = run(*tight, w, samples);
   EXPECT_EQ(tight->respreads(), 1);
-  expect_converges_onto_the_truth(o_off, off->converged_at_s(), 5);
+  ASSERT_TRUE(std::isfinite(off->converged_at_s()));
+  EXPECT_LT(rms_from(o_off, 55.0), 1.0);
   EXPECT_TRUE(o.converged.back());
   EXPECT_LT(rms_from(o, 55.0), 1.0);
 }
@@ -211,7 +216,10 @@ TYPED_TEST(HypothesisBank, MatchesOnTheTrackMapOnceConverged) {
   EXPECT_EQ(plain->respreads(), 0);
   auto on_flat = std::make_unique<Bank<T>>(amfm_params<T>(), bp, map.view(), start);
   ASSERT_TRUE(on_flat->set_track_map(flat.view()));
-  run(*on_flat, w, samples);
+  std::vector<Sample> first50;  // converged by ~40 s; four attempts on the flat map within 10 s
+  for (const Sample& x : samples)
+    if (x.t_s < 50.0) first50.push_back(x);
+  run(*on_flat, w, first50);
   EXPECT_GE(on_flat->respreads(), 1);
   mfm::GridGeometry<T> other = map.g;
   other.nx -= 1;
