@@ -39,6 +39,10 @@ struct GridGeometry {
     using std::isfinite;
     return nx > 0 && ny > 0 && cell_m > Scalar(0) && isfinite(cell_m) && isfinite(x0_m) && isfinite(y0_m);
   }
+  /// True if `o` is the same grid: the same cells at the same places.
+  bool same_grid(const GridGeometry& o) const {
+    return nx == o.nx && ny == o.ny && x0_m == o.x0_m && y0_m == o.y0_m && cell_m == o.cell_m;
+  }
   /// Number of cells, nx * ny.
   int cell_count() const { return nx * ny; }
   /// True if (ix, iy) is a cell of the grid.

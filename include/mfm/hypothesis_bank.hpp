@@ -291,9 +291,7 @@ class HypothesisBank {
   /// Gaussian-process map of the same survey to track, docs/matching.md); back on the first when
   /// the bank has not converged (a re-spread). False (none set) if the grids differ.
   bool set_track_map(const GridMapView<Scalar>& track) {
-    const GridGeometry<Scalar>& a = map_.geometry();
-    const GridGeometry<Scalar>& b = track.geometry();
-    if (a.nx != b.nx || a.ny != b.ny || a.x0_m != b.x0_m || a.y0_m != b.y0_m || a.cell_m != b.cell_m) return false;
+    if (!map_.geometry().same_grid(track.geometry())) return false;
     track_map_ = track;
     have_track_map_ = true;
     return true;

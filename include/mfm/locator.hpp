@@ -372,9 +372,7 @@ class Locator {
   /// Matches on `map` from the next attempt on (a HypothesisBank's tracking map, of the same grid).
   /// False (nothing changed) if its geometry differs from the current map's.
   bool set_map(const GridMapView<Scalar>& map) {
-    const GridGeometry<Scalar>& a = map_.geometry();
-    const GridGeometry<Scalar>& b = map.geometry();
-    if (a.nx != b.nx || a.ny != b.ny || a.x0_m != b.x0_m || a.y0_m != b.y0_m || a.cell_m != b.cell_m) return false;
+    if (!map_.geometry().same_grid(map.geometry())) return false;
     map_ = map;
     return true;
   }

@@ -240,12 +240,20 @@ TYPED_TEST(Pdr, SetHeadingTurnsTheStateAboutTheVertical) {
   EXPECT_NEAR(double(pdr.position_covariance_xy_m2()(0, 0)), 4.0, 1e-4);
 }
 
+/// Aligned at rest in a reading pose (pitch 50 deg), the position reset to the origin with sigma
+/// 2 m (P_xy = 4 I): where the fix tests start.
+template <class T>
+void align_for_fixes(mfm::Pdr<T>& pdr) {
+  const mfm::Mat3<T> C = reading_pose<T>(0.2, 50 * kPiD / 180);
+  std::mt19937 gen(9);
+  feed_rest(pdr, C, 0.0, 3.0, gen);
+  pdr.set_position_xy(mfm::Vec2<T>(T(0), T(0)), T(2));
+}
+
 TYPED_TEST(Pdr, SetStepScaleStartsTheScaleOverUncorrelated) {
   using T = TypeParam;
   mfm::Pdr<T> pdr;
-  const mfm::Mat3<T> C = reading_pose<T>(0.3, 50 * kPiD / 180);
-  std::mt19937 gen(8);
-  feed_rest(pdr, C, 0.0, 3.0, gen);
+  align_for_fixes(pdr);
   ASSERT_TRUE(pdr.aligned());
   pdr.set_step_scale(T(0.8), T(0.05));
   EXPECT_EQ(pdr.step_scale(), T(0.8));
@@ -256,16 +264,6 @@ TYPED_TEST(Pdr, SetStepScaleStartsTheScaleOverUncorrelated) {
       EXPECT_EQ(P(i, mfm::eskf::kScale), T(0)) << i;
       EXPECT_EQ(P(mfm::eskf::kScale, i), T(0)) << i;
     }
-}
-
-/// Aligned at rest in a reading pose (pitch 50 deg), the position reset to the origin with sigma
-/// 2 m (P_xy = 4 I): where the fix tests start.
-template <class T>
-void align_for_fixes(mfm::Pdr<T>& pdr) {
-  const mfm::Mat3<T> C = reading_pose<T>(0.2, 50 * kPiD / 180);
-  std::mt19937 gen(9);
-  feed_rest(pdr, C, 0.0, 3.0, gen);
-  pdr.set_position_xy(mfm::Vec2<T>(T(0), T(0)), T(2));
 }
 
 TYPED_TEST(Pdr, PositionFixPullsByTheCovariances) {
