@@ -109,12 +109,34 @@ inline int dtw_effective_band(int na, int nb, int band) {
 
 namespace detail {
 
+/// Whether the target fuses multiply-adds in one instruction (aarch64, x86 with -mfma or
+/// -march=native): compilers then contract `a * b + c` where they see fit (GCC by default), and
+/// which product of dx^2 + dy^2 + dz^2 gets fused depends on the code around it, so the scalar
+/// kernels and the vector lanes would round differently in the last bit. There the sum is written
+/// with explicit fused operations, which nothing contracts further; elsewhere as plain products
+/// (nothing to fuse: the same result as before on x86-64's baseline).
+#if defined(__FP_FAST_FMA) && defined(__FP_FAST_FMAF)
+inline constexpr bool kDtwFusedSquares = true;
+#else
+inline constexpr bool kDtwFusedSquares = false;
+#endif
+
+/// dx^2 + dy^2 + dz^2 in one rounding for every kernel (kDtwFusedSquares: fma(dz, dz, fma(dy, dy,
+/// dx * dx)), else ((dx * dx + dy * dy) + dz * dz)).
+template <class Scalar>
+inline Scalar dtw_squared_norm(Scalar dx, Scalar dy, Scalar dz) {
+  if constexpr (kDtwFusedSquares) {
+    return std::fma(dz, dz, std::fma(dy, dy, dx * dx));
+  } else {
+    return dx * dx + dy * dy + dz * dz;
+  }
+}
+
 /// The local cost c(i, j) = |a_i - b_j|^2 from components, one expression for every kernel (so
-/// that the scalar kernels and the lanes of dtw_abandons_lanes() round alike, bit for bit).
+/// that the scalar kernels and the lanes of dtw_lanes() round alike, bit for bit).
 template <class Scalar>
 inline Scalar dtw_local_cost(Scalar ax, Scalar ay, Scalar az, Scalar bx, Scalar by, Scalar bz) {
-  const Scalar dx = ax - bx, dy = ay - by, dz = az - bz;
-  return dx * dx + dy * dy + dz * dz;
+  return dtw_squared_norm(ax - bx, ay - by, az - bz);
 }
 
 /// Accumulated-cost bound of the abandon test for a normalised threshold, with a few ulps of
@@ -406,7 +428,13 @@ inline unsigned dtw_lanes_impl(Scalar abandon_above, DtwLanesWorkspace<Scalar, C
           // dtw_local_cost(), lane by lane
           const V dx = ax[q] - MFM_DTW_LOAD(bj + q * W), dy = ay[q] - MFM_DTW_LOAD(bj + Lanes + q * W),
                   dz = az[q] - MFM_DTW_LOAD(bj + 2 * Lanes + q * W);
-          const V d = (dx * dx + dy * dy + dz * dz) + best;
+          V d;
+          if constexpr (kDtwFusedSquares) {  // dtw_squared_norm() element by element
+            for (int t = 0; t < W; ++t) d[t] = std::fma(dz[t], dz[t], std::fma(dy[t], dy[t], dx[t] * dx[t]));
+          } else {
+            d = dx * dx + dy * dy + dz * dz;
+          }
+          d = d + best;
           const auto in_band = (jv >= vlo[q]) & (jv <= vhi[q]);
           left[q] = in_band ? (d < inf ? d : inf) : inf;  // NaN stored as unreachable, as in dtw_full()
           lleft[q] = in_band ? blen + one : zero;
