@@ -17,6 +17,13 @@ if(NOT MFM_SANITIZE AND NOT CMAKE_BUILD_TYPE STREQUAL "Debug")
   set(MFM_TEST_DEBUG_INFO -g0)
 endif()
 
+# GoogleTest's TYPED_TEST_SUITE(Name, Types) leaves its macro's variadic part empty, which clang's
+# -Wpedantic reports in every typed test (the fuzz and sanitizer stages build with clang).
+set(MFM_TEST_WARNINGS ${MFM_WARNINGS})
+if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  list(APPEND MFM_TEST_WARNINGS -Wno-gnu-zero-variadic-macro-arguments)
+endif()
+
 # Core: header-only and templated; float and double are both instantiated by typed tests.
 # tests/core/: tests of mfm::core alone; tests/lib/: tests of mfm::mfm. Every test_*.cpp is picked up.
 # core/instances_*.cpp compile the heavy templates once for the whole program (instances.hpp).
@@ -38,7 +45,7 @@ else()
   target_compile_options(mfm_core_tests PRIVATE -include ${CMAKE_CURRENT_SOURCE_DIR}/core/eigen_malloc_guard.hpp)
 endif()
 target_link_libraries(mfm_core_tests PRIVATE mfm::core GTest::gtest_main)
-target_compile_options(mfm_core_tests PRIVATE ${MFM_WARNINGS} ${MFM_TEST_DEBUG_INFO})
+target_compile_options(mfm_core_tests PRIVATE ${MFM_TEST_WARNINGS} ${MFM_TEST_DEBUG_INFO})
 if(MFM_TEST_ONE_SCALAR)
   target_compile_definitions(mfm_core_tests PRIVATE MFM_TEST_ONE_SCALAR)
 endif()
@@ -70,7 +77,7 @@ if(MFM_BUILD_LIBRARY)
   add_executable(mfm_tests ${MFM_LIB_TEST_SOURCES})
   target_include_directories(mfm_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(mfm_tests PRIVATE mfm::mfm GTest::gtest_main ZLIB::ZLIB nlohmann_json::nlohmann_json)
-  target_compile_options(mfm_tests PRIVATE ${MFM_WARNINGS} ${MFM_TEST_DEBUG_INFO})
+  target_compile_options(mfm_tests PRIVATE ${MFM_TEST_WARNINGS} ${MFM_TEST_DEBUG_INFO})
   target_compile_definitions(mfm_tests PRIVATE MFM_TEST_DATA_DIR="${MFM_DATA_DIR}" ${MFM_BUILD_DEFINITIONS})
   if(MFM_PRECOMPILED_HEADERS)
     target_precompile_headers(mfm_tests PRIVATE <gtest/gtest.h> <Eigen/Core> <Eigen/Geometry> <cmath> <string> <vector>)
@@ -135,7 +142,7 @@ if(MFM_TSAN AND MFM_BUILD_LIBRARY)
                                 ${PROJECT_SOURCE_DIR}/src/match/thread_pool.cpp)
   target_include_directories(mfm_tsan_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(mfm_tsan_tests PRIVATE mfm::core GTest::gtest_main Threads::Threads)
-  target_compile_options(mfm_tsan_tests PRIVATE ${MFM_WARNINGS} -g1)
+  target_compile_options(mfm_tsan_tests PRIVATE ${MFM_TEST_WARNINGS} -g1)
 endif()
 
 # An outside project finds the installed package and links mfm::core and mfm::mfm.

@@ -82,10 +82,10 @@ struct TestMap {
   std::vector<std::uint64_t> corner_bits;
 };
 
-Mat3d rot_z(double a) { return Eigen::AngleAxisd(a, Vec3d::UnitZ()).toRotationMatrix(); }
-Mat3d rot_x(double a) { return Eigen::AngleAxisd(a, Vec3d::UnitX()).toRotationMatrix(); }
-Mat3d rot_y(double a) { return Eigen::AngleAxisd(a, Vec3d::UnitY()).toRotationMatrix(); }
-Eigen::Matrix2d rot2(double a) { return rot_z(a).topLeftCorner<2, 2>(); }
+inline Mat3d rot_z(double a) { return Eigen::AngleAxisd(a, Vec3d::UnitZ()).toRotationMatrix(); }
+inline Mat3d rot_x(double a) { return Eigen::AngleAxisd(a, Vec3d::UnitX()).toRotationMatrix(); }
+inline Mat3d rot_y(double a) { return Eigen::AngleAxisd(a, Vec3d::UnitY()).toRotationMatrix(); }
+inline Eigen::Matrix2d rot2(double a) { return rot_z(a).topLeftCorner<2, 2>(); }
 
 /// A simulated walk: the true path, the PDR's view of it (offset by a rigid transform) and the
 /// magnetometer.

@@ -363,7 +363,8 @@ TYPED_TEST(GridMap, NumDiffCheckerRejectsAWrongJacobian) {
 // grids narrower and wider than a 64-bit word.
 TEST(GridCornerBits, MatchTheirDefinitionAfterFillAndUpdates) {
   std::mt19937 rng(3);
-  for (const auto& [nx, ny] : std::vector<std::pair<int, int>>{{7, 5}, {64, 3}, {130, 4}, {1, 1}}) {
+  for (const auto& size : std::vector<std::pair<int, int>>{{7, 5}, {64, 3}, {130, 4}, {1, 1}}) {
+    const int nx = size.first, ny = size.second;  // not a structured binding: lambdas below capture them (C++20)
     std::vector<std::uint8_t> valid(static_cast<std::size_t>(nx * ny));
     for (auto& v : valid) v = rng() % 5 != 0;
     std::vector<std::uint64_t> bits(mfm::grid_corner_bits_size(nx, ny));
