@@ -44,16 +44,19 @@ std::vector<Dipole> draw_anomalies(const FloorPlan& floor, const AnomalyParams& 
     const double median = layer == 0 ? p.slab_moment_Am2 : p.ceiling_moment_Am2;
     for (double y = o.y0_m - 2.0; y <= o.y1_m + 2.0; y += p.slab_spacing_m)
       for (double x = o.x0_m - 2.0; x <= o.x1_m + 2.0; x += p.slab_spacing_m) {
-        const Eigen::Vector3d pos(x + rng.uniform(-0.45, 0.45) * p.slab_spacing_m,
-                                  y + rng.uniform(-0.45, 0.45) * p.slab_spacing_m, z);
+        // Each draw in its own declarator, in a fixed order: the order in which a call's arguments
+        // (or an operator's operands) are evaluated is the compiler's choice, and the world of a
+        // seed was GCC's (y first) but another under clang. The same holds below and in scenario.cpp.
+        const double dy = rng.uniform(-0.45, 0.45), dx = rng.uniform(-0.45, 0.45);
+        const Eigen::Vector3d pos(x + dx * p.slab_spacing_m, y + dy * p.slab_spacing_m, z);
         out.push_back({pos, random_moment(median, p.slab_log_sigma, edir, rng)});
       }
   }
   // The storey below: sparse, strong, deep sources that vary the field over several metres.
   for (double y = o.y0_m - 4.0; y <= o.y1_m + 4.0; y += p.deep_spacing_m)
     for (double x = o.x0_m - 4.0; x <= o.x1_m + 4.0; x += p.deep_spacing_m) {
-      const Eigen::Vector3d pos(x + rng.uniform(-0.4, 0.4) * p.deep_spacing_m,
-                                y + rng.uniform(-0.4, 0.4) * p.deep_spacing_m, -p.deep_depth_m);
+      const double dy = rng.uniform(-0.4, 0.4), dx = rng.uniform(-0.4, 0.4);
+      const Eigen::Vector3d pos(x + dx * p.deep_spacing_m, y + dy * p.deep_spacing_m, -p.deep_depth_m);
       out.push_back({pos, random_moment(p.deep_moment_Am2, 0.6, edir, rng)});
     }
   // Steel columns in both corridor walls: chains of dipoles from floor to ceiling.

@@ -90,7 +90,8 @@ WalkPlan test_route(const FloorPlan& floor, Rng& rng) {
   const Room* r2 = &r1;
   for (int k = 0; k < 50 && (r2->north == r1.north || std::abs(r2->door_m.x() - r1.door_m.x()) < 20); ++k)
     r2 = &floor.rooms[static_cast<std::size_t>(rng.uniform() * nroom) % nroom];
-  const double start_x = std::clamp(r1.door_m.x() + (rng.uniform() < 0.5 ? -1 : 1) * rng.uniform(15, 30), 2.0, c.x1_m - 2.0);
+  const double start_side = rng.uniform() < 0.5 ? -1 : 1, start_dx = rng.uniform(15, 30);
+  const double start_x = std::clamp(r1.door_m.x() + start_side * start_dx, 2.0, c.x1_m - 2.0);
   wp.push_back({start_x, yc + rng.uniform(-0.4, 0.4)});
   // An irregular loop round the room: points at increasing angle about the room's centre with
   // random radii, entered and left through the door, so that no turn is a hairpin.
@@ -117,7 +118,8 @@ WalkPlan test_route(const FloorPlan& floor, Rng& rng) {
   };
   room_curve(r1);
   room_curve(*r2);
-  const double end_x = std::clamp(r2->door_m.x() + (rng.uniform() < 0.5 ? -1 : 1) * rng.uniform(10, 25), 3.0, c.x1_m - 3.0);
+  const double end_side = rng.uniform() < 0.5 ? -1 : 1, end_dx = rng.uniform(10, 25);
+  const double end_x = std::clamp(r2->door_m.x() + end_side * end_dx, 3.0, c.x1_m - 3.0);
   wp.push_back({end_x, yc + rng.uniform(-0.4, 0.4)});
   plan.stand_start_s = 5.0;
   plan.speed_change_every_s = 12.0;

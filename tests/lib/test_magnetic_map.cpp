@@ -203,8 +203,15 @@ TEST(MapFile, RefusesToOverwriteAndReplacesWhenAsked) {
 // A header asking for far more cells than the file holds is refused before the grid is allocated:
 // 20 000 x 20 000 cells (about 15 GB, which the reader used to allocate first) under a 1 GiB
 // address-space limit.
+#if defined(__SANITIZE_ADDRESS__)  // GCC's
+#define MFM_TEST_UNDER_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)  // clang's
+#define MFM_TEST_UNDER_ASAN 1
+#endif
+#endif
 TEST(MapFile, AHeaderAskingForBillionsOfCellsAllocatesNothing) {
-#if defined(__SANITIZE_ADDRESS__)
+#if defined(MFM_TEST_UNDER_ASAN)
   GTEST_SKIP() << "an address-space limit does not mix with AddressSanitizer's shadow memory";
 #endif
   const fs::path dir = mfm::test::scratch_dir("map_huge_header");

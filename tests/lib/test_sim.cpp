@@ -230,6 +230,28 @@ TEST(SimScenario, SameSeedSameBytesAndAllRecordingsRead) {
 }
 
 // The default survey has as many control points as the paper's (19) and covers the floor.
+// The world and the walks of a seed are the same whatever compiles them: every random draw has its
+// own statement, none is an argument or operand beside another (whose order of evaluation is the
+// compiler's). GCC and clang (the sanitizer stage) both check these values, taken from GCC 12 on
+// x86-64: the true field at three points of seed 1's floor, and the start of a test route.
+TEST(SimScenario, ASeedsWorldDoesNotDependOnTheCompiler) {
+  const World world = default_world(1);
+  const Eigen::Vector3d points[] = {{10.0, 11.0, 1.3}, {47.5, 3.0, 1.1}, {80.2, 18.4, 1.4}};
+  const double expected_uT[3][3] = {{0.667449825, 19.587115835, -31.946287681},
+                                     {-1.167433992, 19.551063541, -39.284532448},
+                                     {1.493178133, 17.167416818, -26.340268167}};
+  for (int i = 0; i < 3; ++i) {
+    const Eigen::Vector3d b = world.field.field(points[i]);
+    for (int k = 0; k < 3; ++k) EXPECT_NEAR(b[k], expected_uT[i][k], 1e-6) << "point " << i << " component " << k;
+  }
+  Rng rng(14);
+  const WalkPlan plan = test_route(world.floor, rng);
+  ASSERT_GE(plan.waypoints_m.size(), 2u);
+  EXPECT_NEAR(plan.waypoints_m[0].x(), 67.207600146, 1e-8);
+  EXPECT_NEAR(plan.waypoints_m[0].y(), 10.654633565, 1e-8);
+  EXPECT_NEAR(plan.waypoints_m.back().x(), 87.379649977, 1e-8);
+}
+
 TEST(SimScenario, SurveyRouteHas19ControlPointsAndLanesAtMost2mApart) {
   const World world = default_world(1);
   const SurveyRoute r = survey_route(world.floor);
