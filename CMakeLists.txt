@@ -19,6 +19,7 @@ option(MFM_TSAN          "Build with ThreadSanitizer (./build.sh tsan: only the 
 option(MFM_FUZZ          "Build the libFuzzer targets in fuzz/ (clang; ./build.sh fuzz)" OFF)
 option(MFM_EXTERN_TEMPLATES "Compile the heavy core templates (filter, PDR, foot INS, matcher, Locator) once per scalar, in src/instances/ and tests/core/instances_*.cpp, not in every unit using them" ON)
 option(MFM_PRECOMPILED_HEADERS "Precompile the Eigen, standard library and GoogleTest headers once per library and test target (build time only)" ${MFM_TOP_LEVEL})
+option(MFM_BUILD_PYTHON  "Build the Python module (pybind11) and run its pytest suite (python/; ./build.sh test)" OFF)
 option(MFM_TEST_ONE_SCALAR "Typed core tests on double only (every core test, half the compiling; CI's sanitizer stage)" OFF)
 set(MFM_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH
     "Folder holding the real data sets (ipin2023_track3/, aalto_magnetic/); tests may use it")
@@ -80,7 +81,7 @@ if(MFM_BUILD_LIBRARY)
   find_package(Threads REQUIRED)
   find_package(Ceres REQUIRED)   # Debian libceres-dev: the batch smoother (map/pdr_smoother.cpp)
 
-  # One folder per area under src/ (io/, sim/, eval/, plot/, ...); every .cpp there belongs here.
+  # One folder per area under src/ (io/, sim/, eval/, map/, ...); every .cpp there belongs here.
   file(GLOB_RECURSE MFM_LIBRARY_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/*.cpp)
   add_library(mfm_mfm ${MFM_LIBRARY_SOURCES})
   add_library(mfm::mfm ALIAS mfm_mfm)
@@ -106,6 +107,12 @@ endif()
 if(MFM_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+
+if(MFM_BUILD_PYTHON AND MFM_BUILD_LIBRARY)
+  # The module is a shared object: the static library it links must be position-independent.
+  set_target_properties(mfm_mfm PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  add_subdirectory(python)
 endif()
 
 if(MFM_FUZZ)

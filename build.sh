@@ -2,9 +2,9 @@
 # mfm build driver. Every command first installs what is missing (Debian 12 packages).
 #
 #   ./build.sh demo        build, then run the demo on the default data
-#   ./build.sh test        build and run the whole test suite (ctest)
-#   ./build.sh sanitize    build with ASan + UBSan in build-asan/ (typed core tests on double only, line-table
-#                          debug info) and run the test suite there
+#   ./build.sh test        build and run the whole test suite (ctest; the Python module's pytest suite in it)
+#   ./build.sh sanitize    build with ASan + UBSan (clang) in build-asan/ (typed core tests on double only,
+#                          line-table debug info) and run the test suite there
 #   ./build.sh tsan        build the threaded-search tests with ThreadSanitizer in build-tsan/ and run them
 #   ./build.sh fuzz        build the libFuzzer targets (clang) in build-fuzz/ and run each for FUZZ_SECONDS
 #                          (default 15) from seeds of the real logs; a crash, hang or leak fails
@@ -17,7 +17,8 @@
 #   ./build.sh deps        only install the dependencies (of every command: fuzz's, embedded's, aarch64's too)
 #   ./build.sh build       only configure and build (build/)
 #
-# Environment: MFM_SKIP_DEPS=1 skips the package check (dependencies installed another way);
+# Environment: MFM_SKIP_DEPS=1 skips the package check (dependencies installed another way); PYTHON
+# names the interpreter of the Python module (default python3);
 # MFM_DATA_DIR overrides the real-data folder (default ../shared/data); JOBS sets parallelism.
 set -euo pipefail
 cd "$(dirname "$0")"
@@ -26,7 +27,11 @@ JOBS=${JOBS:-$(nproc 2>/dev/null || echo 2)}
 DATA_DIR=${MFM_DATA_DIR:-$ROOT/../shared/data}
 
 PACKAGES=(g++ cmake ninja-build pkg-config libeigen3-dev libceres-dev libgtest-dev libgmock-dev
-          libbenchmark-dev libcli11-dev libgeographiclib-dev nlohmann-json3-dev libstb-dev zlib1g-dev)
+          libbenchmark-dev libcli11-dev libgeographiclib-dev nlohmann-json3-dev zlib1g-dev pybind11-dev)
+# The Python module's interpreter (the first python3 on PATH unless PYTHON is set) and the PyPI
+# packages its package and tests import (installed with that interpreter's pip when missing).
+PYTHON=${PYTHON:-python3}
+PY_MODULES=(numpy matplotlib pytest)
 # The fuzz targets' compiler and libFuzzer (./build.sh fuzz only).
 FUZZ_PACKAGES=(clang libclang-rt-14-dev)
 # The Cortex-M4F cross compiler and its C and C++ libraries (./build.sh embedded only).
@@ -61,6 +66,25 @@ deps() {  # extra package names may be given
   apt-get install -y -q --no-install-recommends "${missing[@]}" >/dev/null
 }
 
+py_deps() {
+  [ "${MFM_SKIP_DEPS:-0}" = 1 ] && return 0
+  command -v "$PYTHON" >/dev/null 2>&1 || { say "no $PYTHON on PATH: install Python 3 with pip (or set PYTHON)"; exit 1; }
+  "$PYTHON" -c 'import sysconfig, os, sys; sys.exit(not os.path.exists(os.path.join(sysconfig.get_paths()["include"], "Python.h")))' ||
+    { say "$PYTHON has no development headers (Python.h): install them (Debian: python3-dev)"; exit 1; }
+  local missing=() m
+  for m in "${PY_MODULES[@]}"; do "$PYTHON" -c "import $m" 2>/dev/null || missing+=("$m"); done
+  [ ${#missing[@]} -eq 0 ] && return 0
+  say "installing missing Python packages with $PYTHON -m pip: ${missing[*]}"
+  "$PYTHON" -m pip install -q --disable-pip-version-check "${missing[@]}" ||
+    { say "pip could not install them (an externally managed Python?): install ${missing[*]} for $PYTHON and run again"; exit 1; }
+}
+
+# The main build tree: library, tools, tests, benchmarks and the Python module.
+configure_main() {
+  py_deps
+  configure_and_build build -DMFM_BUILD_PYTHON=ON -DPython_EXECUTABLE="$(command -v "$PYTHON")"
+}
+
 configure_and_build() {  # $1 = build dir, rest = extra cmake args
   local dir=$1; shift
   cmake -S "$ROOT" -B "$dir" -G Ninja -DMFM_DATA_DIR="$DATA_DIR" "$@" >/dev/null
@@ -92,20 +116,22 @@ SANITIZE_EXCLUDE='^(FieldGp\.FitOnAKnownFieldBeatsTheCellMeansAndFindsTheNoise|H
 # 8 phones x 2 test walks, with truth), draw its true field, build the map of the simulated survey
 # (P-POS poses, bias by Eqs. 1-5) and score it against the truth, compare the field statistics with
 # the real IPIN logs, import them, build the map of real floor 0 from its walks' landmarks, and run
-# the PDR over one real walk. (Matching joins when it lands.)
+# the PDR over one real walk. The pictures are drawn by the Python package (python -m mfm).
+# The figures: the Python package's command line (python -m mfm, matplotlib) on the build tree's module.
+figure() { PYTHONPATH="$ROOT/build/python${PYTHONPATH:+:$PYTHONPATH}" "$PYTHON" -m mfm "$@"; }
+
 demo() {
   local out=build/demo logs=$DATA_DIR/ipin2023_track3/logs
   rm -rf "$out" && mkdir -p "$out"
   build/apps/mfm_sim scenario --out "$out/sim" --seed 1
-  build/apps/mfm_map render "$out/sim/truth_map.json" --png "$out/truth_map.png" \
-    --title "mfm_sim default floor: true field at 1.3 m"
+  figure map "$out/sim/truth_map.json" --png "$out/truth_map.png" --title "mfm_sim default floor: true field at 1.3 m"
   echo
   echo "== Field along the 16 simulated test walks (true field, true path) =="
   build/apps/mfm_eval field-stats "$out"/sim/tests/*
   echo
   echo "== Map of the simulated survey (auto poses = P-POS; bias with the floor's vertical field -32.55 uT) =="
   build/apps/mfm_map build --vertical-uT -32.55 --out "$out/sim_map.json" "$out/sim/survey"
-  build/apps/mfm_map render "$out/sim_map.json" --png "$out/sim_map.png" --title "map of the simulated survey (mfm_map build)"
+  figure map "$out/sim_map.json" --png "$out/sim_map.png" --title "map of the simulated survey (mfm_map build)"
   echo "-- the map against the true field (cells), then predicting the true field along the 16 test walks --"
   build/apps/mfm_map diff "$out/sim/truth_map.json" "$out/sim_map.json" | grep -v '(B interpolated)'
   build/apps/mfm_eval field --map "$out/sim_map.json" "$out"/sim/tests/* | grep -v nearest
@@ -119,7 +145,8 @@ demo() {
   for mode in pdr amfm-pdr; do
     build/apps/mfm_locate "$w" --map "$out/sim_map_r15.json" --mode $mode --init "$init" --init-time "$t0" \
       --out "$out/locate_$mode.csv"
-    build/apps/mfm_eval traj --rec "$w" --traj "$out/locate_$mode.csv" --plot-dir "$out/locate_plots_$mode" | tail -1
+    build/apps/mfm_eval traj --rec "$w" --traj "$out/locate_$mode.csv" | tail -1
+    figure traj --rec "$w" --traj "$out/locate_$mode.csv" --map "$out/sim_map_r15.json" --plot-dir "$out/locate_plots_$mode"
   done
   if [ -d "$logs" ]; then
     mkdir -p "$out/ipin"
@@ -133,13 +160,14 @@ demo() {
     echo "== Map of real floor 0 from repetitions 01-02 of its 5 routes (landmark poses; Android-calibrated magnetometer) =="
     build/apps/mfm_map build --bias zero --floor 0 --out "$out/ipin_floor0_map.json" \
       "$out"/ipin/IPIN2023_T3_TrainingTrial0[1-5]_repetition0[12] | tail -4
-    build/apps/mfm_map render "$out/ipin_floor0_map.json" --png "$out/ipin_floor0_map.png" --title "IPIN 2023 floor 0 (mfm_map build)"
+    figure map "$out/ipin_floor0_map.json" --png "$out/ipin_floor0_map.png" --title "IPIN 2023 floor 0 (mfm_map build)"
     echo
     echo "== PDR (mfm_locate --mode pdr) of a real walk from its first landmark, heading from the phone =="
     local rec=$out/ipin/IPIN2023_T3_TrainingTrial05_repetition02 t x y
     read -r t x y < <(awk -F, 'NR==2{print $1, $2, $3}' "$rec/landmarks.csv")
     build/apps/mfm_locate "$rec" --mode pdr --init "$x,$y" --init-time "$t" --out "$out/pdr_T05r02.csv"
-    build/apps/mfm_eval traj --rec "$rec" --traj "$out/pdr_T05r02.csv" --plot-dir "$out/pdr_plots"
+    build/apps/mfm_eval traj --rec "$rec" --traj "$out/pdr_T05r02.csv"
+    figure traj --rec "$rec" --traj "$out/pdr_T05r02.csv" --map "$out/ipin_floor0_map.json" --plot-dir "$out/pdr_plots"
   else
     say "real data not found at $logs (set MFM_DATA_DIR): skipping the real-data part"
   fi
@@ -154,11 +182,13 @@ demo() {
 cmd=${1:-test}
 case "$cmd" in
   deps) deps "${FUZZ_PACKAGES[@]}" "${EMBEDDED_PACKAGES[@]}" "${AARCH64_PACKAGES[@]}" ;;
-  build) deps; configure_and_build build ;;
-  test) deps; configure_and_build build; run_tests build ;;
+  build) deps; configure_main ;;
+  test) deps; configure_main; run_tests build ;;
   sanitize)
-    deps
-    configure_and_build build-asan -DCMAKE_BUILD_TYPE=Debug "-DCMAKE_CXX_FLAGS_DEBUG=-O1 -g1" -DMFM_SANITIZE=ON -DMFM_BUILD_BENCH=OFF \
+    # clang (Debian's clang 14, the fuzz stage's compiler): it builds this tree under ASan in two
+    # thirds of GCC's CPU time (docs/results.md, 6/6).
+    deps "${FUZZ_PACKAGES[@]}"
+    CC=clang CXX=clang++ configure_and_build build-asan -DCMAKE_BUILD_TYPE=Debug "-DCMAKE_CXX_FLAGS_DEBUG=-O1 -g1" -DMFM_SANITIZE=ON -DMFM_BUILD_BENCH=OFF \
       -DMFM_TEST_ONE_SCALAR=ON
     ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 run_tests build-asan -E "$SANITIZE_EXCLUDE" ;;
   tsan)
@@ -197,12 +227,12 @@ case "$cmd" in
     cmake --build build-aarch64 -j "$JOBS"
     run_tests build-aarch64 ;;
   bench)
-    deps; configure_and_build build
+    deps; configure_main
     for b in build/bench/mfm_bench_io build/bench/mfm_bench_matching; do "$b" --benchmark_counters_tabular=true; done
     say "the replay of recorded searches: DUMP_SEARCHES=1 tools/regress_trajectories.sh build/apps build/regress/replay," \
         "then build/bench/mfm_bench_replay build/regress/replay/searches/ipin_*.json (docs/results.md, 2/6)" ;;
   import-ipin)
-    deps; configure_and_build build
+    deps; configure_main
     logs=("$DATA_DIR"/ipin2023_track3/logs/*.txt.gz)
     [ -e "${logs[0]}" ] || { say "no IPIN logs in $DATA_DIR/ipin2023_track3/logs"; exit 1; }
     rm -rf build/ipin && mkdir -p build/ipin
@@ -215,7 +245,7 @@ case "$cmd" in
     ms=$(( (end - start) / 1000000 ))
     printf 'imported %d logs in %d.%03d s\n' "${#logs[@]}" $((ms / 1000)) $((ms % 1000)) ;;
   demo)
-    deps; configure_and_build build
+    deps; configure_main
     demo ;;
   *) sed -n '2,18p' "$0"; exit 2 ;;
 esac

@@ -14,7 +14,6 @@
 #include "mfm/eval/map_prediction.hpp"
 #include "mfm/io/recording.hpp"
 #include "mfm/map/magnetic_map.hpp"
-#include "mfm/plot/figures.hpp"
 #include "mfm/version.hpp"
 
 namespace fs = std::filesystem;
@@ -43,7 +42,7 @@ int main(int argc, char** argv) {
   // --- traj ---------------------------------------------------------------------------------
   auto* traj = cli.add_subcommand("traj", "Position errors of trajectories against truth or landmarks (Table III, Fig. 12-13)");
   std::vector<std::string> recs, trajs;
-  std::string reference = "auto", cdf_csv, plot_dir;
+  std::string reference = "auto", cdf_csv;
   double t_start = -1e300;
   bool force = false;
   traj->add_option("--rec", recs, "Recording with the reference (truth.csv or landmarks.csv); one per --traj")->required();
@@ -53,7 +52,6 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   traj->add_option("--start", t_start, "Score only from this time on [s]")->check(mfm::app::Within(-1e10, 1e10));
   traj->add_option("--cdf", cdf_csv, "Write the CDF of all errors (error_m,fraction) to this CSV");
-  traj->add_option("--plot-dir", plot_dir, "Write <name>.png (trajectory over its reference) and cdf.png here");
   traj->add_flag("--force", force, "Replace output files that exist");
 
   // --- field -------------------------------------------------------------------------------
@@ -157,18 +155,7 @@ int main(int argc, char** argv) {
       inputs.insert(inputs.end(), trajs.begin(), trajs.end());
       mfm::io::OutputSet outputs(force, inputs);
       if (!cdf_csv.empty()) outputs.declare(cdf_csv, mfm::io::OutputKind::kCdfCsv);
-      auto plot_of = [&](const std::string& rec_dir) {
-        std::string file = name_of(rec_dir);
-        for (char& c : file)
-          if (c == '/') c = '_';
-        return fs::path(plot_dir) / (file + ".png");
-      };
-      if (!plot_dir.empty()) {
-        for (const auto& r : recs) outputs.declare(plot_of(r), mfm::io::OutputKind::kPng);
-        outputs.declare(fs::path(plot_dir) / "cdf.png", mfm::io::OutputKind::kPng);
-      }
       std::vector<double> all;
-      std::vector<mfm::plot::Series> cdfs;
       double rms_sum = 0;
       std::printf("%-34s %8s %8s %8s %8s %8s\n", "trajectory", "points", "RMS_m", "68%_m", "95%_m", "max_m");
       for (std::size_t i = 0; i < recs.size(); ++i) {
@@ -187,42 +174,6 @@ int main(int argc, char** argv) {
         std::printf("%s\n", row(name, s).c_str());
         rms_sum += s.rms;
         all.insert(all.end(), e.error_m.begin(), e.error_m.end());
-        mfm::plot::Series cs{name, {}, {}, mfm::plot::palette(i)};
-        for (const auto& [x, f] : mfm::eval::empirical_cdf(e.error_m)) {
-          cs.x.push_back(x);
-          cs.y.push_back(f);
-        }
-        cdfs.push_back(cs);
-        if (!plot_dir.empty()) {
-          std::vector<mfm::plot::Series> ser;
-          mfm::plot::Series est_s{"estimate", {}, {}, mfm::plot::palette(0)};
-          for (const auto& p : est.p_n_m) {
-            est_s.x.push_back(p.x());
-            est_s.y.push_back(p.y());
-          }
-          mfm::plot::Series ref_s{ref, {}, {}, {40, 40, 40}};
-          if (ref == "truth") {
-            for (const auto& p : rec.truth) {
-              ref_s.x.push_back(p.p_n_m.x());
-              ref_s.y.push_back(p.p_n_m.y());
-            }
-          } else {
-            ref_s.line = false;
-            ref_s.markers = true;
-            for (const auto& l : rec.landmarks) {
-              ref_s.x.push_back(l.p_n_m.x());
-              ref_s.y.push_back(l.p_n_m.y());
-            }
-          }
-          ser.push_back(ref_s);
-          ser.push_back(est_s);
-          mfm::plot::XyPlotOptions o;
-          o.title = name + ": RMS " + std::to_string(s.rms).substr(0, 5) + " m";
-          o.xlabel = "east [m]";
-          o.ylabel = "north [m]";
-          o.equal_aspect = true;
-          outputs.stage(plot_of(recs[i]), [&](const fs::path& tmp) { mfm::plot::save_xy_plot(ser, o, tmp); });
-        }
       }
       const auto s_all = mfm::eval::error_stats(all);
       std::printf("%s\n", row("all (pooled)", s_all).c_str());
@@ -235,13 +186,6 @@ int main(int argc, char** argv) {
           text += buf;
         }
         outputs.stage_file(cdf_csv, text);
-      }
-      if (!plot_dir.empty()) {
-        mfm::plot::XyPlotOptions o;
-        o.title = "CDF of position errors";
-        o.xlabel = "error [m]";
-        o.ylabel = "fraction";
-        outputs.stage(fs::path(plot_dir) / "cdf.png", [&](const fs::path& tmp) { mfm::plot::save_xy_plot(cdfs, o, tmp); });
       }
       outputs.commit();
     } else if (*fieldc) {

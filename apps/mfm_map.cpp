@@ -14,7 +14,6 @@
 #include "mfm/io/aalto.hpp"
 #include "mfm/io/text_file.hpp"
 #include "mfm/map/build_map.hpp"
-#include "mfm/plot/map_figures.hpp"
 #include "mfm/types.hpp"
 #include "mfm/version.hpp"
 
@@ -95,7 +94,7 @@ void print_pose_reports(const mfm::map::BuildMapReport& rep) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App cli{"Build magnetic grid maps from survey recordings (Section IV), compare and draw them."};
+  CLI::App cli{"Build magnetic grid maps from survey recordings (Section IV) and compare them (python -m mfm draws them)."};
   cli.set_version_flag("--version", mfm::kVersionString);
   cli.require_subcommand(1);
   bool force = false;
@@ -147,19 +146,9 @@ int main(int argc, char** argv) {
 
   // --- diff ---------------------------------------------------------------------------------
   auto* diff = cli.add_subcommand("diff", "Differences MAP_B - MAP_A on common cells (Table I)");
-  std::string map_a, map_b, diff_png;
+  std::string map_a, map_b;
   diff->add_option("map_a", map_a, "Reference map A")->required();
   diff->add_option("map_b", map_b, "Map B")->required();
-  diff->add_option("--png", diff_png, "Draw the differences here");
-  diff->add_flag("--force", force, "Replace the PNG if it exists");
-
-  // --- render -------------------------------------------------------------------------------
-  auto* render = cli.add_subcommand("render", "Draw a map's north, east, vertical and magnitude (Fig. 9)");
-  std::string render_map, render_png, title;
-  render->add_option("map", render_map, "Map file")->required();
-  render->add_option("--png", render_png, "Output PNG")->required();
-  render->add_option("--title", title, "Figure title (default: the file name)");
-  render->add_flag("--force", force, "Replace the PNG if it exists");
 
   // --- aalto --------------------------------------------------------------------------------
   auto* aalto = cli.add_subcommand("aalto", "Map from Aalto robot sequences, scored on another sequence");
@@ -230,8 +219,6 @@ int main(int argc, char** argv) {
       }
       std::printf("wrote %s in %.2f s\n", out_map.c_str(), secs);
     } else if (*diff) {
-      mfm::io::OutputSet outputs(force, {map_a, map_b});
-      if (!diff_png.empty()) outputs.declare(diff_png, OutputKind::kPng);
       const auto a = mfm::map::read_map(map_a);
       const auto b = mfm::map::read_map(map_b);
       const auto d = mfm::eval::compare_maps(a, b);
@@ -249,20 +236,6 @@ int main(int argc, char** argv) {
         std::printf("%s\n", stats_row(std::string("Vertical") + suffix, st.up).c_str());
         std::printf("%s\n", stats_row(std::string("Magnitude") + suffix, st.magnitude).c_str());
       }
-      if (!diff_png.empty()) {
-        outputs.stage(diff_png, [&](const Path& tmp) {
-          mfm::plot::save_map_diff_png(d, a.geometry(), name_of(map_b) + " - " + name_of(map_a), tmp);
-        });
-        outputs.commit();
-      }
-    } else if (*render) {
-      mfm::io::OutputSet outputs(force, {render_map});
-      outputs.declare(render_png, OutputKind::kPng);
-      const auto m = mfm::map::read_map(render_map);
-      outputs.stage(render_png, [&](const Path& tmp) {
-        mfm::plot::save_map_png(m, title.empty() ? name_of(render_map) : title, tmp);
-      });
-      outputs.commit();
     } else if (*aalto) {
       mfm::io::OutputSet outputs(force, {aalto_dir});
       if (!aalto_out.empty()) outputs.declare(aalto_out, OutputKind::kMap);

@@ -23,11 +23,11 @@ file(WRITE ${WORK}/traj.csv "t_s,x_m,y_m,heading_deg,mode\n0,0,0,90,pdr\n3,3,0,9
 
 run(0 ${TOOL} --help)
 run(2 ${TOOL})
-run(0 ${TOOL} traj --rec ${rec} --traj ${WORK}/traj.csv --cdf ${WORK}/cdf.csv --plot-dir ${WORK}/plots)
+run(0 ${TOOL} traj --rec ${rec} --traj ${WORK}/traj.csv --cdf ${WORK}/cdf.csv)
 if(NOT out MATCHES "rec +4 +3\\.000 +3\\.000 +3\\.000 +3\\.000")
   message(FATAL_ERROR "unexpected truth table:\n${out}")
 endif()
-foreach(f cdf.csv plots/rec.png plots/cdf.png)
+foreach(f cdf.csv)
   if(NOT EXISTS ${WORK}/${f})
     message(FATAL_ERROR "missing output ${f}")
   endif()

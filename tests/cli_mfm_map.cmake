@@ -1,5 +1,5 @@
 # mfm_map on tiny hand-made recordings with known answers: a map built with zero bias, one built
-# with the bias calibrated (Eqs. 1-5) from 8 exact attitudes, their difference (zero), a render;
+# with the bias calibrated (Eqs. 1-5) from 8 exact attitudes, their difference (zero) (pictures: python -m mfm, python/tests);
 # usage errors exit 2; bad input and missing poses exit 1 with one line and no output file.
 # Optional: -DDATA_DIR=... runs the Aalto measurement once (skipped if the data is not there).
 include(${CMAKE_CURRENT_LIST_DIR}/cli_common.cmake)
@@ -63,7 +63,7 @@ write_rec(bad reference_poses reference_poses.csv "${poses_flat}" "${mag_bad}")
 
 # --- usage --------------------------------------------------------------------------------------
 run(0 --help)
-foreach(cmd build diff render aalto)
+foreach(cmd build diff aalto)
   if(NOT out MATCHES "${cmd}")
     message(FATAL_ERROR "--help does not list ${cmd}:\n${out}")
   endif()
@@ -86,7 +86,6 @@ run(2 build --out ${WORK}/x.json --field spline ${WORK}/flat)      # unknown fie
 run(1 build --out ${WORK}/x.json --bias overlap ${WORK}/flat)      # one recording: nothing to overlap
 expect_one_line_error(".*overlap calibration needs two recordings or more")
 run(2 diff ${WORK}/a.json)
-run(2 render ${WORK}/a.json)                                        # --png is required
 expect_no(${WORK}/x.json)
 
 # --- build: zero bias, known field ----------------------------------------------------------------
@@ -128,40 +127,22 @@ if(NOT map MATCHES "\"biases\": \\[{\"bias_b_uT\":\\[(4\\.99|5\\.00)[0-9]*,-(2\\
 endif()
 
 # Diff: the two maps hold the same field (to the calibration's threshold) on 6 common cells.
-run(0 diff ${WORK}/flat.json ${WORK}/rot.json --png ${WORK}/diff.png)
+run(0 diff ${WORK}/flat.json ${WORK}/rot.json)
 if(NOT out MATCHES "common cells: 6 of 6 valid cells of A \\(6 where B is measured, 0 where B is interpolated\\)" OR
    NOT out MATCHES "Magnitude +6 +-?0\\.00[0-9] +0\\.00[0-9] " OR NOT out MATCHES "Magnitude \\(B measured\\) +6 ")
   message(FATAL_ERROR "unexpected diff:\n${out}")
 endif()
-if(NOT EXISTS ${WORK}/diff.png)
-  message(FATAL_ERROR "diff --png wrote nothing")
-endif()
 
-# Render.
-run(0 render ${WORK}/flat.json --png ${WORK}/flat.png)
-if(NOT EXISTS ${WORK}/flat.png)
-  message(FATAL_ERROR "render wrote nothing")
-endif()
-# The GP map draws its predictive sd as a fifth panel: three columns (the four of the paper's map: two).
-run(0 render ${WORK}/flat_gp.json --png ${WORK}/flat_gp.png)
-file(READ ${WORK}/flat.png w4 OFFSET 16 LIMIT 4 HEX)
-file(READ ${WORK}/flat_gp.png w5 OFFSET 16 LIMIT 4 HEX)
-math(EXPR w4 "0x${w4}")
-math(EXPR w5 "0x${w5}")
-if(NOT w5 GREATER w4)
-  message(FATAL_ERROR "the GP map's render (${w5} px wide) is not wider than the paper's map's (${w4} px)")
-endif()
-run(1 render ${WORK}/flat.json --png ${WORK}/flat.png)              # exists, no --force
-run(0 render ${WORK}/flat.json --png ${WORK}/flat.png --force --title "flat map")
 # An output never replaces an input, nor, with --force, a file of another kind.
-file(SHA256 ${WORK}/flat.json flat_sha)
-run(1 render ${WORK}/flat.json --png ${WORK}/flat.json --force)
-expect_one_line_error(".*flat\\.json: is an input of this command")
+file(WRITE ${WORK}/flat.png "a user's picture\n")
+file(SHA256 ${WORK}/flat/meta.json flat_sha)
+run(1 build --out ${WORK}/flat --bias zero --force ${WORK}/flat)
+expect_one_line_error(".*flat: is an input of this command")
 run(1 build --out ${WORK}/flat.png --bias zero --force ${WORK}/flat)
 expect_one_line_error(".*flat\\.png: exists and is not a map file")
 run(1 build --out ${WORK} --bias zero --force ${WORK}/flat)
 expect_one_line_error(".*: holds the input")
-file(SHA256 ${WORK}/flat.json flat_sha2)
+file(SHA256 ${WORK}/flat/meta.json flat_sha2)
 if(NOT flat_sha STREQUAL flat_sha2 OR NOT EXISTS ${WORK}/flat.png)
   message(FATAL_ERROR "an input or another kind of file was replaced")
 endif()
@@ -191,8 +172,6 @@ run(1 diff ${WORK}/flat.json ${WORK}/nothere.json)
 file(WRITE ${WORK}/broken.json "{\"format\":\"mfm-map\"}\n")
 run(1 diff ${WORK}/flat.json ${WORK}/broken.json)
 expect_one_line_error(".*broken\\.json:0: field")
-run(1 render ${WORK}/broken.json --png ${WORK}/e6.png)
-expect_no(${WORK}/e6.png)
 run(1 aalto --data ${WORK}/nothere)
 expect_one_line_error(".*nothere/1-time\\.csv:0:")
 run(2 aalto --data ${WORK}/nothere --train 0)

@@ -38,7 +38,6 @@ foreach(f survey/foot_imu.csv survey/landmarks.csv survey/truth.csv survey/truth
   endif()
 endforeach()
 run(0 ${EVAL} field-stats ${WORK}/scen/tests/pixel2_walk1 ${WORK}/scen/survey)
-run(0 ${MAP} render ${WORK}/scen/truth_map.json --png ${WORK}/truth_map.png)
 run(0 ${MAP} diff ${WORK}/scen/truth_map.json ${WORK}/scen/truth_map.json)
 if(NOT out MATCHES "Magnitude +[0-9]+ +0\\.000 +0\\.000 +0\\.000")
   message(FATAL_ERROR "a map compared with itself must differ by zero:\n${out}")
