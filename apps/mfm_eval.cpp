@@ -161,14 +161,7 @@ int main(int argc, char** argv) {
       for (std::size_t i = 0; i < recs.size(); ++i) {
         const auto rec = mfm::io::read_recording(recs[i]);
         const auto est = mfm::io::read_track_csv(trajs[i]);
-        std::string ref = reference;
-        if (ref == "auto") ref = rec.truth.empty() ? "landmarks" : "truth";
-        if (ref == "truth" && rec.truth.empty()) throw std::runtime_error(recs[i] + ": no truth.csv (use --reference landmarks)");
-        if (ref == "landmarks" && rec.landmarks.empty()) throw std::runtime_error(recs[i] + ": no landmarks.csv");
-        const auto e = ref == "truth" ? mfm::eval::errors_vs_truth(est, rec.truth, t_start)
-                                      : mfm::eval::errors_vs_landmarks(est, rec.landmarks);
-        if (e.error_m.empty())
-          throw std::runtime_error(trajs[i] + ": no " + ref + " point inside the trajectory's time span");
+        const auto e = mfm::eval::errors_vs_reference(est, rec, reference, t_start, recs[i], trajs[i]);
         const auto s = mfm::eval::error_stats(e.error_m);
         const std::string name = name_of(recs[i]);
         std::printf("%s\n", row(name, s).c_str());

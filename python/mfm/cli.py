@@ -91,16 +91,7 @@ def _run(args):
             errors = {}
             for rec_dir, traj_csv, png in zip(args.rec, args.traj, pngs):
                 rec, traj = mfm.read_recording(rec_dir), mfm.read_trajectory(traj_csv)
-                ref = args.reference
-                if ref == "auto":
-                    ref = "truth" if len(rec.truth) else "landmarks"
-                if ref == "truth" and not len(rec.truth):
-                    raise RuntimeError(f"{rec_dir}: no truth.csv (use --reference landmarks)")
-                if ref == "landmarks" and not len(rec.landmarks):
-                    raise RuntimeError(f"{rec_dir}: no landmarks.csv")
-                e = mfm.position_errors(traj, rec, ref, args.start)["error_m"]
-                if len(e) == 0:
-                    raise RuntimeError(f"{traj_csv}: no {ref} point inside the trajectory's time span")
+                e = mfm.position_errors(traj, rec, args.reference, args.start, rec_dir, traj_csv)["error_m"]
                 name = _name(rec_dir)
                 errors[name] = e
                 rms = mfm.error_stats(e)["rms"]

@@ -349,18 +349,20 @@ PYBIND11_MODULE(_mfm, m) {
         "heading_deg compass); without it the matching modes start from Wi-Fi or the whole map. Returns a dict of "
         "per-epoch arrays (t_s, xy_m, heading_deg, sigma_m, ...) and the run's summary.");
   m.def("position_errors", [](const py::dict& result, const mfm::io::Recording& rec, const std::string& reference,
-                              double start_s) {
-        const auto traj = trajectory_of_result(result);
-        mfm::eval::PositionErrors e;
-        if (reference == "landmarks") e = mfm::eval::errors_vs_landmarks(traj, rec.landmarks);
-        else if (reference == "truth") e = mfm::eval::errors_vs_truth(traj, rec.truth, start_s);
-        else throw std::invalid_argument("reference '" + reference + "': give landmarks or truth");
+                              double start_s, const std::string& recording_label, const std::string& trajectory_label) {
+        std::string used;
+        const auto e = mfm::eval::errors_vs_reference(trajectory_of_result(result), rec, reference, start_s,
+                                                      recording_label, trajectory_label, &used);
         py::dict out;
+        out["reference"] = used;
         out["t_s"] = column(e.t_s);
         out["error_m"] = column(e.error_m);
         return out;
-      }, py::arg("result"), py::arg("recording"), py::arg("reference") = "landmarks", py::arg("start_s") = -1e300,
-      "Horizontal errors of a located walk (locate's dict) at the recording's landmarks or truth epochs, as `mfm_eval traj`");
+      }, py::arg("result"), py::arg("recording"), py::arg("reference") = "auto", py::arg("start_s") = -1e300,
+      py::arg("recording_label") = "the recording", py::arg("trajectory_label") = "the trajectory",
+      "Horizontal errors of a located walk (locate's dict) at the recording's truth epochs from start_s on or its "
+      "landmarks (reference 'truth', 'landmarks' or 'auto': truth if there is one), as `mfm_eval traj`; the labels "
+      "name them in errors");
   m.def("read_trajectory", [](const fs::path& csv) {
         const auto traj = mfm::io::read_track_csv(csv);
         py::dict out;

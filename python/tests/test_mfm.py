@@ -67,6 +67,12 @@ def test_bad_options_are_value_errors(scenario, survey_map):
         mfm.locate(rec, survey_map, init=(0, float("nan")))
     with pytest.raises(ValueError, match="bias"):
         mfm.build_map([scenario / "survey"], bias="guess")
+    res = mfm.locate(rec, mode="pdr", init=(0, 0))
+    assert mfm.position_errors(res, rec)["reference"] == "truth"  # auto: a simulated walk has its truth
+    with pytest.raises(RuntimeError, match="walk1: no landmarks.csv"):
+        mfm.position_errors(res, rec, "landmarks", recording_label="walk1")
+    with pytest.raises(ValueError, match="reference"):
+        mfm.position_errors(res, rec, "gps")
 
 
 def test_map_arrays_and_round_trip(survey_map, tmp_path):

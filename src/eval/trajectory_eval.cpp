@@ -1,6 +1,7 @@
 #include "mfm/eval/trajectory_eval.hpp"
 
 #include <algorithm>
+#include <stdexcept>
 
 #include "mfm/io/time_series.hpp"
 
@@ -50,6 +51,20 @@ Trajectory trajectory_of(const std::vector<io::PoseSample>& poses) {
     t.p_n_m.push_back(s.p_n_m.head<2>());
   }
   return t;
+}
+
+PositionErrors errors_vs_reference(const Trajectory& est, const io::Recording& rec, const std::string& reference,
+                                   double t_start_s, const std::string& rec_label, const std::string& traj_label,
+                                   std::string* used) {
+  if (reference != "auto" && reference != "truth" && reference != "landmarks")
+    throw std::invalid_argument("reference '" + reference + "': give truth, landmarks or auto");
+  const std::string ref = reference != "auto" ? reference : rec.truth.empty() ? "landmarks" : "truth";
+  if (ref == "truth" && rec.truth.empty()) throw std::runtime_error(rec_label + ": no truth.csv (use --reference landmarks)");
+  if (ref == "landmarks" && rec.landmarks.empty()) throw std::runtime_error(rec_label + ": no landmarks.csv");
+  PositionErrors e = ref == "truth" ? errors_vs_truth(est, rec.truth, t_start_s) : errors_vs_landmarks(est, rec.landmarks);
+  if (e.error_m.empty()) throw std::runtime_error(traj_label + ": no " + ref + " point inside the trajectory's time span");
+  if (used != nullptr) *used = ref;
+  return e;
 }
 
 }  // namespace mfm::eval

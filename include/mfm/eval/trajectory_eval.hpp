@@ -31,6 +31,15 @@ PositionErrors errors_vs_truth(const Trajectory& est, const std::vector<io::Pose
 /// Against landmarks (real logs): at every landmark time.
 PositionErrors errors_vs_landmarks(const Trajectory& est, const std::vector<io::Landmark>& landmarks);
 
+/// Errors against the recording's `reference`: "truth" (simulation), "landmarks" (real logs) or
+/// "auto" (truth if the recording has it, else landmarks); `used` (may be null) gets the one used.
+/// Throws std::invalid_argument for another name, std::runtime_error naming `rec_label` when the
+/// reference is not in the recording, or `traj_label` when no reference point lies in its span.
+/// What `mfm_eval traj` and the Python package score.
+PositionErrors errors_vs_reference(const Trajectory& est, const io::Recording& rec, const std::string& reference,
+                                   double t_start_s, const std::string& rec_label, const std::string& traj_label,
+                                   std::string* used = nullptr);
+
 /// The truth of a recording as a horizontal trajectory (for pictures).
 Trajectory trajectory_of(const std::vector<io::PoseSample>& poses);
 
