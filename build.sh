@@ -14,7 +14,8 @@
 #   ./build.sh aarch64     cross-compile the core tests for 64-bit ARM Linux (build-aarch64/) and run them
 #                          under qemu-user
 #   ./build.sh import-ipin import all 36 IPIN 2023 logs into build/ipin/ and time it
-#   ./build.sh deps        only install the dependencies (of every command: fuzz's, embedded's, aarch64's too)
+#   ./build.sh deps        only install the dependencies (of every command: fuzz's, embedded's, aarch64's too,
+#                          and the Python packages)
 #   ./build.sh build       only configure and build (build/)
 #
 # Environment: MFM_SKIP_DEPS=1 skips the package check (dependencies installed another way); PYTHON
@@ -181,7 +182,7 @@ demo() {
 
 cmd=${1:-test}
 case "$cmd" in
-  deps) deps "${FUZZ_PACKAGES[@]}" "${EMBEDDED_PACKAGES[@]}" "${AARCH64_PACKAGES[@]}" ;;
+  deps) deps "${FUZZ_PACKAGES[@]}" "${EMBEDDED_PACKAGES[@]}" "${AARCH64_PACKAGES[@]}"; py_deps ;;
   build) deps; configure_main ;;
   test) deps; configure_main; run_tests build ;;
   sanitize)
@@ -247,5 +248,5 @@ case "$cmd" in
   demo)
     deps; configure_main
     demo ;;
-  *) sed -n '2,18p' "$0"; exit 2 ;;
+  *) sed -n '2,22p' "$0"; exit 2 ;;
 esac
