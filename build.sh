@@ -248,5 +248,5 @@ case "$cmd" in
   demo)
     deps; configure_main
     demo ;;
-  *) sed -n '2,22p' "$0"; exit 2 ;;
+  *) sed -n '2,23p' "$0"; exit 2 ;;
 esac
