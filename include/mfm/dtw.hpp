@@ -430,7 +430,7 @@ inline unsigned dtw_lanes_impl(Scalar abandon_above, DtwLanesWorkspace<Scalar, C
                   dz = az[q] - MFM_DTW_LOAD(bj + 2 * Lanes + q * W);
           V d;
           if constexpr (kDtwFusedSquares) {  // dtw_squared_norm() element by element
-            for (int t = 0; t < W; ++t) d[t] = std::fma(dz[t], dz[t], std::fma(dy[t], dy[t], dx[t] * dx[t]));
+            for (int t = 0; t < W; ++t) d[t] = dtw_squared_norm<Scalar>(dx[t], dy[t], dz[t]);
           } else {
             d = dx * dx + dy * dy + dz * dz;
           }

@@ -72,14 +72,14 @@ def map_difference(diff, reference_map, title=None, path=None):
     c = reference_map.cell_m
     ix = np.floor((diff["xy_m"][:, 0] - x0) / c).astype(int)
     iy = np.floor((diff["xy_m"][:, 1] - y0) / c).astype(int)
-    names = (("north", "d_north_uT"), ("east", "d_east_uT"), ("vertical (up)", "d_up_uT"), ("magnitude", "d_magnitude_uT"))
+    names = (("north", "north"), ("east", "east"), ("vertical (up)", "up"), ("magnitude", "magnitude"))
     fig, axes = _panels(4, reference_map.extent)
     for ax, (name, key) in zip(axes, names):
         grid = np.full((reference_map.ny, reference_map.nx), np.nan)
-        grid[iy, ix] = diff[key]
+        grid[iy, ix] = diff[f"d_{key}_uT"]
         lim = max(abs(v) for v in _robust_limits(grid))
         im = ax.imshow(grid, origin="lower", extent=reference_map.extent, cmap="RdBu_r", vmin=-lim, vmax=lim)
-        ax.set_title(f"{name}: RMS {diff[key.replace('d_', '').replace('_uT', '')]['rms']:.2f} uT")
+        ax.set_title(f"{name}: RMS {diff[key]['rms']:.2f} uT")
         ax.set_xlabel("x east [m]")
         ax.set_ylabel("y north [m]")
         ax.set_aspect("equal")
