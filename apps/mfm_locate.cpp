@@ -228,10 +228,40 @@ int main(int argc, char** argv) {
                  "Hypotheses: drop those this far below the best in log weight")
       ->check(CLI::Range(1e-3, 1e3))
       ->capture_default_str();
+  std::string acquire = "particles";
+  cli.add_option("--acquire", acquire,
+                 "Seeded starts: tiles (one search of the first profile over the start's area) or particles (a "
+                 "particle filter along the walk until it converges; docs/matching.md)")
+      ->check(CLI::IsMember({"tiles", "particles"}))
+      ->capture_default_str();
+  cli.add_option("--particles", mo.bank.particle.particles, "Particle acquisition: particles")
+      ->check(CLI::Range(16, mfm::match::RunBank::kMaxParticles))
+      ->capture_default_str();
+  cli.add_option("--pf-field-sigma", mo.bank.particle.field_sigma_uT,
+                 "Particle acquisition: a profile point's field noise per component [uT]")
+      ->check(CLI::Range(0.01, 1000.0))
+      ->capture_default_str();
+  cli.add_option("--pf-offset-walk", mo.bank.particle.offset_walk_uT,
+                 "Particle acquisition: random walk of the body-frame field offset per sqrt(m) walked [uT]")
+      ->check(CLI::Range(0.0, 100.0))
+      ->capture_default_str();
+  cli.add_option("--pf-off-map", mo.bank.particle.off_map_chi2,
+                 "Particle acquisition: a profile point off the map's valid cells counts as this chi-square")
+      ->check(CLI::Range(0.0, 1000.0))
+      ->capture_default_str();
+  cli.add_option("--pf-min-walk", mo.bank.particle.min_walk_m,
+                 "Particle acquisition: no convergence before this much walking [m]")
+      ->check(CLI::Range(0.0, 1000.0))
+      ->capture_default_str();
+  cli.add_option("--pf-converged-weight", mo.bank.particle.converged_weight,
+                 "Particle acquisition: converged when this share of the weight is within 2 m and 15 deg of the mean")
+      ->check(CLI::Range(0.01, 1.0))
+      ->capture_default_str();
   cli.add_option("--rate", rate_hz, "Output rate [Hz]")->check(mfm::app::PositiveUpTo(1000.0))->capture_default_str();
   cli.add_flag("--force", force, "Replace the output file if it exists");
 
   return mfm::app::guarded_main("mfm_locate", cli, argc, argv, [&] {
+    mo.bank.acquisition = acquire == "particles" ? mfm::SeedAcquisition::Particles : mfm::SeedAcquisition::Tiles;
     mfm::pdr::StartOptions& o = mo.start;
     mo.locator.mode = mfm::match::parse_locate_mode(mode);
     mo.locator.heading_feedback = !no_heading_feedback;
@@ -365,11 +395,19 @@ int main(int argc, char** argv) {
       double walked = 0;
       for (const auto& e : track.epochs)
         if (e.t_s <= tc) walked = e.walked_m;
-      if (std::isfinite(res.seeded_at_s))
+      if (std::isfinite(res.seeded_at_s) && res.particles > 0)
+        std::fprintf(stderr, "mfm_locate: acquired by %d particles over %ld map cells within %.1f m of the start: one "
+                     "hypothesis at %.2f s after %.1f m of walking (%.3f s of filtering)\n",
+                     res.particles, res.particle_cells, mo.bank.particle.k_sigma * res.start_sigma_m, res.seeded_at_s,
+                     res.particle_walked_m, res.seed_search_s);
+      else if (std::isfinite(res.seeded_at_s))
         std::fprintf(stderr, "mfm_locate: seeded %d hypotheses at %.2f s from a search of %ld tiles (%ld candidates, "
                      "%.3f s over %.2f s of the walk) within %.1f m of the start\n",
                      res.seeds, res.seeded_at_s, res.seed_tiles, res.seed_candidates, res.seed_search_s,
                      res.seeded_at_s - res.seed_scan_began_s, mo.locator.match.k_sigma * res.start_sigma_m);
+      else if (res.particles > 0)
+        std::fprintf(stderr, "mfm_locate: the %d particles did not converge in %.1f m of walking\n", res.particles,
+                     res.particle_walked_m);
       else if (res.start_sigma_m >= mo.bank.seed_above_sigma_m)
         std::fprintf(stderr, "mfm_locate: not seeded: the walk never filled a profile with enough of it on the map\n");
       const auto& last = track.epochs.back();

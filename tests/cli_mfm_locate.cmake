@@ -120,8 +120,9 @@ if(EXISTS ${WORK}/x.csv)
   message(FATAL_ERROR "partial output after an error")
 endif()
 
-# No --init in a matching mode: anywhere on the map (a bank seeded by a search of the first
-# profile); without a heading either, the rows before the seeds have none (empty columns).
+# No --init in a matching mode: anywhere on the map (the particle acquisition, the default; then
+# the tile search of the first profile, --acquire tiles); without a heading either, the rows
+# before the seeds have none (empty columns).
 # Not under the sanitizers: the whole-map search takes 165 s there (13 s here); the bank's seeding
 # runs there in HypothesisBank.SeedsAStartAnywhereOnTheMap, run_mfm's bank in
 # MfmRun.RealWalkWithoutAHeadingIsFoundByTheBank.
@@ -130,8 +131,8 @@ if(SANITIZED)
 endif()
 run(0 ${LOCATE} ${rec} --out ${WORK}/anywhere.csv --map ${WORK}/scen/truth_map.json --init-time 4
     --heading-source none --threads 2)
-if(NOT err MATCHES "seeded [0-9]+ hypotheses at [0-9.]+ s from a search of [0-9]+ tiles")
-  message(FATAL_ERROR "no seeding summary: ${err}")
+if(NOT err MATCHES "acquired by 16384 particles over [0-9]+ map cells within [0-9.]+ m of the start: one hypothesis at [0-9.]+ s after [0-9.]+ m of walking")
+  message(FATAL_ERROR "no particle acquisition summary: ${err}")
 endif()
 # The simulated map has no Wi-Fi fingerprints: the run says so and searches the whole map.
 if(NOT err MATCHES "no Wi-Fi start \\(the map has no Wi-Fi fingerprints\\): the whole map")
@@ -147,3 +148,14 @@ if(NOT first MATCHES "^4[.0-9]*,[-0-9.e]+,[-0-9.e]+,([-0-9.e]+,[-0-9.e]+,)?,,[0-
   message(FATAL_ERROR "the first epoch (before the seeds) has a heading: ${first}")
 endif()
 run(0 ${EVAL} traj --rec ${rec} --traj ${WORK}/anywhere.csv)
+run(0 ${LOCATE} ${rec} --out ${WORK}/anywhere_tiles.csv --map ${WORK}/scen/truth_map.json --init-time 4
+    --heading-source none --threads 2 --acquire tiles)
+if(NOT err MATCHES "seeded [0-9]+ hypotheses at [0-9.]+ s from a search of [0-9]+ tiles")
+  message(FATAL_ERROR "no seeding summary: ${err}")
+endif()
+run(2 ${LOCATE} ${rec} --out ${WORK}/x.csv --map ${WORK}/scen/truth_map.json --acquire grid)
+run(2 ${LOCATE} ${rec} --out ${WORK}/x.csv --map ${WORK}/scen/truth_map.json --particles 8)
+run(2 ${LOCATE} ${rec} --out ${WORK}/x.csv --map ${WORK}/scen/truth_map.json --pf-field-sigma 0)
+if(EXISTS ${WORK}/x.csv)
+  message(FATAL_ERROR "partial output after an error")
+endif()

@@ -67,8 +67,15 @@
 #include <limits>
 
 #include "mfm/locator.hpp"
+#include "mfm/particle_filter.hpp"
 
 namespace mfm {
+
+/// How a seeded start (position sigma >= seed_above_sigma_m) finds where to put its hypotheses.
+enum class SeedAcquisition {
+  Tiles,     ///< one search of the scout's first profile over the start's area (the file comment)
+  Particles  ///< a particle filter along the scout's walk until it converges (particle_filter.hpp)
+};
 
 template <class Scalar_>
 struct HypothesisBankParams {
@@ -107,6 +114,9 @@ struct HypothesisBankParams {
   /// stalls (a candidate is ~1.5 us of DTW on this machine, pushes come at ~200-250 Hz: ~0.3 s of
   /// search per second of walk).
   int seed_work_per_push = 1000;
+  /// How a seeded start acquires (chosen on the three folds: docs/results.md, 3/6 session 23).
+  SeedAcquisition acquisition = SeedAcquisition::Particles;
+  ParticleParams<Scalar> particle;  ///< with SeedAcquisition::Particles
 
   const char* invalid_reason() const {
     if (!(hypotheses >= 1)) return "hypotheses must be >= 1";
@@ -126,6 +136,7 @@ struct HypothesisBankParams {
         !(seed_sigma_m > Scalar(0)) || !(seed_heading_sigma_rad > Scalar(0)) || !std::isfinite(seed_sigma_m) ||
         !std::isfinite(seed_heading_sigma_rad) || !(seed_profile_m >= Scalar(0)) || !std::isfinite(seed_profile_m) || seed_work_per_push < 1)
       return "seed_above_sigma_m, seeds, seed_sigma_m and seed_heading_sigma_rad must be > 0, the seed limits >= 0";
+    if (acquisition == SeedAcquisition::Particles) return particle.invalid_reason();
     return nullptr;
   }
 };
@@ -137,7 +148,8 @@ struct BankEvent {
   int hypothesis = -1;
 };
 
-template <class Scalar_, int ProfileCapacity = 64, std::size_t MaxWorkers = 8, int MaxHypotheses = 24>
+template <class Scalar_, int ProfileCapacity = 64, std::size_t MaxWorkers = 8, int MaxHypotheses = 24,
+          int MaxParticles = 16384>
 class HypothesisBank {
  public:
   using Scalar = Scalar_;
@@ -148,7 +160,9 @@ class HypothesisBank {
   using Mat3 = mfm::Mat3<Scalar>;
   using Epoch = LocatorEpoch<Scalar>;
   using Event = BankEvent<Scalar>;
+  using ParticleFilter = MagParticleFilter<Scalar, MaxParticles>;
   static constexpr int kMaxHypotheses = MaxHypotheses;
+  static constexpr int kMaxParticles = MaxParticles;
   /// A round closes at the latest when one hypothesis has made this many attempts in it.
   static constexpr int kRoundAttempts = 3;
   static constexpr int kEventCapacity = 64;
@@ -185,6 +199,11 @@ class HypothesisBank {
       info_[0].live = true;
       count_ = 1;
       if (!slot_[0]->is_valid()) invalid_reason_ = slot_[0]->invalid_reason();
+      if (!invalid_reason_ && bank.acquisition == SeedAcquisition::Particles) {
+        // The particles' turns are of the scout's frame: about its compass heading, or anywhere.
+        pf_.emplace(bank.particle, map, start.p_xy_m, start.sigma_m, start.heading_sigma_rad);
+        if (!pf_->is_valid()) invalid_reason_ = pf_->invalid_reason();
+      }
       return;
     }
     LocatorParams<Scalar> hypothesis_params = params;
@@ -236,6 +255,10 @@ class HypothesisBank {
   /// not finite or sigma_m <= 0.
   void push_position_observation(const Vec2& p_xy_m, Scalar sigma_m) {
     if (!is_valid() || !p_xy_m.allFinite() || !(sigma_m > Scalar(0)) || !std::isfinite(sigma_m)) return;
+    if (scouting_ && pf_) {
+      if (slot_[0]->started() && pf_->observe_position(p_xy_m, sigma_m, kMaxObservationChi2)) ++observations_used_;
+      return;
+    }
     if (scouting_) {
       if (!slot_[0]->started() || observation_count_ >= kMaxObservations) return;
       observations_[static_cast<std::size_t>(observation_count_++)] =
@@ -315,6 +338,8 @@ class HypothesisBank {
   /// (seed_work_per_push; a search that finds nothing on the map is tried again
   /// match_interval_m later).
   double seed_search_s() const { return seed_search_s_; }
+  /// The particle acquisition (SeedAcquisition::Particles), or nullptr.
+  const ParticleFilter* particles() const { return pf_ ? &*pf_ : nullptr; }
 
  private:
   struct Slot {
@@ -336,6 +361,8 @@ class HypothesisBank {
     Scalar log_weight = Scalar(0);
   };
   static constexpr Scalar kScoutHeadingSigmaRad = Scalar(20) * kDegToRad<Scalar>;  ///< a compass's (20 deg)
+  /// While the particles acquire, the output has a heading once their turns' spread is below this.
+  static constexpr Scalar kParticleHeadingSigmaRad = Scalar(30) * kDegToRad<Scalar>;
   /// Position observations (push_position_observation): the robust cap of one's Mahalanobis
   /// distance squared, and how many the scout keeps for its seeds.
   static constexpr Scalar kMaxObservationChi2 = Scalar(9);
@@ -563,6 +590,58 @@ class HypothesisBank {
     seeds_made_ = make_seeds();
   }
 
+  /// The particle acquisition (SeedAcquisition::Particles): the scout's new profile points weigh
+  /// the particles; once they have converged, the scout becomes the bank's one hypothesis there.
+  void particles_from_scout(double t_s) {
+    const double t0 = clock_ ? clock_() : 0.0;
+    const MagProfileBuffer<Scalar, 0, ProfileCapacity>& prof = slot_[0]->profile();
+    const int n = prof.point_count();
+    int first = n;
+    while (first > 0 && prof.point(first - 1).t_end_s > pf_last_t_end_s_) --first;
+    for (int i = first; i < n; ++i) {
+      const MagProfilePoint<Scalar>& q = prof.point(i);
+      const Vec2 dq = pf_have_q_ ? Vec2(q.p_xy_m - pf_last_q_) : Vec2(Vec2::Zero());
+      (void)pf_->update(dq, q.C_b_n, q.m_b_uT);
+      pf_last_q_ = q.p_xy_m;
+      pf_have_q_ = true;
+      pf_last_t_end_s_ = q.t_end_s;
+    }
+    if (clock_) seed_search_s_ += clock_() - t0;
+    if (first < n && pf_->estimate().converged) seed_from_particles(t_s);
+  }
+
+  /// The particles' mean pose now: their position carried by the scout's odometry since its last
+  /// profile point, turned and scaled by the particles' mean; and the scout's odometry heading
+  /// turned. False if the scout has no heading.
+  bool particle_pose(Vec2* p_xy_m, Scalar* heading_rad) const {
+    const ParticleEstimate<Scalar>& e = pf_->estimate();
+    const Hypothesis& h = *slot_[0];
+    Scalar psi_odo = Scalar(0);
+    if (!device_heading<Scalar>(h.pdr().odometry_C_b_n(), &psi_odo)) return false;
+    const Scalar c = std::cos(e.turn_rad), s = std::sin(e.turn_rad);
+    const Vec2 d = pf_have_q_ ? Vec2(h.pdr().odometry_xy_m() - pf_last_q_) : Vec2(Vec2::Zero());
+    *p_xy_m = e.p_xy_m + e.scale * Vec2(c * d.x() - s * d.y(), s * d.x() + c * d.y());
+    *heading_rad = wrap_pi(psi_odo + e.turn_rad);
+    return true;
+  }
+
+  void seed_from_particles(double t_s) {
+    const ParticleEstimate<Scalar>& e = pf_->estimate();
+    Vec2 p = Vec2::Zero();
+    Scalar psi = Scalar(0);
+    if (!particle_pose(&p, &psi)) return;
+    const Eigen::SelfAdjointEigenSolver<Mat2> es(e.P_xy_m2, Eigen::EigenvaluesOnly);
+    const Scalar sigma = std::max(bp_.seed_sigma_m, std::sqrt(std::max(es.eigenvalues()[1], Scalar(0))));
+    Hypothesis& h = *slot_[0];
+    h.set_attempts(true);
+    if (!h.reseed(p, sigma, psi, std::max(bp_.seed_heading_sigma_rad, e.turn_sigma_rad))) return;
+    info_[0] = Slot();
+    info_[0].live = true;
+    scouting_ = false;
+    seeded_at_s_ = t_s;
+    seeds_made_ = 1;
+  }
+
   /// Lost and found (see the file comment).
   void maybe_respread() {
     if (!converged_) return;
@@ -631,7 +710,11 @@ class HypothesisBank {
   /// same samples, so the same epochs).
   void collect() {
     // The scout's first_match_m is seed_profile_m.
-    if (scouting_ && slot_[0]->started() && slot_[0]->profile_long_enough()) seed_from_scout(slot_[0]->pose().t_s);
+    if (scouting_ && pf_) {
+      if (slot_[0]->started()) particles_from_scout(slot_[0]->pose().t_s);
+    } else if (scouting_ && slot_[0]->started() && slot_[0]->profile_long_enough()) {
+      seed_from_scout(slot_[0]->pose().t_s);
+    }
     bool attempted = false;
     for_each_live([&](Hypothesis& h, int k) {
       LocatorEvent<Scalar> ev;
@@ -811,6 +894,24 @@ class HypothesisBank {
     out.clusters = 0;
     out.hypothesis = -1;
     out.converged = false;
+    if (pf_) {
+      // The particles' weighted mean and spread; a heading once their turns agree.
+      const ParticleEstimate<Scalar>& e = pf_->estimate();
+      Vec2 p = Vec2::Zero();
+      Scalar psi = Scalar(0);
+      const bool pose = particle_pose(&p, &psi);
+      out.p_n_m.template head<2>() = pose ? p : e.p_xy_m;
+      out.P_xy_m2 = e.P_xy_m2 + Mat2::Identity() * (bp_.seed_sigma_m * bp_.seed_sigma_m);
+      const Eigen::SelfAdjointEigenSolver<Mat2> es(out.P_xy_m2, Eigen::EigenvaluesOnly);
+      out.sigma_m = std::sqrt(std::max(es.eigenvalues()[1], Scalar(0)));
+      out.clusters = e.clusters;
+      out.ess = e.ess;
+      out.best_weight = e.weight_near;
+      const bool turned = pose && e.turn_sigma_rad < kParticleHeadingSigmaRad;
+      out.heading_rad = turned ? psi : std::numeric_limits<Scalar>::quiet_NaN();
+      out.heading_sigma_rad = turned ? e.turn_sigma_rad : std::numeric_limits<Scalar>::quiet_NaN();
+      return out;
+    }
     if (start_.heading_sigma_rad < kPi<Scalar>) return out;
     const Vec2 d = out.p_n_m.template head<2>() - start_.p_xy_m;  // the scout's walk so far
     out.p_n_m.template head<2>() = start_.p_xy_m;
@@ -860,6 +961,11 @@ class HypothesisBank {
   std::array<SeedCandidate, kSeedKeep> seed_list_{};
   SeedScan scan_;
   int seed_count_ = 0;
+  // The particle acquisition.
+  LazyOptional<ParticleFilter> pf_;
+  double pf_last_t_end_s_ = -std::numeric_limits<double>::infinity();  ///< the last profile point fed
+  Vec2 pf_last_q_ = Vec2::Zero();  ///< and its odometry position
+  bool pf_have_q_ = false;
 };
 
 }  // namespace mfm

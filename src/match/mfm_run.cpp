@@ -151,11 +151,14 @@ Positioner::Positioner(const map::MagneticMap* map, const MfmRunOptions& o, cons
   HypothesisBankParams<double> bank_params = o.bank;
   bank_params.hypotheses = std::max(1, o.hypotheses);
   if (matching && o.hypotheses == 0 && heading != StartHeading::Caller) {
-    if (heading == StartHeading::Compass) {
+    // The particle acquisition (the default) seeds every start without the caller's heading,
+    // the compass weighing the particles' turns; the tile search seeds only starts without one
+    // and leaves the compass to a bank of start headings (docs/matching.md).
+    if (heading == StartHeading::Compass && o.bank.acquisition == SeedAcquisition::Tiles) {
       bank_params.hypotheses = HypothesisBankParams<double>().hypotheses;
     } else {
       start_.sigma_m = std::max(start_.sigma_m, o.bank.seed_above_sigma_m);
-      start_.heading_sigma_rad = kPi<double>;
+      if (heading != StartHeading::Compass) start_.heading_sigma_rad = kPi<double>;
     }
   }
   bank_hypotheses_ = bank_params.hypotheses;
@@ -285,6 +288,11 @@ MfmRunResult run_mfm(const io::Recording& rec, const map::MagneticMap* map, cons
     res.seed_candidates = bank->seed_candidates();
     res.seed_search_s = bank->seed_search_s();
     res.seed_scan_began_s = bank->seed_scan_began_s();
+    if (const auto* pf = bank->particles()) {
+      res.particles = pf->size();
+      res.particle_cells = pf->cells();
+      res.particle_walked_m = pf->walked_m();
+    }
   }
   const int best = pos.is_bank() ? pos.bank()->best_index() : 0;
   for (const auto& e : events)

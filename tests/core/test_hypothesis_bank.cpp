@@ -256,6 +256,7 @@ TYPED_TEST(HypothesisBank, SeedsADisplacedStartWithoutAHeading) {
   const SimWalk w;
   const TestMap<T> map;
   mfm::HypothesisBankParams<T> bp;
+  bp.acquisition = mfm::SeedAcquisition::Tiles;
   bp.seeds = 8;  // the test's cost (sanitizer builds); the library's default is 24
   mfm::LocatorStart<T> start = start_at<T>(w, 0.0, kPiD);
   start.p_xy_m += mfm::Vec2<T>(T(3), T(-4));
@@ -283,6 +284,7 @@ TYPED_TEST(HypothesisBank, SeedsAStartAnywhereOnTheMap) {
       map.valid[static_cast<std::size_t>(map.g.linear_index(ix, iy))] = std::abs(r - w.radius_m) <= 1.5 ? 1 : 0;
     }
   mfm::HypothesisBankParams<T> bp;
+  bp.acquisition = mfm::SeedAcquisition::Tiles;
   bp.seeds = 8;
   mfm::LocatorStart<T> start = start_at<T>(w, 0.0, kPiD);
   const auto& g = map.g;
@@ -294,6 +296,103 @@ TYPED_TEST(HypothesisBank, SeedsAStartAnywhereOnTheMap) {
   const BankRun o = run(*bank, w, w.samples());
   expect_scout_then_seeds(o, bank->seeded_at_s(), bank->seeds_made(), start.p_xy_m.template cast<double>());
   expect_converges_onto_the_truth(o, bank->converged_at_s(), -1, 0.9);
+}
+
+/// The particles' epochs before they converge: no hypotheses, the error within 3 sigma + 1 m on
+/// `covered` of them; then one hypothesis, converged onto the truth.
+void expect_particles_then_one(const BankRun& o, double seeded_at_s, int seeds, double covered) {
+  ASSERT_TRUE(std::isfinite(seeded_at_s));
+  EXPECT_EQ(seeds, 1);
+  int before = 0, inside = 0;
+  for (std::size_t i = 0; i < o.t.size(); ++i) {
+    if (o.t[i] < seeded_at_s) {
+      EXPECT_EQ(o.hypotheses[i], 0) << o.t[i];
+      if (o.t[i] > 10.0) {
+        ++before;
+        inside += o.err[i] < 3.0 * o.sigma[i] + 1.0 ? 1 : 0;
+      }
+    } else {
+      EXPECT_EQ(o.hypotheses[i], 1) << o.t[i];
+    }
+  }
+  EXPECT_GE(inside, covered * before) << inside << " of " << before << " epochs before the particles converged";
+}
+
+// The particle acquisition (the default) from a start displaced 5 m (sigma 5 m) with no heading:
+// the particles over the valid cells within 15 m and the whole circle converge along the walk, and
+// the one hypothesis made there converges onto the truth; the filter is deterministic.
+TYPED_TEST(HypothesisBank, ParticlesAcquireADisplacedStartWithoutAHeading) {
+  using T = TypeParam;
+  const SimWalk w;
+  const TestMap<T> map;
+  mfm::HypothesisBankParams<T> bp;
+  EXPECT_EQ(bp.acquisition, mfm::SeedAcquisition::Particles);
+  bp.particle.particles = 4096;  // the test's cost (sanitizer builds); the library's default is 16384
+  mfm::LocatorStart<T> start = start_at<T>(w, 0.0, kPiD);
+  start.p_xy_m += mfm::Vec2<T>(T(3), T(-4));
+  start.sigma_m = T(5);
+  auto bank = std::make_unique<Bank<T>>(amfm_params<T>(), bp, map.view(), start);
+  ASSERT_TRUE(bank->is_valid()) << bank->invalid_reason();
+  ASSERT_NE(bank->particles(), nullptr);
+  EXPECT_EQ(bank->particles()->size(), 4096);
+  EXPECT_GT(bank->particles()->cells(), 1000);
+  const BankRun o = run(*bank, w, w.samples());
+  EXPECT_EQ(bank->seed_tiles(), 0);
+  EXPECT_GE(bank->particles()->walked_m(), double(bp.particle.min_walk_m));
+  expect_particles_then_one(o, bank->seeded_at_s(), bank->seeds_made(), 0.9);
+  expect_converges_onto_the_truth(o, bank->converged_at_s(), -1, 0.9);
+  auto again = std::make_unique<Bank<T>>(amfm_params<T>(), bp, map.view(), start);
+  const BankRun o2 = run(*again, w, w.samples());
+  ASSERT_EQ(o2.p.size(), o.p.size());
+  for (std::size_t i = 0; i < o.p.size(); ++i) ASSERT_EQ(o2.p[i], o.p[i]) << i;
+}
+
+// Nothing known (the whole ring corridor of SeedsAStartAnywhereOnTheMap, no heading): the
+// particles find the walk's place and turn, and Wi-Fi-like fixes (2 m off, sigma 3 m) weigh them.
+TYPED_TEST(HypothesisBank, ParticlesAcquireAStartAnywhereOnTheMap) {
+  using T = TypeParam;
+  const SimWalk w;
+  TestMap<T> map;
+  for (int iy = 0; iy < map.g.ny; ++iy)
+    for (int ix = 0; ix < map.g.nx; ++ix) {
+      const double r = (map.g.cell_centre_m(ix, iy).template cast<double>() - w.centre).norm();
+      map.valid[static_cast<std::size_t>(map.g.linear_index(ix, iy))] = std::abs(r - w.radius_m) <= 1.5 ? 1 : 0;
+    }
+  mfm::HypothesisBankParams<T> bp;
+  bp.particle.particles = 4096;
+  mfm::LocatorStart<T> start = start_at<T>(w, 0.0, kPiD);
+  const auto& g = map.g;
+  const mfm::Vec2<T> lo(g.x0_m, g.y0_m), hi = lo + g.cell_m * mfm::Vec2<T>(T(g.nx - 1), T(g.ny - 1));
+  start.p_xy_m = T(0.5) * (lo + hi);
+  start.sigma_m = T(0.5) * (hi - lo).norm();
+  auto bank = std::make_unique<Bank<T>>(amfm_params<T>(), bp, map.view(), start);
+  ASSERT_TRUE(bank->is_valid()) << bank->invalid_reason();
+  const BankRun o = run(*bank, w, w.samples());
+  expect_particles_then_one(o, bank->seeded_at_s(), bank->seeds_made(), 0.9);
+  expect_converges_onto_the_truth(o, bank->converged_at_s(), -1, 0.9);
+  // The observations weigh the particles (not kept for seeds).
+  auto observed = std::make_unique<Bank<T>>(amfm_params<T>(), bp, map.view(), start);
+  typename Bank<T>::Epoch e;
+  typename Bank<T>::Event ev;
+  double next = 11.0;
+  int pushed = 0;
+  for (const Sample& s : w.samples()) {
+    if (s.t_s > 40.0) break;
+    if (s.t_s >= next && observed->scouting()) {
+      Eigen::Vector2d truth;
+      double yaw = 0;
+      w.truth(s.t_s, &truth, &yaw);
+      observed->push_position_observation((truth + Eigen::Vector2d(2.0, 0.0)).cast<T>(), T(3));
+      ++pushed;
+      next += 2.0;
+    }
+    locator_test::push(*observed, s);
+    while (observed->pop_epoch(&e) || observed->pop_event(&ev)) {
+    }
+  }
+  EXPECT_EQ(observed->observations_used(), pushed);
+  ASSERT_TRUE(std::isfinite(observed->seeded_at_s()));
+  EXPECT_LE(observed->seeded_at_s(), bank->seeded_at_s());
 }
 
 // Coarse position observations (a Wi-Fi fix every 2 s, 2 m off the truth, sigma 3 m) weigh the
@@ -344,6 +443,7 @@ TYPED_TEST(HypothesisBank, PositionObservationsWeighTheHypotheses) {
   EXPECT_LT((both->best().pose().p_n_m.template head<2>().template cast<double>() - truth).norm(), 2.0);
 
   // A displaced start (sigma 5 m, no heading): the scout keeps the observations for its seeds.
+  bp.acquisition = mfm::SeedAcquisition::Tiles;
   bp.seeds = 8;
   mfm::LocatorStart<T> displaced = start;
   displaced.p_xy_m += mfm::Vec2<T>(T(3), T(-4));

@@ -44,7 +44,7 @@ inline constexpr int kProfileCapacity = 64;
 using RunLocator = Locator<double, kProfileCapacity, 8>;
 using MatchEvent = LocatorEvent<double>;
 /// The bank of hypotheses the library runs (RunLocator's hypotheses, up to 24).
-using RunBank = HypothesisBank<double, kProfileCapacity, 8, 24>;
+using RunBank = HypothesisBank<double, kProfileCapacity, 8, 24, 16384>;
 using MfmCounters = LocatorCounters;
 
 struct MfmRunOptions {
@@ -90,6 +90,11 @@ struct MfmRunResult {
   long seed_tiles = 0, seed_candidates = 0;
   double seed_search_s = 0;  ///< the seeding search's wall time [s], spread over the pushes ...
   double seed_scan_began_s = std::numeric_limits<double>::quiet_NaN();  ///< ... from this time to seeded_at_s
+  /// The particle acquisition (SeedAcquisition::Particles): particles, the valid map cells they
+  /// started on, and the walking they took to converge [m] (0: no particles).
+  int particles = 0;
+  long particle_cells = 0;
+  double particle_walked_m = 0;
   double start_sigma_m = 0;  ///< the start's position sigma as run (whole floor: the map's half-diagonal)
   /// The Wi-Fi start (MfmRunOptions::wifi): the fix and its scan's time; why there is none
   /// ("" when there is one, or when the position was given).
