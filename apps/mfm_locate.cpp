@@ -257,11 +257,28 @@ int main(int argc, char** argv) {
                  "Particle acquisition: converged when this share of the weight is within 2 m and 15 deg of the mean")
       ->check(CLI::Range(0.01, 1.0))
       ->capture_default_str();
+  cli.add_option("--pf-fast-rate", mo.bank.particle.fast_rate,
+                 "Particle acquisition: lost and found, the fast average's rate per profile point (0: off)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  cli.add_option("--pf-inject-radius", mo.bank.particle.inject_radius_m,
+                 "Particle acquisition: lost and found, particles re-drawn within this of the mean [m]")
+      ->check(CLI::Range(0.1, 1000.0))
+      ->capture_default_str();
+  cli.add_option("--pf-seed", mo.bank.particle.seed, "Particle acquisition: the particles' random generator's seed")
+      ->capture_default_str();
+  bool no_particle_tracking = false;
+  cli.add_flag("--no-particle-tracking", no_particle_tracking,
+               "Particle acquisition: the particles only find the start; the hypothesis's matching tracks from there "
+               "(default: the particles go on, their pose fixes the filter)");
+  cli.add_flag("--match-while-tracking", mo.bank.match_while_particles_track,
+               "Particle tracking: the hypothesis also matches (its DTW fixes beside the particles')");
   cli.add_option("--rate", rate_hz, "Output rate [Hz]")->check(mfm::app::PositiveUpTo(1000.0))->capture_default_str();
   cli.add_flag("--force", force, "Replace the output file if it exists");
 
   return mfm::app::guarded_main("mfm_locate", cli, argc, argv, [&] {
     mo.bank.acquisition = acquire == "particles" ? mfm::SeedAcquisition::Particles : mfm::SeedAcquisition::Tiles;
+    mo.bank.particle_tracking = !no_particle_tracking;
     mfm::pdr::StartOptions& o = mo.start;
     mo.locator.mode = mfm::match::parse_locate_mode(mode);
     mo.locator.heading_feedback = !no_heading_feedback;

@@ -117,6 +117,18 @@ struct HypothesisBankParams {
   /// How a seeded start acquires (chosen on the three folds: docs/results.md, 3/6 session 23).
   SeedAcquisition acquisition = SeedAcquisition::Particles;
   ParticleParams<Scalar> particle;  ///< with SeedAcquisition::Particles
+  /// With SeedAcquisition::Particles: the particles go on after the acquisition, and while they
+  /// have converged their pose is fed to the hypotheses' filter every particle_fix_interval_m of
+  /// walking (Locator::apply_pose_observation: Eq. 22 with the heading), its covariance the
+  /// particles' spread times particle_fix_sigma_scale squared, floored. False: the acquisition only.
+  bool particle_tracking = true;
+  Scalar particle_fix_interval_m = Scalar(2);
+  Scalar particle_fix_sigma_scale = Scalar(2);
+  Scalar particle_fix_min_sigma_m = Scalar(0.3);
+  Scalar particle_fix_min_heading_sigma_rad = Scalar(4) * kDegToRad<Scalar>;
+  /// While the particles track, the hypotheses also match (their DTW fixes, Eqs. 17-29); false:
+  /// the particles' fixes only.
+  bool match_while_particles_track = false;
 
   const char* invalid_reason() const {
     if (!(hypotheses >= 1)) return "hypotheses must be >= 1";
@@ -340,6 +352,8 @@ class HypothesisBank {
   double seed_search_s() const { return seed_search_s_; }
   /// The particle acquisition (SeedAcquisition::Particles), or nullptr.
   const ParticleFilter* particles() const { return pf_ ? &*pf_ : nullptr; }
+  /// The particles' pose fixes to the hypotheses (particle_tracking).
+  long particle_fixes() const { return particle_fixes_; }
 
  private:
   struct Slot {
@@ -594,28 +608,60 @@ class HypothesisBank {
   /// the particles; once they have converged, the scout becomes the bank's one hypothesis there.
   void particles_from_scout(double t_s) {
     const double t0 = clock_ ? clock_() : 0.0;
-    const MagProfileBuffer<Scalar, 0, ProfileCapacity>& prof = slot_[0]->profile();
+    const int fed = feed_particles(*slot_[0]);
+    if (clock_) seed_search_s_ += clock_() - t0;
+    if (fed > 0 && pf_->estimate().converged) seed_from_particles(t_s);
+  }
+
+  /// Feeds the particles the profile points of `source` that they have not seen (its odometry
+  /// frame: fixes leave it untouched); while its magnetometer is held off the points move the
+  /// particles without weighing them. Returns the points fed.
+  int feed_particles(const Hypothesis& source) {
+    const MagProfileBuffer<Scalar, 0, ProfileCapacity>& prof = source.profile();
     const int n = prof.point_count();
     int first = n;
     while (first > 0 && prof.point(first - 1).t_end_s > pf_last_t_end_s_) --first;
+    const bool weigh = !source.magnetometer_held();
     for (int i = first; i < n; ++i) {
       const MagProfilePoint<Scalar>& q = prof.point(i);
       const Vec2 dq = pf_have_q_ ? Vec2(q.p_xy_m - pf_last_q_) : Vec2(Vec2::Zero());
-      (void)pf_->update(dq, q.C_b_n, q.m_b_uT);
+      (void)pf_->update(dq, q.C_b_n, q.m_b_uT, weigh);
+      pf_walked_m_ += dq.norm();
       pf_last_q_ = q.p_xy_m;
       pf_have_q_ = true;
       pf_last_t_end_s_ = q.t_end_s;
     }
+    return n - first;
+  }
+
+  /// After the acquisition (particle_tracking): the best's new points to the particles, and while
+  /// they have converged their pose to every live hypothesis each particle_fix_interval_m.
+  void particles_track() {
+    const double t0 = clock_ ? clock_() : 0.0;
+    const Hypothesis& source = *slot_[static_cast<std::size_t>(best_index())];
+    if (feed_particles(source) > 0 && pf_walked_m_ - pf_fix_walked_m_ >= bp_.particle_fix_interval_m &&
+        pf_->estimate().converged) {
+      const ParticleEstimate<Scalar>& e = pf_->estimate();
+      Vec2 p = Vec2::Zero();
+      Scalar psi = Scalar(0);
+      if (particle_pose(source, &p, &psi)) {
+        const Scalar k2 = bp_.particle_fix_sigma_scale * bp_.particle_fix_sigma_scale;
+        const Scalar floor2 = bp_.particle_fix_min_sigma_m * bp_.particle_fix_min_sigma_m;
+        const Mat2 R = e.P_xy_m2 * k2 + Mat2::Identity() * floor2;
+        const Scalar sh = std::max(bp_.particle_fix_min_heading_sigma_rad, bp_.particle_fix_sigma_scale * e.turn_sigma_rad);
+        for_each_live([&](Hypothesis& h, int) { (void)h.apply_pose_observation(p, R, psi, sh); });
+        pf_fix_walked_m_ = pf_walked_m_;
+        ++particle_fixes_;
+      }
+    }
     if (clock_) seed_search_s_ += clock_() - t0;
-    if (first < n && pf_->estimate().converged) seed_from_particles(t_s);
   }
 
   /// The particles' mean pose now: their position carried by the scout's odometry since its last
   /// profile point, turned and scaled by the particles' mean; and the scout's odometry heading
   /// turned. False if the scout has no heading.
-  bool particle_pose(Vec2* p_xy_m, Scalar* heading_rad) const {
+  bool particle_pose(const Hypothesis& h, Vec2* p_xy_m, Scalar* heading_rad) const {
     const ParticleEstimate<Scalar>& e = pf_->estimate();
-    const Hypothesis& h = *slot_[0];
     Scalar psi_odo = Scalar(0);
     if (!device_heading<Scalar>(h.pdr().odometry_C_b_n(), &psi_odo)) return false;
     const Scalar c = std::cos(e.turn_rad), s = std::sin(e.turn_rad);
@@ -629,11 +675,11 @@ class HypothesisBank {
     const ParticleEstimate<Scalar>& e = pf_->estimate();
     Vec2 p = Vec2::Zero();
     Scalar psi = Scalar(0);
-    if (!particle_pose(&p, &psi)) return;
+    if (!particle_pose(*slot_[0], &p, &psi)) return;
     const Eigen::SelfAdjointEigenSolver<Mat2> es(e.P_xy_m2, Eigen::EigenvaluesOnly);
     const Scalar sigma = std::max(bp_.seed_sigma_m, std::sqrt(std::max(es.eigenvalues()[1], Scalar(0))));
     Hypothesis& h = *slot_[0];
-    h.set_attempts(true);
+    h.set_attempts(!bp_.particle_tracking || bp_.match_while_particles_track);
     if (!h.reseed(p, sigma, psi, std::max(bp_.seed_heading_sigma_rad, e.turn_sigma_rad))) return;
     info_[0] = Slot();
     info_[0].live = true;
@@ -712,6 +758,8 @@ class HypothesisBank {
     // The scout's first_match_m is seed_profile_m.
     if (scouting_ && pf_) {
       if (slot_[0]->started()) particles_from_scout(slot_[0]->pose().t_s);
+    } else if (pf_ && bp_.particle_tracking) {
+      particles_track();
     } else if (scouting_ && slot_[0]->started() && slot_[0]->profile_long_enough()) {
       seed_from_scout(slot_[0]->pose().t_s);
     }
@@ -875,6 +923,11 @@ class HypothesisBank {
     out.best_weight = w[static_cast<std::size_t>(b)];
     out.ess = Scalar(1) / sum_sq;
     out.converged = rounds_ > 0 && out.best_weight >= bp_.converged_weight && clustered;
+    if (pf_ && bp_.particle_tracking) {
+      // The particles decide: converged while they are; their clusters.
+      out.converged = pf_->estimate().converged;
+      out.clusters = pf_->estimate().clusters;
+    }
     if (out.converged && !converged_) respread_radius_ = out.hypotheses == 1 ? bp_.respread_radius_m : respread_radius_;
     converged_ = out.converged;
     if (have_track_map_ && converged_ != on_track_map_) {
@@ -899,7 +952,7 @@ class HypothesisBank {
       const ParticleEstimate<Scalar>& e = pf_->estimate();
       Vec2 p = Vec2::Zero();
       Scalar psi = Scalar(0);
-      const bool pose = particle_pose(&p, &psi);
+      const bool pose = particle_pose(*slot_[0], &p, &psi);
       out.p_n_m.template head<2>() = pose ? p : e.p_xy_m;
       out.P_xy_m2 = e.P_xy_m2 + Mat2::Identity() * (bp_.seed_sigma_m * bp_.seed_sigma_m);
       const Eigen::SelfAdjointEigenSolver<Mat2> es(out.P_xy_m2, Eigen::EigenvaluesOnly);
@@ -966,6 +1019,9 @@ class HypothesisBank {
   double pf_last_t_end_s_ = -std::numeric_limits<double>::infinity();  ///< the last profile point fed
   Vec2 pf_last_q_ = Vec2::Zero();  ///< and its odometry position
   bool pf_have_q_ = false;
+  Scalar pf_walked_m_ = Scalar(0);      ///< the odometry's length fed to the particles
+  Scalar pf_fix_walked_m_ = Scalar(0);  ///< at the particles' last fix
+  long particle_fixes_ = 0;
 };
 
 }  // namespace mfm

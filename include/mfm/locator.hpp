@@ -369,6 +369,27 @@ class Locator {
     return true;
   }
 
+  /// Whether the magnetometer is held off now: judged implausible (mag_sanity.hpp), or recovered
+  /// while the profile still holds its samples from before (no attempt is made then; a bank's
+  /// particles move but do not weigh).
+  bool magnetometer_held() const {
+    return p_.check_magnetometer && profile_.walked_length_m() - mag_fault_walked_m_ < p_.profile.length_m;
+  }
+
+  /// An external pose observation (a HypothesisBank's particles, hypothesis_bank.hpp): position
+  /// p_xy [m] with covariance R_xy [m^2] and device heading [rad] with heading_sigma_rad, one full
+  /// update of the filter as the amfm-pdr pose fix (Eq. 22 with the heading), not gated. False
+  /// (nothing changed) before the start or if the filter refused it.
+  bool apply_pose_observation(const Vec2& p_xy_m, const Mat2& R_xy_m2, Scalar heading_rad, Scalar heading_sigma_rad) {
+    if (!started_) return false;
+    Mat3 R = Mat3::Zero();
+    R.template topLeftCorner<2, 2>() = R_xy_m2;
+    R(2, 2) = heading_sigma_rad * heading_sigma_rad;
+    if (pdr_.apply_pose_fix(p_xy_m, heading_rad, R).status != EskfStatus::Ok) return false;
+    have_fix_ = true;
+    return true;
+  }
+
   /// Matches on `map` from the next attempt on (a HypothesisBank's tracking map, of the same grid).
   /// False (nothing changed) if its geometry differs from the current map's.
   bool set_map(const GridMapView<Scalar>& map) {

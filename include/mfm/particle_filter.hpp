@@ -53,7 +53,7 @@ struct ParticleParams {
   using Scalar = Scalar_;
   int particles = 16384;                      ///< at most the filter's capacity
   Scalar k_sigma = Scalar(3);                 ///< particles within this many sigma of the start
-  Scalar field_sigma_uT = Scalar(3);          ///< a profile point's noise per component (map + sensor)
+  Scalar field_sigma_uT = Scalar(1.5);        ///< a profile point's noise per component (map + sensor; chosen on fold rep 01)
   Scalar offset_sigma_uT = Scalar(50);        ///< prior of the body-frame offset b
   Scalar offset_walk_uT = Scalar(0.3);        ///< its random walk per sqrt(m) walked
   Scalar chi2_cap = Scalar(16);               ///< one point's chi-square at most (robust)
@@ -68,6 +68,15 @@ struct ParticleParams {
   Scalar converged_radius_m = Scalar(2);
   Scalar converged_turn_rad = Scalar(15) * kDegToRad<Scalar>;
   Scalar converged_weight = Scalar(0.9);
+  /// Lost and found (augmented MCL): the mean likelihood of the points averaged fast and slow;
+  /// when the fast average drops below the slow one, a share 1 - fast / slow (at most
+  /// max_inject) of the particles is re-drawn at resampling within inject_radius_m of the mean
+  /// on valid cells, turned within inject_turn_rad of the mean. fast_rate 0: never.
+  Scalar slow_rate = Scalar(0.01);
+  Scalar fast_rate = Scalar(0.1);
+  Scalar max_inject = Scalar(0.1);
+  Scalar inject_radius_m = Scalar(10);
+  Scalar inject_turn_rad = Scalar(45) * kDegToRad<Scalar>;
   Scalar min_walk_m = Scalar(15);             ///< no convergence before this much walking (chosen on fold rep 01)
   std::uint64_t seed = 0x6d666d5f70666e31ULL;  ///< the generator's seed
 
@@ -125,6 +134,10 @@ class MagParticleFilter {
                     Scalar sigma_m, Scalar compass_sigma_rad)
       : pp_(params), map_(map), rng_(params.seed) {
     invalid_reason_ = params.invalid_reason();
+    if (!invalid_reason_ && !(params.slow_rate > Scalar(0) && params.slow_rate <= Scalar(1) && params.fast_rate >= Scalar(0) &&
+                              params.fast_rate <= Scalar(1) && params.max_inject >= Scalar(0) && params.max_inject <= Scalar(1) &&
+                              params.inject_radius_m > Scalar(0) && params.inject_turn_rad >= Scalar(0)))
+      invalid_reason_ = "particle lost-and-found rates must be in (0, 1], the radius > 0";
     if (!invalid_reason_ && params.particles > MaxParticles) invalid_reason_ = "more particles than the filter holds";
     if (!invalid_reason_ && (!start_xy_m.allFinite() || !(sigma_m > Scalar(0)) || !std::isfinite(sigma_m)))
       invalid_reason_ = "the start must be finite, its sigma > 0";
@@ -184,13 +197,15 @@ class MagParticleFilter {
   long cells() const { return cells_; }
   int points() const { return points_; }
   int resamples() const { return resamples_; }
+  /// Particles re-drawn by the lost-and-found.
+  long injected() const { return injected_; }
   Scalar walked_m() const { return walked_m_; }
   const Estimate& estimate() const { return est_; }
 
   /// One profile point: the PDR's (odometry frame) displacement since the previous point (the
-  /// first: since the start), its attitude and the raw body-frame field. False (nothing done) if
-  /// not finite.
-  bool update(const Vec2& dq_m, const Mat3& C_b_n, const Vec3& m_b_uT) {
+  /// first: since the start), its attitude and the raw body-frame field. weigh false: the
+  /// particles move only (a magnetometer held off). False (nothing done) if not finite.
+  bool update(const Vec2& dq_m, const Mat3& C_b_n, const Vec3& m_b_uT, bool weigh = true) {
     if (!is_valid() || !dq_m.allFinite() || !C_b_n.allFinite() || !m_b_uT.allFinite()) return false;
     const Scalar d = dq_m.norm();
     const Scalar sqd = std::sqrt(d);
@@ -207,11 +222,12 @@ class MagParticleFilter {
       q.turn = wrap_pi(q.turn + st * normal());
       q.scale = clamp_scale(q.scale + ss * normal());
       Vec3 B = Vec3::Zero();
-      if (!lenient_lookup(q.p, &B)) {
+      if (weigh && !lenient_lookup(q.p, &B)) {
         q.log_w -= Scalar(0.5) * pp_.off_map_chi2;
-      } else {
+      } else if (weigh) {
         // R3(turn)^T B: the map's field in the PDR's frame, then in the body frame.
-        const Vec3 B_odo(c * B.x() + s * B.y(), -s * B.x() + c * B.y(), B.z());
+        const Scalar ct = std::cos(q.turn), st_ = std::sin(q.turn);
+        const Vec3 B_odo(ct * B.x() + st_ * B.y(), -st_ * B.x() + ct * B.y(), B.z());
         Vec3 nu = m_b_uT - Ct * B_odo - q.b;
         const Scalar chi2 = nu.squaredNorm() / S;
         if (chi2 > pp_.chi2_cap) nu *= std::sqrt(pp_.chi2_cap / chi2);
@@ -220,13 +236,25 @@ class MagParticleFilter {
       }
       top = std::max(top, q.log_w);
     }
-    P_b_ = P_b_ * r2 / S + pp_.offset_walk_uT * pp_.offset_walk_uT * d;
+    if (weigh) P_b_ = P_b_ * r2 / S;
+    P_b_ += pp_.offset_walk_uT * pp_.offset_walk_uT * d;
     walked_m_ += d;
     ++points_;
     if (!std::isfinite(top)) return false;
+    // The point's mean likelihood: the weights' sum now over their sum before (same reference).
+    Scalar sum_now = Scalar(0);
+    for (int i = 0; i < n_; ++i) sum_now += std::exp(a_[static_cast<std::size_t>(i)].log_w);
+    const Scalar mean_lik = sum_ > Scalar(0) ? sum_now / sum_ : Scalar(0);
     normalise();
     summarise();
-    if (est_.ess < pp_.resample_ess_fraction * Scalar(n_)) resample();
+    Scalar inject = Scalar(0);
+    if (pp_.fast_rate > Scalar(0) && weigh && std::isfinite(mean_lik)) {
+      if (points_ == 1) w_slow_ = w_fast_ = mean_lik;
+      w_slow_ += pp_.slow_rate * (mean_lik - w_slow_);
+      w_fast_ += pp_.fast_rate * (mean_lik - w_fast_);
+      if (w_slow_ > Scalar(0)) inject = std::min(pp_.max_inject, std::max(Scalar(0), Scalar(1) - w_fast_ / w_slow_));
+    }
+    if (est_.ess < pp_.resample_ess_fraction * Scalar(n_) || inject >= Scalar(0.01)) resample(inject);
     return true;
   }
 
@@ -305,6 +333,7 @@ class MagParticleFilter {
       ss += w * std::sin(q.turn);
       scale += w * q.scale;
     }
+    sum_ = sum;
     mean /= sum;
     e.p_xy_m = mean;
     e.ess = sum * sum / sum2;
@@ -343,7 +372,7 @@ class MagParticleFilter {
   }
 
   /// Systematic resampling (w_ holds the weights of the last summarise()).
-  void resample() {
+  void resample(Scalar inject = Scalar(0)) {
     Scalar sum = 0;
     for (int i = 0; i < n_; ++i) sum += w_[static_cast<std::size_t>(i)];
     const Scalar step = sum / Scalar(n_);
@@ -357,6 +386,25 @@ class MagParticleFilter {
     }
     for (int i = 0; i < n_; ++i) a_[static_cast<std::size_t>(i)] = b_[static_cast<std::size_t>(i)];
     ++resamples_;
+    if (inject > Scalar(0)) {
+      // Lost and found: a share re-drawn about the mean (on a valid cell within the radius).
+      const GridGeometry<Scalar>& g = map_.geometry();
+      for (int i = 0; i < n_; ++i) {
+        if (uniform() >= inject) continue;
+        Particle& q = a_[static_cast<std::size_t>(i)];
+        for (int tries = 0; tries < 8; ++tries) {
+          const Scalar r = pp_.inject_radius_m * std::sqrt(uniform()), a = Scalar(2) * kPi<Scalar> * uniform();
+          const Vec2 p = est_.p_xy_m + r * Vec2(std::cos(a), std::sin(a));
+          int ix = 0, iy = 0;
+          if (!g.cell_of(p, &ix, &iy) || !map_.cell_valid(ix, iy)) continue;
+          q.p = p;
+          q.turn = wrap_pi(est_.turn_rad + pp_.inject_turn_rad * (Scalar(2) * uniform() - Scalar(1)));
+          q.scale = clamp_scale(est_.scale + Scalar(0.5) * pp_.scale_sigma * normal());
+          ++injected_;
+          break;
+        }
+      }
+    }
     summarise();
   }
 
@@ -394,9 +442,12 @@ class MagParticleFilter {
   int resamples_ = 0;
   Scalar walked_m_ = Scalar(0);
   Scalar P_b_ = Scalar(0);
+  Scalar sum_ = Scalar(0);  ///< the weights' sum at the last summarise() (relative to the heaviest)
+  Scalar w_slow_ = Scalar(0), w_fast_ = Scalar(0);
+  long injected_ = 0;
   Estimate est_;
   std::array<Particle, MaxParticles> a_{}, b_{};
-  std::array<Scalar, MaxParticles> w_{};
+  std::array<Scalar, MaxParticles> w_{};  ///< the weights at the last summarise() (relative)
 };
 
 }  // namespace mfm

@@ -319,8 +319,9 @@ void expect_particles_then_one(const BankRun& o, double seeded_at_s, int seeds, 
 }
 
 // The particle acquisition (the default) from a start displaced 5 m (sigma 5 m) with no heading:
-// the particles over the valid cells within 15 m and the whole circle converge along the walk, and
-// the one hypothesis made there converges onto the truth; the filter is deterministic.
+// the particles over the valid cells within 15 m and the whole circle converge along the walk, the
+// one hypothesis made there follows their pose fixes onto the truth (or, with particle_tracking
+// off, its own matches); the filter is deterministic.
 TYPED_TEST(HypothesisBank, ParticlesAcquireADisplacedStartWithoutAHeading) {
   using T = TypeParam;
   const SimWalk w;
@@ -339,12 +340,22 @@ TYPED_TEST(HypothesisBank, ParticlesAcquireADisplacedStartWithoutAHeading) {
   const BankRun o = run(*bank, w, w.samples());
   EXPECT_EQ(bank->seed_tiles(), 0);
   EXPECT_GE(bank->particles()->walked_m(), double(bp.particle.min_walk_m));
+  // The particles track (the default): their pose fixes the filter every 2 m, no DTW attempt.
+  EXPECT_GT(bank->particle_fixes(), 20);
+  EXPECT_EQ(o.events, 0);
   expect_particles_then_one(o, bank->seeded_at_s(), bank->seeds_made(), 0.9);
   expect_converges_onto_the_truth(o, bank->converged_at_s(), -1, 0.9);
   auto again = std::make_unique<Bank<T>>(amfm_params<T>(), bp, map.view(), start);
   const BankRun o2 = run(*again, w, w.samples());
   ASSERT_EQ(o2.p.size(), o.p.size());
   for (std::size_t i = 0; i < o.p.size(); ++i) ASSERT_EQ(o2.p[i], o.p[i]) << i;
+  // The particles only acquire: the hypothesis matches from there (DTW attempts, no particle fix).
+  bp.particle_tracking = false;
+  auto acquire = std::make_unique<Bank<T>>(amfm_params<T>(), bp, map.view(), start);
+  const BankRun o3 = run(*acquire, w, w.samples());
+  EXPECT_EQ(acquire->particle_fixes(), 0);
+  EXPECT_GT(o3.events, 20);
+  expect_converges_onto_the_truth(o3, acquire->converged_at_s(), -1, 0.9);
 }
 
 // Nothing known (the whole ring corridor of SeedsAStartAnywhereOnTheMap, no heading): the

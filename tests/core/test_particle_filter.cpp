@@ -48,6 +48,10 @@ struct ProfileWalk {
         }
       }
   }
+  /// From point `from` on, the truth is moved by `jump` [m] that the PDR never saw (a kidnap).
+  Vec2d jump{0, 0};
+  std::size_t jump_from = SIZE_MAX;
+  Vec2d truth(std::size_t i) const { return i >= jump_from ? Vec2d(p[i] + jump) : p[i]; }
   template <class T>
   void feed(Filter<T>& f, std::size_t from, std::size_t to, bool flat = false) const {
     for (std::size_t i = from; i < to && i < p.size(); ++i) {
@@ -55,7 +59,8 @@ struct ProfileWalk {
       const Vec2d dq = rot2(-turn) * d / scale;
       const Mat3d C_true = rot_z(yaw[i]) * rot_x(pitch);
       const Mat3d C_odo = rot_z(-turn) * C_true;
-      const Vec3d B = flat ? Vec3d(5.0, 20.0, -40.0) : synthetic_field(p[i].x(), p[i].y());
+      const Vec2d x = truth(i);
+      const Vec3d B = flat ? Vec3d(5.0, 20.0, -40.0) : synthetic_field(x.x(), x.y());
       const Vec3d m = C_true.transpose() * B + offset_b;
       f.update(dq.cast<T>(), C_odo.cast<T>(), m.cast<T>());
     }
@@ -108,6 +113,37 @@ TYPED_TEST(ParticleFilter, ConvergesOntoThePlaceAndTurnFromAnywhere) {
     std::printf("offset (%.0f, %.0f, %.0f) uT: converged after %.1f m\n", offset.x(), offset.y(), offset.z(),
                 double(converged_at) * 0.3);
   }
+}
+
+// Lost and found: converged on the first lap, the walk is then moved 6 m sideways where the PDR
+// cannot see it. The fast average of the likelihood drops below the slow one, particles are
+// re-drawn about the mean, and the filter is back on the truth by the end of the second lap; with
+// the rule off (fast_rate 0) it stays lost.
+TYPED_TEST(ParticleFilter, FindsTheWalkAgainAfterAKidnap) {
+  using T = TypeParam;
+  const TestMap<T> map;
+  double err[2] = {0, 0};
+  long injected[2] = {0, 0};
+  for (int on = 0; on < 2; ++on) {
+    ProfileWalk w;
+    w.jump = Vec2d(0.0, 6.0);
+    w.jump_from = w.p.size() / 2;  // the second lap
+    mfm::ParticleParams<T> pp = params<T>();
+    if (!on) pp.fast_rate = T(0);
+    auto f = anywhere(map, pp);
+    w.feed(*f, 0, w.jump_from);
+    ASSERT_TRUE(f->estimate().converged);
+    ASSERT_LT((f->estimate().p_xy_m.template cast<double>() - w.truth(w.jump_from - 1)).norm(), 0.6);
+    w.feed(*f, w.jump_from, w.p.size());
+    err[on] = (f->estimate().p_xy_m.template cast<double>() - w.truth(w.p.size() - 1)).norm();
+    injected[on] = f->injected();
+  }
+  std::printf("after the kidnap: %.2f m with the lost-and-found (%ld particles re-drawn), %.2f m without\n", err[1],
+              injected[1], err[0]);
+  EXPECT_EQ(injected[0], 0);
+  EXPECT_GT(injected[1], 0);
+  EXPECT_LT(err[1], 1.0);
+  EXPECT_GT(err[0], 3.0);
 }
 
 // A flat field tells no place from another: the particles never converge, and sigma keeps the spread.
