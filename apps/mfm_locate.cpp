@@ -237,6 +237,10 @@ int main(int argc, char** argv) {
   cli.add_option("--particles", mo.bank.particle.particles, "Particle acquisition: particles")
       ->check(CLI::Range(16, mfm::match::RunBank::kMaxParticles))
       ->capture_default_str();
+  cli.add_option("--tracking-particles", mo.bank.particle.tracking_particles,
+                 "Particle tracking: the particles once they have converged (at most --particles)")
+      ->check(CLI::Range(16, mfm::match::RunBank::kMaxParticles))
+      ->capture_default_str();
   cli.add_option("--pf-field-sigma", mo.bank.particle.field_sigma_uT,
                  "Particle acquisition: a profile point's field noise per component [uT]")
       ->check(CLI::Range(0.01, 1000.0))

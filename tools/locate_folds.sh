@@ -10,6 +10,7 @@
 # issue's "heading known", a diagnosis that uses the truth); START_DT (seconds) moves the start
 # time given (the noise of a start without a position to move); TRACK_MAPS (a folder of maps named as
 # REG/maps/) adds --track-map with the walk's map from there (e.g. GP maps to track, REG's to acquire).
+# MODE (default amfm-pdr) is the mfm_locate --mode.
 #
 #   tools/locate_folds.sh BIN_DIR REG NAME [MFM_LOCATE_OPTIONS...]
 #   e.g. tools/locate_folds.sh build/apps build/regress/x bank12 --hypotheses 12 --heading-source none
@@ -19,7 +20,7 @@ OUT=$REG/folds/$NAME
 mkdir -p "$OUT"
 jobs=()
 for t in 01 02 03 04 05 21 22 23 24 25 26 27; do for loc in 01 02 03; do jobs+=("$t $loc"); done; done
-export BIN REG OUT EXTRA="$*" INIT_DX=${INIT_DX:-0} INIT_DY=${INIT_DY:-0} NO_INIT=${NO_INIT:-0} TRUE_HEADING=${TRUE_HEADING:-0} START_DT=${START_DT:-0} TRACK_MAPS=${TRACK_MAPS:-}
+export MODE=${MODE:-amfm-pdr} BIN REG OUT EXTRA="$*" INIT_DX=${INIT_DX:-0} INIT_DY=${INIT_DY:-0} NO_INIT=${NO_INIT:-0} TRUE_HEADING=${TRUE_HEADING:-0} START_DT=${START_DT:-0} TRACK_MAPS=${TRACK_MAPS:-}
 one() {  # route repetition
   local t=$1 loc=$2 f=2 rec=$REG/ipin/T$1_r$2 t0 x y
   [ "${t:0:1}" = 0 ] && f=0
@@ -31,7 +32,7 @@ one() {  # route repetition
   [ "$NO_INIT" = 1 ] && init=()
   [ -n "$TRACK_MAPS" ] && init+=(--track-map "$TRACK_MAPS/f${f}_loc${loc}.json")
   # shellcheck disable=SC2086
-  "$BIN/mfm_locate" "$rec" --mode amfm-pdr --map "$REG/maps/f${f}_loc${loc}.json" "${init[@]}" --init-time "$t0" \
+  "$BIN/mfm_locate" "$rec" --mode "$MODE" --map "$REG/maps/f${f}_loc${loc}.json" "${init[@]}" --init-time "$t0" \
     --min-valid 0.5 --threads 1 --force --out "$OUT/T${t}_r${loc}.csv" $EXTRA 2> "$OUT/T${t}_r${loc}.log" >/dev/null
 }
 export -f one

@@ -686,6 +686,7 @@ class HypothesisBank {
     scouting_ = false;
     seeded_at_s_ = t_s;
     seeds_made_ = 1;
+    if (bp_.particle_tracking) pf_->set_tracking();
   }
 
   /// Lost and found (see the file comment).

@@ -52,6 +52,8 @@ template <class Scalar_>
 struct ParticleParams {
   using Scalar = Scalar_;
   int particles = 16384;                      ///< at most the filter's capacity
+  /// Once tracking (set_tracking()), the particles are resampled down to this many.
+  int tracking_particles = 4096;
   Scalar k_sigma = Scalar(3);                 ///< particles within this many sigma of the start
   Scalar field_sigma_uT = Scalar(1.5);        ///< a profile point's noise per component (map + sensor; chosen on fold rep 01)
   Scalar offset_sigma_uT = Scalar(50);        ///< prior of the body-frame offset b
@@ -83,7 +85,8 @@ struct ParticleParams {
   const char* invalid_reason() const {
     const auto pos = [](Scalar v) { return v > Scalar(0) && std::isfinite(v); };
     const auto nonneg = [](Scalar v) { return v >= Scalar(0) && std::isfinite(v); };
-    if (particles < 16) return "particles must be >= 16";
+    if (particles < 16 || tracking_particles < 16 || tracking_particles > particles)
+      return "particles must be >= 16, tracking_particles in [16, particles]";
     if (!pos(k_sigma) || !pos(field_sigma_uT) || !pos(offset_sigma_uT) || !pos(chi2_cap) || !pos(converged_radius_m) ||
         !pos(converged_turn_rad))
       return "particle sigmas, caps and convergence radii must be > 0";
@@ -197,6 +200,9 @@ class MagParticleFilter {
   long cells() const { return cells_; }
   int points() const { return points_; }
   int resamples() const { return resamples_; }
+  /// From the next resampling on, ParticleParams::tracking_particles particles (the acquisition
+  /// has converged: fewer suffice to follow the walk; the lost-and-found keeps re-drawing).
+  void set_tracking() { target_n_ = pp_.tracking_particles; }
   /// Particles re-drawn by the lost-and-found.
   long injected() const { return injected_; }
   Scalar walked_m() const { return walked_m_; }
@@ -375,15 +381,17 @@ class MagParticleFilter {
   void resample(Scalar inject = Scalar(0)) {
     Scalar sum = 0;
     for (int i = 0; i < n_; ++i) sum += w_[static_cast<std::size_t>(i)];
-    const Scalar step = sum / Scalar(n_);
+    const int m = target_n_ > 0 ? target_n_ : n_;  // the particles drawn
+    const Scalar step = sum / Scalar(m);
     Scalar u = uniform() * step, c = w_[0];
     int j = 0;
-    for (int i = 0; i < n_; ++i) {
+    for (int i = 0; i < m; ++i) {
       while (u > c && j < n_ - 1) c += w_[static_cast<std::size_t>(++j)];
       b_[static_cast<std::size_t>(i)] = a_[static_cast<std::size_t>(j)];
       b_[static_cast<std::size_t>(i)].log_w = Scalar(0);
       u += step;
     }
+    n_ = m;
     for (int i = 0; i < n_; ++i) a_[static_cast<std::size_t>(i)] = b_[static_cast<std::size_t>(i)];
     ++resamples_;
     if (inject > Scalar(0)) {
@@ -437,6 +445,7 @@ class MagParticleFilter {
   Scalar spare_ = Scalar(0);
   bool have_spare_ = false;
   int n_ = 0;
+  int target_n_ = 0;  ///< set_tracking(): the particles of the next resamplings
   long cells_ = 0;
   int points_ = 0;
   int resamples_ = 0;
