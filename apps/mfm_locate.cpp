@@ -195,9 +195,10 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   cli.add_option("--step-model", step_model, "Step-length model L = A + B f: A,B [m, m/Hz] (default 0.20,0.25)");
   cli.add_option("--hypotheses", mo.hypotheses,
-                 "Start hypotheses (docs/matching.md): 0 auto (a heading in --init: the paper's single hypothesis; the "
-                 "phone's orientation estimate: 12 start headings about it; no heading: a bank seeded by a search around "
-                 "the start), 1 the single hypothesis, N > 1 a bank of N start headings")
+                 "Start hypotheses (docs/matching.md): 0 auto (a heading in --init: the paper's single hypothesis; else "
+                 "the particle filter around the start, the phone's heading weighing its turns; with --acquire tiles the "
+                 "phone's heading runs 12 start headings about it), 1 the single hypothesis, N > 1 a bank of N start "
+                 "headings")
       ->check(CLI::Range(0, mfm::match::RunBank::kMaxHypotheses))
       ->capture_default_str();
   cli.add_option("--evidence-dof", mo.bank.evidence_dof_per_m,
@@ -418,9 +419,9 @@ int main(int argc, char** argv) {
         if (e.t_s <= tc) walked = e.walked_m;
       if (std::isfinite(res.seeded_at_s) && res.particles > 0)
         std::fprintf(stderr, "mfm_locate: acquired by %d particles over %ld map cells within %.1f m of the start: one "
-                     "hypothesis at %.2f s after %.1f m of walking (%.3f s of filtering)\n",
+                     "hypothesis at %.2f s after %.1f m of walking; %ld particle fixes (%.3f s of particles)\n",
                      res.particles, res.particle_cells, mo.bank.particle.k_sigma * res.start_sigma_m, res.seeded_at_s,
-                     res.particle_walked_m, res.seed_search_s);
+                     res.particle_walked_m, res.particle_fixes, res.seed_search_s);
       else if (std::isfinite(res.seeded_at_s))
         std::fprintf(stderr, "mfm_locate: seeded %d hypotheses at %.2f s from a search of %ld tiles (%ld candidates, "
                      "%.3f s over %.2f s of the walk) within %.1f m of the start\n",

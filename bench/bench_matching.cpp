@@ -18,6 +18,11 @@
 //                                               the pairs exceed
 //   BM_LocateWalk mode:amfm-pdr / mode:pdr      whole-walk cost of matching on top of the PDR
 //                                               (the difference is about attempts x one update)
+//   BM_ParticlePoint particles:N / BM_MatchUpdate/threads:1
+//                                               one profile point of the particle filter (every
+//                                               0.3 m) against one matching update (every 2 m):
+//                                               times 6.7 the ratio per metre walked (16 384
+//                                               particles acquire, 4 096 track)
 //   realtime_factor (BM_LocateWalk)             simulated walk seconds processed per wall second
 //                                               (> 1: faster than real time; one search thread)
 #include <benchmark/benchmark.h>
@@ -41,6 +46,7 @@
 #include "mfm/match/thread_pool.hpp"
 #include "mfm/search_executor.hpp"
 #include "mfm/matcher.hpp"
+#include "mfm/particle_filter.hpp"
 #include "mfm/pdr.hpp"
 #include "mfm/sim/scenario.hpp"
 
@@ -259,6 +265,27 @@ void BM_MatchUpdateCorridors(benchmark::State& state) {
   match_update(state, 3.3, 7 * kDeg, 1, true, static_cast<int>(state.range(0)));
 }
 BENCHMARK(BM_MatchUpdateCorridors)->ArgName("kernel")->Arg(0)->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMillisecond);
+
+/// One profile point of the particle filter (particle_filter.hpp) with state.range(0) particles
+/// over the corridor map, fed the synthetic profile's points in turn (its odometry steps).
+void BM_ParticlePoint(benchmark::State& state) {
+  using Filter = mfm::MagParticleFilter<double, 16384>;
+  const SyntheticMap map(true);
+  const auto profile = synthetic_profile();
+  mfm::ParticleParams<double> pp;
+  pp.particles = static_cast<int>(state.range(0));
+  pp.tracking_particles = pp.particles;
+  auto f = std::make_unique<Filter>(pp, map.view(), Vec2d(16.0, 16.0), 3.0, mfm::kPi<double>);
+  if (!f->is_valid()) return state.SkipWithError(f->invalid_reason());
+  int i = 1;
+  for (auto _ : state) {
+    const auto& q = profile->point(i), &q0 = profile->point(i - 1);
+    benchmark::DoNotOptimize(f->update(q.p_xy_m - q0.p_xy_m, q.C_b_n, q.m_b_uT));
+    i = i + 1 < profile->point_count() ? i + 1 : 1;
+  }
+  state.SetItemsProcessed(state.iterations() * f->size());
+}
+BENCHMARK(BM_ParticlePoint)->ArgName("particles")->Arg(4096)->Arg(16384)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 // ---------------------------------------------------------------------------------------------
 // The DTW kernel on the matcher's own pairs

@@ -131,7 +131,7 @@ if(SANITIZED)
 endif()
 run(0 ${LOCATE} ${rec} --out ${WORK}/anywhere.csv --map ${WORK}/scen/truth_map.json --init-time 4
     --heading-source none --threads 2)
-if(NOT err MATCHES "acquired by 16384 particles over [0-9]+ map cells within [0-9.]+ m of the start: one hypothesis at [0-9.]+ s after [0-9.]+ m of walking")
+if(NOT err MATCHES "acquired by 16384 particles over [0-9]+ map cells within [0-9.]+ m of the start: one hypothesis at [0-9.]+ s after [0-9.]+ m of walking; [1-9][0-9]* particle fixes")
   message(FATAL_ERROR "no particle acquisition summary: ${err}")
 endif()
 # The simulated map has no Wi-Fi fingerprints: the run says so and searches the whole map.

@@ -352,6 +352,9 @@ class HypothesisBank {
   double seed_search_s() const { return seed_search_s_; }
   /// The particle acquisition (SeedAcquisition::Particles), or nullptr.
   const ParticleFilter* particles() const { return pf_ ? &*pf_ : nullptr; }
+  /// The particles when they converged (0: not yet) and the walking they had seen [m].
+  int particles_at_acquisition() const { return particles_at_acquisition_; }
+  Scalar particle_walk_at_acquisition_m() const { return particle_walk_at_acquisition_m_; }
   /// The particles' pose fixes to the hypotheses (particle_tracking).
   long particle_fixes() const { return particle_fixes_; }
 
@@ -673,6 +676,8 @@ class HypothesisBank {
 
   void seed_from_particles(double t_s) {
     const ParticleEstimate<Scalar>& e = pf_->estimate();
+    particles_at_acquisition_ = pf_->size();
+    particle_walk_at_acquisition_m_ = pf_->walked_m();
     Vec2 p = Vec2::Zero();
     Scalar psi = Scalar(0);
     if (!particle_pose(*slot_[0], &p, &psi)) return;
@@ -1023,6 +1028,8 @@ class HypothesisBank {
   Scalar pf_walked_m_ = Scalar(0);      ///< the odometry's length fed to the particles
   Scalar pf_fix_walked_m_ = Scalar(0);  ///< at the particles' last fix
   long particle_fixes_ = 0;
+  int particles_at_acquisition_ = 0;
+  Scalar particle_walk_at_acquisition_m_ = Scalar(0);
 };
 
 }  // namespace mfm

@@ -69,10 +69,10 @@ typedef enum mfm_mode { MFM_MODE_PDR = 0, MFM_MODE_MFM = 1, MFM_MODE_MFM_PDR = 2
 
 typedef struct mfm_options {
   int mode;               /**< an mfm_mode; default MFM_MODE_AMFM_PDR */
-  /** 0 (default): auto, as mfm_locate (a known heading: one Locator; a compass: a bank of 12
-   *  start headings about it; no heading: a seeded bank); 1: one Locator; 2 .. 24: a bank of that
-   *  many start headings. A start sigma of 2 m or more, or an unknown position, always runs a
-   *  bank seeded by a search around the start. */
+  /** 0 (default): auto, as mfm_locate (a known heading: one Locator; a compass or no heading:
+   *  the particle filter around the start, which then tracks); 1: one Locator; 2 .. 24: a bank of
+   *  that many start headings. A start sigma of 2 m or more, or an unknown position, always runs
+   *  the particle filter. */
   int hypotheses;
   int threads;            /**< threads of the candidate search, the caller's included (0 .. 64); 0: the machine's; 1: the caller's only */
   double output_rate_hz;  /**< rate of the output epochs (default 10; at most the IMU's rate in effect) */

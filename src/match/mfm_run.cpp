@@ -289,9 +289,10 @@ MfmRunResult run_mfm(const io::Recording& rec, const map::MagneticMap* map, cons
     res.seed_search_s = bank->seed_search_s();
     res.seed_scan_began_s = bank->seed_scan_began_s();
     if (const auto* pf = bank->particles()) {
-      res.particles = pf->size();
+      res.particles = bank->particles_at_acquisition() > 0 ? bank->particles_at_acquisition() : pf->size();
       res.particle_cells = pf->cells();
-      res.particle_walked_m = pf->walked_m();
+      res.particle_walked_m = bank->particles_at_acquisition() > 0 ? bank->particle_walk_at_acquisition_m() : pf->walked_m();
+      res.particle_fixes = bank->particle_fixes();
     }
   }
   const int best = pos.is_bank() ? pos.bank()->best_index() : 0;

@@ -52,12 +52,13 @@ struct MfmRunOptions {
   pdr::StartOptions start;        ///< where, when and with which heading the walk starts
   /// How many start hypotheses. 0 (auto, the default; docs/matching.md, chosen on the three
   /// folds): with the caller's heading (start.start_heading_rad) one Locator, the paper's single
-  /// hypothesis; with the phone's orientation estimate as the heading a HypothesisBank of 12
-  /// start headings about it; with no heading (none, or the magnetometer's as recorded: its
-  /// hard-iron bias is in it) a bank seeded by a search around the start, its sigma at least
-  /// bank.seed_above_sigma_m. 1: one Locator. N > 1: a bank of N start headings. A start sigma
-  /// of at least bank.seed_above_sigma_m, or an unknown position (start.position_known false:
-  /// the whole map), always runs a seeded bank.
+  /// hypothesis; otherwise a HypothesisBank seeded around the start, its sigma at least
+  /// bank.seed_above_sigma_m: with bank.acquisition Particles (the default) the particle filter,
+  /// the phone's orientation estimate weighing its turns as a compass; with Tiles the phone's
+  /// heading runs a bank of 12 start headings about it and no heading (none, or the
+  /// magnetometer's as recorded: its hard-iron bias is in it) the tile search. 1: one Locator.
+  /// N > 1: a bank of N start headings. A start sigma of at least bank.seed_above_sigma_m, or an
+  /// unknown position (start.position_known false: the whole map), always runs a seeded bank.
   int hypotheses = 0;
   HypothesisBankParams<double> bank;  ///< the bank's parameters (hypotheses: set from the above)
   /// With a bank: a second map of the same grid matched on while the bank has converged
@@ -91,10 +92,12 @@ struct MfmRunResult {
   double seed_search_s = 0;  ///< the seeding search's wall time [s], spread over the pushes ...
   double seed_scan_began_s = std::numeric_limits<double>::quiet_NaN();  ///< ... from this time to seeded_at_s
   /// The particle acquisition (SeedAcquisition::Particles): particles, the valid map cells they
-  /// started on, and the walking they took to converge [m] (0: no particles).
+  /// started on, and the walking they took to converge [m] (all they saw if they never did;
+  /// 0: no particles); their pose fixes to the filter while tracking.
   int particles = 0;
   long particle_cells = 0;
   double particle_walked_m = 0;
+  long particle_fixes = 0;
   double start_sigma_m = 0;  ///< the start's position sigma as run (whole floor: the map's half-diagonal)
   /// The Wi-Fi start (MfmRunOptions::wifi): the fix and its scan's time; why there is none
   /// ("" when there is one, or when the position was given).
