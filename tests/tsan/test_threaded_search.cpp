@@ -81,7 +81,7 @@ TEST(ThreadedSearchTsan, LocatorOnThePoolGivesTheSerialResult) {
   for (std::size_t i = 0; i < a.size(); ++i) ASSERT_EQ(a[i], b[i]) << "epoch " << i;
 }
 
-// A bank started from a displaced position without a heading: its seeding search and its
+// A bank started from a displaced position without a heading: its tile seeding search and its
 // hypotheses' searches on the pool (copies of one scout, made and pruned while the pool runs
 // between pushes). The walk's first 25 s (the seeds at about 16 s and their first rounds): TSan is slow.
 TEST(ThreadedSearchTsan, SeededBankOnThePoolGivesTheSerialResult) {
@@ -91,6 +91,7 @@ TEST(ThreadedSearchTsan, SeededBankOnThePoolGivesTheSerialResult) {
                 samples.end());
   const TestMap<T> map;
   mfm::HypothesisBankParams<T> bp;
+  bp.acquisition = mfm::SeedAcquisition::Tiles;  // the tile search runs on the pool (the particles do not)
   bp.seeds = 6;
   mfm::LocatorStart<T> start = start_of(w);
   start.p_xy_m += mfm::Vec2<T>(2.0, -1.5);
