@@ -147,10 +147,14 @@ class MagParticleFilter {
     if (invalid_reason_) return;
     const GridGeometry<Scalar>& g = map.geometry();
     const Scalar radius = params.k_sigma * sigma_m;
-    const int ix_lo = std::max(0, static_cast<int>(std::floor((start_xy_m.x() - radius - g.x0_m) / g.cell_m)));
-    const int ix_hi = std::min(g.nx - 1, static_cast<int>(std::ceil((start_xy_m.x() + radius - g.x0_m) / g.cell_m)));
-    const int iy_lo = std::max(0, static_cast<int>(std::floor((start_xy_m.y() - radius - g.y0_m) / g.cell_m)));
-    const int iy_hi = std::min(g.ny - 1, static_cast<int>(std::ceil((start_xy_m.y() + radius - g.y0_m) / g.cell_m)));
+    // The area's cell range, clamped to the grid before the conversion (a huge sigma stays in range).
+    const auto cell_index = [](Scalar u, int n) {
+      return static_cast<int>(std::min(Scalar(n - 1), std::max(Scalar(0), u)));
+    };
+    const int ix_lo = cell_index(std::floor((start_xy_m.x() - radius - g.x0_m) / g.cell_m), g.nx);
+    const int ix_hi = cell_index(std::ceil((start_xy_m.x() + radius - g.x0_m) / g.cell_m), g.nx);
+    const int iy_lo = cell_index(std::floor((start_xy_m.y() - radius - g.y0_m) / g.cell_m), g.ny);
+    const int iy_hi = cell_index(std::ceil((start_xy_m.y() + radius - g.y0_m) / g.cell_m), g.ny);
     const auto in_area = [&](int ix, int iy) {
       return map.cell_valid(ix, iy) && (g.cell_centre_m(ix, iy) - start_xy_m).norm() <= radius;
     };

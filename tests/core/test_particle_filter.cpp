@@ -188,6 +188,7 @@ TYPED_TEST(ParticleFilter, RefusesBadParametersAndStarts) {
     return std::make_unique<Filter<T>>(pp, map.view(), p, sigma, mfm::kPi<T>)->is_valid();
   };
   EXPECT_TRUE(valid(params<T>(), c, T(2)));
+  EXPECT_TRUE(valid(params<T>(), c, T(1e30)));  // the whole map (the cell range is clamped before its conversion)
   mfm::ParticleParams<T> pp = params<T>();
   pp.particles = 8193;  // beyond the capacity
   EXPECT_FALSE(valid(pp, c, T(2)));
