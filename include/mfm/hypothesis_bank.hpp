@@ -52,6 +52,15 @@
 /// is the scout's pose with a compass, else the start position with the walk's displacement in
 /// its sigma and no heading (the mean of the start carried along the walk in every heading).
 ///
+/// The particle acquisition (SeedAcquisition::Particles, the default; particle_filter.hpp):
+/// instead of the tile search, the scout's profile points feed a particle filter over the
+/// start's area and every turn; once it has converged the scout becomes the one hypothesis at
+/// its pose. With particle_tracking the particles go on (fed the best hypothesis's points, which
+/// its fixes leave untouched), and while they have converged their pose fixes every live
+/// hypothesis's filter each particle_fix_interval_m (Locator::apply_pose_observation); the
+/// hypotheses then make no DTW attempt unless match_while_particles_track, and the output's
+/// converged flag and clusters are the particles'. Position observations weigh the particles.
+///
 /// Output: the best hypothesis's epoch (attitude, heading, scale, match state) at the weighted
 /// mean position of the hypotheses, its covariance widened by their weighted spread (so sigma
 /// covers them), the number of hypotheses and clusters, and whether it has converged. Events are those of every hypothesis, tagged with its index.
