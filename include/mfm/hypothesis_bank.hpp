@@ -638,7 +638,6 @@ class HypothesisBank {
       const MagProfilePoint<Scalar>& q = prof.point(i);
       const Vec2 dq = pf_have_q_ ? Vec2(q.p_xy_m - pf_last_q_) : Vec2(Vec2::Zero());
       (void)pf_->update(dq, q.C_b_n, q.m_b_uT, weigh);
-      pf_walked_m_ += dq.norm();
       pf_last_q_ = q.p_xy_m;
       pf_have_q_ = true;
       pf_last_t_end_s_ = q.t_end_s;
@@ -651,7 +650,7 @@ class HypothesisBank {
   void particles_track() {
     const double t0 = clock_ ? clock_() : 0.0;
     const Hypothesis& source = *slot_[static_cast<std::size_t>(best_index())];
-    if (feed_particles(source) > 0 && pf_walked_m_ - pf_fix_walked_m_ >= bp_.particle_fix_interval_m &&
+    if (feed_particles(source) > 0 && pf_->walked_m() - pf_fix_walked_m_ >= bp_.particle_fix_interval_m &&
         pf_->estimate().converged) {
       const ParticleEstimate<Scalar>& e = pf_->estimate();
       Vec2 p = Vec2::Zero();
@@ -662,7 +661,7 @@ class HypothesisBank {
         const Mat2 R = e.P_xy_m2 * k2 + Mat2::Identity() * floor2;
         const Scalar sh = std::max(bp_.particle_fix_min_heading_sigma_rad, bp_.particle_fix_sigma_scale * e.turn_sigma_rad);
         for_each_live([&](Hypothesis& h, int) { (void)h.apply_pose_observation(p, R, psi, sh); });
-        pf_fix_walked_m_ = pf_walked_m_;
+        pf_fix_walked_m_ = pf_->walked_m();
         ++particle_fixes_;
       }
     }
@@ -690,8 +689,7 @@ class HypothesisBank {
     Vec2 p = Vec2::Zero();
     Scalar psi = Scalar(0);
     if (!particle_pose(*slot_[0], &p, &psi)) return;
-    const Eigen::SelfAdjointEigenSolver<Mat2> es(e.P_xy_m2, Eigen::EigenvaluesOnly);
-    const Scalar sigma = std::max(bp_.seed_sigma_m, std::sqrt(std::max(es.eigenvalues()[1], Scalar(0))));
+    const Scalar sigma = std::max(bp_.seed_sigma_m, largest_sigma_m(e.P_xy_m2));
     Hypothesis& h = *slot_[0];
     h.set_attempts(!bp_.particle_tracking || bp_.match_while_particles_track);
     if (!h.reseed(p, sigma, psi, std::max(bp_.seed_heading_sigma_rad, e.turn_sigma_rad))) return;
@@ -932,8 +930,7 @@ class HypothesisBank {
       }
     }
     out.P_xy_m2 += spread;
-    const Eigen::SelfAdjointEigenSolver<Mat2> es(out.P_xy_m2);
-    out.sigma_m = std::sqrt(std::max(es.eigenvalues()[1], Scalar(0)));
+    out.sigma_m = largest_sigma_m(out.P_xy_m2);
     out.hypotheses = live_count();
     out.best_weight = w[static_cast<std::size_t>(b)];
     out.ess = Scalar(1) / sum_sq;
@@ -970,8 +967,7 @@ class HypothesisBank {
       const bool pose = particle_pose(*slot_[0], &p, &psi);
       out.p_n_m.template head<2>() = pose ? p : e.p_xy_m;
       out.P_xy_m2 = e.P_xy_m2 + Mat2::Identity() * (bp_.seed_sigma_m * bp_.seed_sigma_m);
-      const Eigen::SelfAdjointEigenSolver<Mat2> es(out.P_xy_m2, Eigen::EigenvaluesOnly);
-      out.sigma_m = std::sqrt(std::max(es.eigenvalues()[1], Scalar(0)));
+      out.sigma_m = largest_sigma_m(out.P_xy_m2);
       out.clusters = e.clusters;
       out.ess = e.ess;
       out.best_weight = e.weight_near;
@@ -984,8 +980,7 @@ class HypothesisBank {
     const Vec2 d = out.p_n_m.template head<2>() - start_.p_xy_m;  // the scout's walk so far
     out.p_n_m.template head<2>() = start_.p_xy_m;
     out.P_xy_m2 += Mat2::Identity() * d.squaredNorm();
-    const Eigen::SelfAdjointEigenSolver<Mat2> es(out.P_xy_m2, Eigen::EigenvaluesOnly);
-    out.sigma_m = std::sqrt(std::max(es.eigenvalues()[1], Scalar(0)));
+    out.sigma_m = largest_sigma_m(out.P_xy_m2);
     out.heading_rad = std::numeric_limits<Scalar>::quiet_NaN();
     out.heading_sigma_rad = std::numeric_limits<Scalar>::quiet_NaN();
     return out;
@@ -1034,8 +1029,7 @@ class HypothesisBank {
   double pf_last_t_end_s_ = -std::numeric_limits<double>::infinity();  ///< the last profile point fed
   Vec2 pf_last_q_ = Vec2::Zero();  ///< and its odometry position
   bool pf_have_q_ = false;
-  Scalar pf_walked_m_ = Scalar(0);      ///< the odometry's length fed to the particles
-  Scalar pf_fix_walked_m_ = Scalar(0);  ///< at the particles' last fix
+  Scalar pf_fix_walked_m_ = Scalar(0);  ///< the particles' walked_m() at their last fix
   long particle_fixes_ = 0;
   int particles_at_acquisition_ = 0;
   Scalar particle_walk_at_acquisition_m_ = Scalar(0);

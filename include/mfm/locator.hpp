@@ -203,6 +203,14 @@ struct LocatorEvent {
 };
 
 /// One output epoch (and pose()).
+/// The largest standard deviation of a horizontal position covariance [m]: the square root of
+/// its largest eigenvalue (0 if that is negative), the epochs' sigma_m.
+template <class Scalar>
+Scalar largest_sigma_m(const Eigen::Matrix<Scalar, 2, 2>& P_xy_m2) {
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<Scalar, 2, 2>> es(P_xy_m2, Eigen::EigenvaluesOnly);
+  return std::sqrt(std::max(Scalar(0), es.eigenvalues().maxCoeff()));
+}
+
 template <class Scalar_>
 struct LocatorEpoch {
   using Scalar = Scalar_;
@@ -701,9 +709,7 @@ auto Locator<Scalar_, ProfileCapacity, MaxWorkers>::snapshot(
   e.heading_rad = psi;
   e.heading_sigma_rad = sig;
   e.P_xy_m2 = pdr_.position_covariance_xy_m2();
-  const Eigen::SelfAdjointEigenSolver<Mat2> es(e.P_xy_m2, Eigen::EigenvaluesOnly);
-  using std::sqrt;
-  e.sigma_m = sqrt(std::max(Scalar(0), es.eigenvalues().maxCoeff()));
+  e.sigma_m = largest_sigma_m(e.P_xy_m2);
   e.step_scale = pdr_.step_scale();
   e.C_b_n = pdr_.filter().nominal.ins.C_b_n;
   e.motion = motion;

@@ -49,6 +49,30 @@ mfm::LocatorStart<T> start_at(const SimWalk& w, double heading_rad, double sigma
   return s;
 }
 
+/// A map valid on a ring corridor 3 m wide along the walk's circle only (as a building's: the walk
+/// fits anywhere along it, turned about the centre; the field decides).
+template <class T>
+TestMap<T> ring_corridor_map(const SimWalk& w) {
+  TestMap<T> map;
+  for (int iy = 0; iy < map.g.ny; ++iy)
+    for (int ix = 0; ix < map.g.nx; ++ix) {
+      const double r = (map.g.cell_centre_m(ix, iy).template cast<double>() - w.centre).norm();
+      map.valid[static_cast<std::size_t>(map.g.linear_index(ix, iy))] = std::abs(r - w.radius_m) <= 1.5 ? 1 : 0;
+    }
+  return map;
+}
+
+/// Nothing known: the map's centre with its half-diagonal as sigma (k_sigma covers every cell), no heading.
+template <class T>
+mfm::LocatorStart<T> anywhere_on(const SimWalk& w, const TestMap<T>& map) {
+  mfm::LocatorStart<T> start = start_at<T>(w, 0.0, kPiD);
+  const auto& g = map.g;
+  const mfm::Vec2<T> lo(g.x0_m, g.y0_m), hi = lo + g.cell_m * mfm::Vec2<T>(T(g.nx - 1), T(g.ny - 1));
+  start.p_xy_m = T(0.5) * (lo + hi);
+  start.sigma_m = T(0.5) * (hi - lo).norm();
+  return start;
+}
+
 struct BankRun {
   std::vector<double> t, err, sigma, heading;
   std::vector<Eigen::Vector2d> p;
@@ -277,20 +301,11 @@ TYPED_TEST(HypothesisBank, SeedsADisplacedStartWithoutAHeading) {
 TYPED_TEST(HypothesisBank, SeedsAStartAnywhereOnTheMap) {
   using T = TypeParam;
   const SimWalk w;
-  TestMap<T> map;
-  for (int iy = 0; iy < map.g.ny; ++iy)
-    for (int ix = 0; ix < map.g.nx; ++ix) {
-      const double r = (map.g.cell_centre_m(ix, iy).template cast<double>() - w.centre).norm();
-      map.valid[static_cast<std::size_t>(map.g.linear_index(ix, iy))] = std::abs(r - w.radius_m) <= 1.5 ? 1 : 0;
-    }
+  const TestMap<T> map = ring_corridor_map<T>(w);
   mfm::HypothesisBankParams<T> bp;
   bp.acquisition = mfm::SeedAcquisition::Tiles;
   bp.seeds = 8;
-  mfm::LocatorStart<T> start = start_at<T>(w, 0.0, kPiD);
-  const auto& g = map.g;
-  const mfm::Vec2<T> lo(g.x0_m, g.y0_m), hi = lo + g.cell_m * mfm::Vec2<T>(T(g.nx - 1), T(g.ny - 1));
-  start.p_xy_m = T(0.5) * (lo + hi);
-  start.sigma_m = T(0.5) * (hi - lo).norm();
+  const mfm::LocatorStart<T> start = anywhere_on<T>(w, map);
   auto bank = std::make_unique<Bank<T>>(amfm_params<T>(), bp, map.view(), start);
   ASSERT_TRUE(bank->is_valid()) << bank->invalid_reason();
   const BankRun o = run(*bank, w, w.samples());
@@ -363,19 +378,10 @@ TYPED_TEST(HypothesisBank, ParticlesAcquireADisplacedStartWithoutAHeading) {
 TYPED_TEST(HypothesisBank, ParticlesAcquireAStartAnywhereOnTheMap) {
   using T = TypeParam;
   const SimWalk w;
-  TestMap<T> map;
-  for (int iy = 0; iy < map.g.ny; ++iy)
-    for (int ix = 0; ix < map.g.nx; ++ix) {
-      const double r = (map.g.cell_centre_m(ix, iy).template cast<double>() - w.centre).norm();
-      map.valid[static_cast<std::size_t>(map.g.linear_index(ix, iy))] = std::abs(r - w.radius_m) <= 1.5 ? 1 : 0;
-    }
+  const TestMap<T> map = ring_corridor_map<T>(w);
   mfm::HypothesisBankParams<T> bp;
   bp.particle.particles = 4096;
-  mfm::LocatorStart<T> start = start_at<T>(w, 0.0, kPiD);
-  const auto& g = map.g;
-  const mfm::Vec2<T> lo(g.x0_m, g.y0_m), hi = lo + g.cell_m * mfm::Vec2<T>(T(g.nx - 1), T(g.ny - 1));
-  start.p_xy_m = T(0.5) * (lo + hi);
-  start.sigma_m = T(0.5) * (hi - lo).norm();
+  const mfm::LocatorStart<T> start = anywhere_on<T>(w, map);
   auto bank = std::make_unique<Bank<T>>(amfm_params<T>(), bp, map.view(), start);
   ASSERT_TRUE(bank->is_valid()) << bank->invalid_reason();
   const BankRun o = run(*bank, w, w.samples());
