@@ -194,6 +194,17 @@ int main(int argc, char** argv) {
       ->check(mfm::app::PositiveUpTo(100.0))
       ->capture_default_str();
   cli.add_option("--step-model", step_model, "Step-length model L = A + B f: A,B [m, m/Hz] (default 0.20,0.25)");
+  cli.add_option("--cadence-ratio", mo.locator.pdr.step_length.cadence_ratio_max,
+                 "A step gives the walking speed only when it and the step before it came at walking intervals "
+                 "at most this many times apart (a regular gait: docs/pdr.md); 0 any walking interval")
+      ->check(CLI::Validator(
+          [](std::string& s) -> std::string {
+            const double v = std::strtod(s.c_str(), nullptr);
+            return v == 0.0 || (v >= 1.0 && v <= 10.0) ? std::string() : "give 0 (off) or a ratio in [1, 10]";
+          },
+          "0 or [1 - 10]"))
+      ->check(mfm::app::Within(0.0, 10.0))
+      ->capture_default_str();
   cli.add_option("--hypotheses", mo.hypotheses,
                  "Start hypotheses (docs/matching.md): 0 auto (a heading in --init: the paper's single hypothesis; else "
                  "the particle filter around the start, the phone's heading weighing its turns; with --acquire tiles the "

@@ -6,6 +6,7 @@
 #   START=full  --init X,Y,HEADING (default)     START=pos   --init X,Y (heading from the phone)
 #   START=none  no --init (anywhere on the map)  INIT_DX / INIT_DY: metres added to X, Y
 #   SIGMA: the start's --init-sigma (default 1)
+#   MODE: the mfm_locate --mode (default amfm-pdr)
 #   tools/locate_sim.sh BIN_DIR SIM MAP OUT [MFM_LOCATE_OPTIONS...]
 set -euo pipefail
 BIN=$(cd "$1" && pwd); SIM=$2; MAP=$3; OUT=$4; shift 4
@@ -23,7 +24,7 @@ for w in "$SIM"/tests/*; do
     none) init=() ;;
     *) echo "START must be full, pos or none" >&2; exit 2 ;;
   esac
-  "$BIN/mfm_locate" "$w" --mode amfm-pdr --map "$MAP" "${init[@]}" --init-time "$t0" --init-sigma "$SIGMA" --force \
+  "$BIN/mfm_locate" "$w" --mode "${MODE:-amfm-pdr}" --map "$MAP" "${init[@]}" --init-time "$t0" --init-sigma "$SIGMA" --force \
     --out "$OUT/$name.csv" "$@" 2> "$OUT/$name.log" >/dev/null
   pairs+=(--rec "$w" --traj "$OUT/$name.csv")
 done

@@ -6,8 +6,10 @@
 ///     (alignment.hpp), heading from the caller (a rough prior if it comes from the phone itself,
 ///     heading_prior.hpp);
 ///   - pseudo-velocity at every detected step (Eqs. 15-16, in the device's level heading frame:
-///     forward s L / (t_k - t_{k-1}), lateral 0, vertical 0; only the lateral and vertical parts on
-///     the first step after a pause, whose interval says nothing about the speed);
+///     forward s L / (t_k - t_{k-1}), lateral 0, vertical 0, in a regular gait
+///     (StepLengthModel::is_regular_step; an irregular step within a walk keeps the last regular
+///     speed, the first walking interval after a pause is credited once the next step confirms
+///     it); only the lateral and vertical parts on any other step (a handled phone's jolts);
 ///   - zero velocity and zero angular rate while still (the gyro bias is estimated there), and,
 ///     in a standing walker's hand, the gyro bias from the rotation the accelerometer and the
 ///     magnetometer see (rest_gyro_bias.hpp; feed push_magnetometer());
@@ -143,6 +145,7 @@ struct PdrCounters {
   long steps = 0;            ///< steps detected (after alignment)
   long handled_steps = 0;    ///< step-like peaks ignored because the phone was being handled
   long forward_updates = 0;  ///< steps whose forward speed was used
+  long caught_up_steps = 0;  ///< first steps after a pause credited once the next step confirmed the gait
   long still_updates = 0;
   long rest_bias_updates = 0;  ///< gyro bias observations at rest (rest_gyro_bias.hpp)
   long realignments = 0;       ///< timeout alignments redone at a still period
@@ -323,11 +326,15 @@ class Pdr {
 
   void still_updates(const ImuEpoch<Scalar>& e);
 
-  /// Pseudo-velocity (Eqs. 15-16) with the speed of the latest walking step, or only its lateral
-  /// and vertical rows when no step interval of this walk has been one of continuous walking yet.
+  /// Pseudo-velocity (Eqs. 15-16) with the speed of the walk's latest regular step, or only its
+  /// lateral and vertical rows when the step gave no speed (see push()).
   void pseudo_velocity_update(PdrEpochResult<Scalar>* r);
 
   void handle_gap(double dt_s);
+
+  /// Adds the walk of the pending first step (see push()) over `interval_s` to the position: a
+  /// known displacement, the covariance unchanged.
+  void catch_up_pending_step(Scalar interval_s);
 
   PdrParams<Scalar> p_;
   StillDetector<Scalar> still_;
@@ -351,6 +358,11 @@ class Pdr {
   bool have_step_ = false, have_speed_ = false;
   double last_step_t_ = 0.0;
   Scalar step_L_ = Scalar(0), step_T_ = Scalar(1);
+  Scalar prev_step_interval_s_ = Scalar(0);  ///< the latest step's interval (0: none since the start or a gap)
+  /// The first walking interval after a pause, held until the next step confirms a regular gait
+  /// (0: none) and its step length.
+  Scalar pending_T_ = Scalar(0), pending_L_ = Scalar(0);
+  bool in_gait_ = false;  ///< the latest step gave a speed (a walk in a regular gait goes on)
   double last_still_update_t_ = 0.0, last_moving_update_t_ = 0.0;
   Vec2<Scalar> odo_xy_m_ = Vec2<Scalar>::Zero();       ///< odometry position (see odometry_xy_m())
   Vec2<Scalar> odo_last_xy_m_ = Vec2<Scalar>::Zero();  ///< filter position after the last epoch or correction
@@ -469,8 +481,23 @@ auto Pdr<Scalar_>::push(const ImuEpoch<Scalar>& e) -> PdrEpochResult<Scalar> {
     r.step = true;
     last_step_t_ = step.t_s;
     have_step_ = true;
-    have_speed_ = p_.step_length.is_walking_interval(step.interval_s);
-    if (have_speed_) {
+    // A regular step gives its speed; an irregular one at a walking interval within a walk (a
+    // missed or doubled peak) keeps the walk's last regular speed; any other step gives none.
+    const bool regular = p_.step_length.is_regular_step(step.interval_s, prev_step_interval_s_);
+    have_speed_ = regular || (in_gait_ && p_.step_length.is_walking_interval(step.interval_s));
+    in_gait_ = have_speed_;
+    // The first walking interval after a pause waits for the next step to confirm the gait; once
+    // it has, the walk it would have carried the INS over (its speed for the confirming step's
+    // interval, forward in the level heading frame) is added to the position.
+    if (regular && pending_T_ > Scalar(0)) catch_up_pending_step(step.interval_s);
+    pending_T_ = Scalar(0);
+    if (!have_speed_ && p_.step_length.is_walking_interval(step.interval_s) &&
+        !p_.step_length.is_walking_interval(prev_step_interval_s_)) {
+      pending_T_ = step.interval_s;
+      pending_L_ = p_.step_length.length_m(step.interval_s);
+    }
+    prev_step_interval_s_ = step.interval_s;
+    if (regular) {
       step_T_ = step.interval_s;
       step_L_ = p_.step_length.length_m(step.interval_s);
     }
@@ -630,6 +657,15 @@ void Pdr<Scalar_>::pseudo_velocity_update(PdrEpochResult<Scalar>* r) {
 }
 
 template <class Scalar_>
+void Pdr<Scalar_>::catch_up_pending_step(Scalar interval_s) {
+  Scalar psi = Scalar(0);
+  if (!device_heading(f_.nominal.ins.C_b_n, &psi)) return;
+  const Vec3<Scalar> forward_n = C_n_h_from_heading(psi).transpose() * Vec3<Scalar>::UnitX();
+  f_.nominal.ins.p_n_m += forward_n * (f_.nominal.s * pending_L_ / pending_T_ * interval_s);
+  ++counters_.caught_up_steps;
+}
+
+template <class Scalar_>
 void Pdr<Scalar_>::handle_gap(double dt_s) {
   using namespace eskf;
   ++counters_.gaps;
@@ -639,6 +675,9 @@ void Pdr<Scalar_>::handle_gap(double dt_s) {
   still_.reset();
   rest_bias_.reset();
   have_step_ = have_speed_ = false;
+  prev_step_interval_s_ = Scalar(0);
+  pending_T_ = Scalar(0);
+  in_gait_ = false;
   if (!aligned_) return;
   const Scalar dv = p_.gap_velocity_sigma_mps, dp = dt * p_.gap_velocity_sigma_mps, da = dt * p_.gap_rate_sigma_radps;
   for (int i = 0; i < 3; ++i) {

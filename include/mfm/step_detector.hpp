@@ -132,10 +132,28 @@ struct StepLengthModel {
   Scalar max_length_m = Scalar(1.10);
   Scalar min_interval_s = Scalar(0.3);  ///< a step interval outside [min, max] is not a walking step
   Scalar max_interval_s = Scalar(1.2);
+  /// A gait is regular: a step says how fast the walker goes only when its interval and the
+  /// previous step's are both walking intervals and the longer is at most this many times the
+  /// shorter. A phone handled by a standing walker makes step-like peaks at irregular intervals,
+  /// and one of them at a walking interval after another would set a walking speed that the INS
+  /// then carries until the next step. 0: any walking interval gives the speed (no regularity
+  /// test). Chosen on fold rep 01 of the IPIN walks (docs/pdr.md, "Step-length model").
+  Scalar cadence_ratio_max = Scalar(1.5);
 
   /// Whether an interval [s] between two steps is one of continuous walking.
   bool is_walking_interval(Scalar interval_s) const {
     return interval_s >= min_interval_s && interval_s <= max_interval_s;
+  }
+  /// Whether a step with `interval_s` since the previous step, which came `prev_interval_s` after
+  /// the one before it (0 or any non-walking interval if there was none), gives the walking speed:
+  /// see cadence_ratio_max.
+  bool is_regular_step(Scalar interval_s, Scalar prev_interval_s) const {
+    if (!is_walking_interval(interval_s)) return false;
+    if (!(cadence_ratio_max > Scalar(0))) return true;
+    if (!is_walking_interval(prev_interval_s)) return false;
+    const Scalar longer = interval_s > prev_interval_s ? interval_s : prev_interval_s;
+    const Scalar shorter = interval_s > prev_interval_s ? prev_interval_s : interval_s;
+    return longer <= cadence_ratio_max * shorter;
   }
   /// L [m] of a step that took `interval_s` (a walking interval).
   Scalar length_m(Scalar interval_s) const {

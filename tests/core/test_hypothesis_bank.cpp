@@ -343,14 +343,17 @@ TYPED_TEST(HypothesisBank, ParticlesAcquireADisplacedStartWithoutAHeading) {
   const TestMap<T> map;
   mfm::HypothesisBankParams<T> bp;
   EXPECT_EQ(bp.acquisition, mfm::SeedAcquisition::Particles);
-  bp.particle.particles = 4096;  // the test's cost (sanitizer builds); the library's default is 16384
+  // The test's cost (sanitizer builds); the library's default is 16384. With 4096 the float run
+  // converged 16 m off at 24 s once the PDR's regular-gait rule (docs/pdr.md) changed the walk's
+  // start: an acquisition at the margin of its particle count.
+  bp.particle.particles = 8192;
   mfm::LocatorStart<T> start = start_at<T>(w, 0.0, kPiD);
   start.p_xy_m += mfm::Vec2<T>(T(3), T(-4));
   start.sigma_m = T(5);
   auto bank = std::make_unique<Bank<T>>(amfm_params<T>(), bp, map.view(), start);
   ASSERT_TRUE(bank->is_valid()) << bank->invalid_reason();
   ASSERT_NE(bank->particles(), nullptr);
-  EXPECT_EQ(bank->particles()->size(), 4096);
+  EXPECT_EQ(bank->particles()->size(), bp.particle.particles);
   EXPECT_GT(bank->particles()->cells(), 1000);
   const BankRun o = run(*bank, w, w.samples());
   EXPECT_EQ(bank->seed_tiles(), 0);

@@ -209,7 +209,14 @@ TYPED_TEST(Locator, ReseedMovesTheWalkAndTheMatchingBringsItBack) {
     }
   }
   ASSERT_GT(o.err.size(), 400u);
-  EXPECT_GT(o.err.front(), 3.0);                 // it was moved
+  // It was moved: the reseeded pose is more than 3 m off the truth (the next match may bring it
+  // back within the epoch, so the first epoch's error need not show it).
+  {
+    Eigen::Vector2d truth;
+    double yaw = 0;
+    w.truth(before.t_s, &truth, &yaw);
+    EXPECT_GT((after.p_n_m.template head<2>().template cast<double>() - truth).norm(), 3.0);
+  }
   EXPECT_LT(rms(o.err, o.err.size() / 2), 1.0);  // and found its way back
 }
 

@@ -8,6 +8,7 @@
 #include "core/scalars.hpp"
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <type_traits>
@@ -81,6 +82,20 @@ TYPED_TEST(Pdr, StepLengthModelIsLinearInFrequencyAndClamped) {
   EXPECT_EQ(m.length_m(T(0.01)), m.max_length_m);
   EXPECT_TRUE(m.is_walking_interval(T(0.55)));
   EXPECT_FALSE(m.is_walking_interval(T(3.0)));
+}
+
+TYPED_TEST(Pdr, AStepGivesTheSpeedOnlyInARegularGait) {
+  using T = TypeParam;
+  mfm::StepLengthModel<T> m;
+  EXPECT_FALSE(m.is_regular_step(T(0.6), T(0)));     // the first interval after a pause or the start
+  EXPECT_FALSE(m.is_regular_step(T(0.6), T(2.0)));   // the first step after a pause
+  EXPECT_TRUE(m.is_regular_step(T(0.6), T(0.55)));
+  EXPECT_TRUE(m.is_regular_step(T(0.6), T(0.85)));   // 1.42 x
+  EXPECT_FALSE(m.is_regular_step(T(0.38), T(0.6)));  // 1.58 x
+  EXPECT_FALSE(m.is_regular_step(T(1.5), T(1.4)));   // not a walking interval at all
+  m.cadence_ratio_max = T(0);                        // off: any walking interval
+  EXPECT_TRUE(m.is_regular_step(T(0.6), T(0)));
+  EXPECT_TRUE(m.is_regular_step(T(0.38), T(0.6)));
 }
 
 TYPED_TEST(Pdr, StillDetectorSeparatesRestFromWalking) {
@@ -172,6 +187,75 @@ void feed_rest(mfm::Pdr<T>& pdr, const mfm::Mat3<T>& C, double t0, double second
     e.w_b_radps = mfm::Vec3<T>(T(n_w(gen)), T(n_w(gen)), T(n_w(gen)));
     pdr.push(e);
   }
+}
+
+/// A still phone that, from t0 on, feels a one-period 3 Hz wave of specific force along gravity at
+/// each of `bumps` (a step, or a step-like jolt of a handled phone); returns the forward updates
+/// (and the steps, the first steps caught up, the distance from the start).
+template <class T>
+long forward_updates_of_bumps(const mfm::PdrParams<T>& params, const std::vector<double>& bumps, long* steps,
+                              long* caught_up = nullptr, double* walked_m = nullptr) {
+  mfm::Pdr<T> pdr(params);
+  const mfm::Mat3<T> C = reading_pose<T>(0.3, 45 * kPiD / 180);
+  std::mt19937 gen(11);
+  feed_rest(pdr, C, 0.0, 5.0, gen);
+  const mfm::Vec3<T> up_b = at_rest_f(C).normalized();
+  for (int k = 500; k < int((bumps.back() + 2.0) * 100); ++k) {
+    const double t = k * 0.01;
+    double a = 0;
+    for (double tb : bumps)
+      if (t >= tb && t < tb + 1.0 / 3.0) a += 1.5 * std::sin(2 * kPiD * 3.0 * (t - tb));
+    mfm::ImuEpoch<T> e;
+    e.t_s = t;
+    e.f_b_mps2 = at_rest_f(C) + up_b * T(a);
+    pdr.push(e);
+  }
+  *steps = pdr.counters().steps;
+  if (caught_up != nullptr) *caught_up = pdr.counters().caught_up_steps;
+  if (walked_m != nullptr) *walked_m = double(pdr.position_n_m().template head<2>().norm());
+  return pdr.counters().forward_updates;
+}
+
+// A standing walker handling the phone (intervals like those of IPIN T25 r01 at its 40 s stop,
+// 2.05, 0.58, 0.37 and 1.02 s): step-like jolts, none of which says the walker goes anywhere; the old
+// rule (any walking interval) took three of them as walking speeds. A regular gait of 10 steps:
+// the speed from the third step on, the second's walk caught up; a doubled peak within it keeps
+// the walk's speed.
+TYPED_TEST(Pdr, JoltsOfAHandledPhoneGiveNoSpeedARegularGaitDoes) {
+  using T = TypeParam;
+  const std::vector<double> jolts = {8.0, 10.05, 10.63, 11.0, 12.02};
+  std::vector<double> gait;
+  for (int i = 0; i < 10; ++i) gait.push_back(8.0 + 0.6 * i);
+  mfm::PdrParams<T> p;
+  long steps = 0, caught_up = 0;
+  double jolted_m = 0, walked_m = 0, walked_before_m = 0;
+  EXPECT_EQ(forward_updates_of_bumps(p, jolts, &steps, &caught_up, &jolted_m), 0);
+  EXPECT_EQ(steps, 5);
+  EXPECT_EQ(caught_up, 0);
+  EXPECT_EQ(forward_updates_of_bumps(p, gait, &steps, &caught_up, &walked_m), 8);
+  EXPECT_EQ(steps, 10);
+  EXPECT_EQ(caught_up, 1);  // the first walking interval, credited at the third step
+  // A jolt in the middle of the gait, 0.35 s after its sixth step (the detector then misses the
+  // seventh, 0.25 s later): the two odd intervals (0.35, 0.85 s) keep the walk's speed (without
+  // that, 6 forward updates), the walk goes on.
+  std::vector<double> doubled = gait;
+  doubled.push_back(8.0 + 0.6 * 5 + 0.35);
+  std::sort(doubled.begin(), doubled.end());
+  double doubled_m = 0;
+  EXPECT_EQ(forward_updates_of_bumps(p, doubled, &steps, &caught_up, &doubled_m), 8);
+  EXPECT_EQ(steps, 10);
+  p.step_length.cadence_ratio_max = T(0);
+  double jolted_before_m = 0;
+  EXPECT_EQ(forward_updates_of_bumps(p, jolts, &steps, &caught_up, &jolted_before_m), 3);
+  EXPECT_EQ(forward_updates_of_bumps(p, gait, &steps, &caught_up, &walked_before_m), 9);
+  EXPECT_EQ(caught_up, 0);
+  // The jolts moved the old rule's walker; the gait's walk is the old rule's, caught up.
+  std::printf("[ info     ] jolts %.2f m (any walking interval: %.2f m); gait %.2f m (%.2f m), with a doubled step %.2f m\n",
+              jolted_m, jolted_before_m, walked_m, walked_before_m, doubled_m);
+  EXPECT_GT(jolted_before_m, 1.0);
+  EXPECT_LT(jolted_m, 0.3 * jolted_before_m);
+  EXPECT_NEAR(walked_m, walked_before_m, 0.1 * walked_before_m);
+  EXPECT_NEAR(doubled_m, walked_m, 0.1 * walked_m);
 }
 
 TYPED_TEST(Pdr, AlignsAPitchedPhoneAtRestAndStaysPut) {

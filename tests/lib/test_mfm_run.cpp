@@ -373,7 +373,10 @@ TEST(MfmRun, ConsistentRefusedMatchesReseatTheFilter) {
   auto o = options_from_truth(c, match::LocateMode::kAmfmPdr);
   o.locator.gate_nis = 1e-4;
   o.locator.gate_pose_nis = 1e-4;
-  o.locator.match.max_halfwidth_m = 3;  // the uncorrected PDR's window would grow to 10 m: slow, and not the point
+  // The uncorrected PDR's window would grow to 10 m: slow, and not the point. At 3 m (with the
+  // PDR's regular-gait rule, docs/pdr.md) a chain broken by a wrong match leaves the truth outside
+  // the window for the rest of the walk; 3.5 m and above recover alike.
+  o.locator.match.max_halfwidth_m = 4;
   o.locator.reseat_after = 0;
   const auto never = match::run_mfm(c.rec, c.map, o);
   o.locator.reseat_after = 3;
