@@ -7,13 +7,15 @@
 # finite, and the sigma just before and at the end of a dropout.
 #
 #   tools/fault_table.sh BIN_DIR REG [LOC]       (REG from tools/regress_trajectories.sh; LOC 01)
+#   env FAULTS_ONLY="clean bias-jump" a subset; EXTRA="--cadence-ratio 0" more mfm_locate options;
+#   NAME the output folder under REG/faults/ (default repLOC)
 set -euo pipefail
 BIN=$(cd "$1" && pwd); REG=$2; LOC=${3:-01}
 HERE=$(cd "$(dirname "$0")" && pwd)
-OUT=$REG/faults/rep$LOC
+OUT=$REG/faults/${NAME:-rep$LOC}
 FAULTS=(${FAULTS_ONLY:-clean mag-dropout imu-gap-1 imu-gap-5 magnet bias-jump stop-2min})
 mkdir -p "$OUT"
-export BIN REG OUT LOC HERE
+export BIN REG OUT LOC HERE EXTRA=${EXTRA:-}
 one() {  # fault route
   local fault=$1 t=$2 f=2 rec=$REG/ipin/T$2_r$LOC
   [ "${t:0:1}" = 0 ] && f=0
@@ -27,7 +29,7 @@ one() {  # fault route
   read -r t0 x y < <(awk -F, 'NR==2{print $1, $2, $3}' "$r/landmarks.csv")
   local rc=0
   "$BIN/mfm_locate" "$r" --mode amfm-pdr --map "$REG/maps/f${f}_loc${LOC}.json" --init "$x,$y" --init-time "$t0" \
-    --min-valid 0.5 --threads 1 --force --out "$dir/T${t}.csv" 2> "$dir/T${t}.log" >/dev/null || rc=$?
+    --min-valid 0.5 --threads 1 --force --out "$dir/T${t}.csv" $EXTRA 2> "$dir/T${t}.log" >/dev/null || rc=$?
   echo "$rc" > "$dir/T${t}.rc"
 }
 export -f one
