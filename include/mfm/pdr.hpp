@@ -355,14 +355,14 @@ class Pdr {
   Vec3<Scalar> still_f_mean_ = Vec3<Scalar>::Zero();  ///< mean specific force over align_still_s
   double align_t0_ = 0.0;
   Vec3<Scalar> f_mean_ = Vec3<Scalar>::Zero(), w_mean_ = Vec3<Scalar>::Zero();
-  bool have_step_ = false, have_speed_ = false;
+  bool have_step_ = false;
+  bool have_speed_ = false;  ///< the latest step gave a speed (a walk in a regular gait goes on)
   double last_step_t_ = 0.0;
   Scalar step_L_ = Scalar(0), step_T_ = Scalar(1);
   Scalar prev_step_interval_s_ = Scalar(0);  ///< the latest step's interval (0: none since the start or a gap)
   /// The first walking interval after a pause, held until the next step confirms a regular gait
   /// (0: none) and its step length.
   Scalar pending_T_ = Scalar(0), pending_L_ = Scalar(0);
-  bool in_gait_ = false;  ///< the latest step gave a speed (a walk in a regular gait goes on)
   double last_still_update_t_ = 0.0, last_moving_update_t_ = 0.0;
   Vec2<Scalar> odo_xy_m_ = Vec2<Scalar>::Zero();       ///< odometry position (see odometry_xy_m())
   Vec2<Scalar> odo_last_xy_m_ = Vec2<Scalar>::Zero();  ///< filter position after the last epoch or correction
@@ -484,8 +484,7 @@ auto Pdr<Scalar_>::push(const ImuEpoch<Scalar>& e) -> PdrEpochResult<Scalar> {
     // A regular step gives its speed; an irregular one at a walking interval within a walk (a
     // missed or doubled peak) keeps the walk's last regular speed; any other step gives none.
     const bool regular = p_.step_length.is_regular_step(step.interval_s, prev_step_interval_s_);
-    have_speed_ = regular || (in_gait_ && p_.step_length.is_walking_interval(step.interval_s));
-    in_gait_ = have_speed_;
+    have_speed_ = regular || (have_speed_ && p_.step_length.is_walking_interval(step.interval_s));
     // The first walking interval after a pause waits for the next step to confirm the gait; once
     // it has, the walk it would have carried the INS over (its speed for the confirming step's
     // interval, forward in the level heading frame) is added to the position.
@@ -677,7 +676,6 @@ void Pdr<Scalar_>::handle_gap(double dt_s) {
   have_step_ = have_speed_ = false;
   prev_step_interval_s_ = Scalar(0);
   pending_T_ = Scalar(0);
-  in_gait_ = false;
   if (!aligned_) return;
   const Scalar dv = p_.gap_velocity_sigma_mps, dp = dt * p_.gap_velocity_sigma_mps, da = dt * p_.gap_rate_sigma_radps;
   for (int i = 0; i < 3; ++i) {
